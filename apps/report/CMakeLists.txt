@@ -1,0 +1,1 @@
+glide_add_library(NAME report DEPS glide::io glide::surface Eigen3::Eigen)

@@ -1,0 +1,1 @@
+glide_add_library(NAME control DEPS glide::surface Eigen3::Eigen)

@@ -1,0 +1,78 @@
+#pragma once
+// The capture folder (docs/formats.md): depth.png, camera.json, optional extrinsics.json,
+// optional contacts.csv; synthetic captures add truth.ply and scene.json.
+
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+
+#include "io/geometry.h"
+
+namespace glide {
+
+/// Pinhole depth-camera model, as camera.json holds it.
+struct CameraIntrinsics {
+  int width = 0;   // [px]
+  int height = 0;  // [px]
+  double fx = 0.0, fy = 0.0, cx = 0.0, cy = 0.0;  // [px], 0-based pixel centres
+  double depth_scale = 0.001;                      // [m per depth unit]
+  std::optional<std::array<double, 5>> distortion;  // OpenCV k1, k2, p1, p2, k3
+  double depth_offset_m = 0.0;                     // added to every valid depth [m]
+};
+
+/// A 16-bit depth image, row-major; 0 means no reading.
+struct DepthImage {
+  int width = 0;
+  int height = 0;
+  std::vector<std::uint16_t> data;  // width * height
+
+  [[nodiscard]] std::uint16_t at(int u, int v) const { return data[static_cast<std::size_t>(v) * width + u]; }
+};
+
+/// Everything a capture folder holds, loaded and validated.
+struct Capture {
+  std::filesystem::path folder;
+  DepthImage depth;
+  CameraIntrinsics camera;
+  std::optional<Eigen::Isometry3d> T_base_camera;  // from extrinsics.json
+  std::optional<std::vector<ContactSample>> contacts;
+  std::optional<TriangleMesh> truth;  // synthetic captures: the workpiece alone
+  std::optional<nlohmann::json> scene;  // synthetic captures: scene.json
+};
+
+/// Reads and validates a whole capture folder. @throws InputError naming the file.
+Capture ReadCapture(const std::filesystem::path& folder);
+
+/// 16-bit unsigned single-channel PNG. @throws InputError (missing, corrupt, not 16-bit, not 1 channel).
+DepthImage ReadDepthPng(const std::filesystem::path& path);
+void WriteDepthPng(const std::filesystem::path& path, const DepthImage& image);
+
+/// camera.json. @throws InputError on missing keys, non-finite or non-positive values.
+CameraIntrinsics ReadCameraJson(const std::filesystem::path& path);
+void WriteCameraJson(const std::filesystem::path& path, const CameraIntrinsics& camera);
+
+/// extrinsics.json {"T_base_camera": [16 numbers, row-major]}; must be rigid.
+Eigen::Isometry3d ReadExtrinsicsJson(const std::filesystem::path& path);
+void WriteExtrinsicsJson(const std::filesystem::path& path, const Eigen::Isometry3d& T_base_camera);
+
+/// Checks that depth and camera agree (sizes). @throws InputError naming `what`.
+void ValidateDepthAgainstCamera(const DepthImage& depth, const CameraIntrinsics& camera,
+                                const std::filesystem::path& what);
+
+/// Camera-frame ray direction (z = 1) through pixel (u, v), undistorted when the camera
+/// has a distortion model.
+Eigen::Vector3d PixelRay(const CameraIntrinsics& camera, double u, double v);
+
+/// Back-projects every pixel to the camera frame: 3 x (width*height), row-major pixels,
+/// NaN where the depth is 0. Depth is z (along the optical axis) = d * depth_scale + depth_offset_m.
+Eigen::Matrix3Xd BackProjectDepth(const DepthImage& depth, const CameraIntrinsics& camera);
+
+/// Projects camera-frame points to pixel coordinates (with distortion when given).
+Eigen::Vector2d ProjectPoint(const CameraIntrinsics& camera, const Eigen::Vector3d& p_camera);
+
+}  // namespace glide

@@ -1,0 +1,14 @@
+# Helpers every test suite links: temp folders, the real-data folder, running the CLI.
+add_library(glide_test_support STATIC support/test_support.cc)
+target_include_directories(glide_test_support PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(glide_test_support PUBLIC glide::io GTest::gtest fmt::fmt PRIVATE glide_warnings)
+target_compile_definitions(glide_test_support PRIVATE
+  GLIDE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GLIDE_BINARY_PATH="$<TARGET_FILE:glide>")
+add_dependencies(glide_test_support glide)
+
+add_subdirectory(io)
+add_subdirectory(perception)
+add_subdirectory(surface)
+add_subdirectory(planning)
+add_subdirectory(control)
+add_subdirectory(apps)

@@ -1,0 +1,1 @@
+glide_add_test_suite(NAME apps DEPS glide::pipeline)

@@ -1,0 +1,1 @@
+glide_add_test_suite(NAME control DEPS glide::control)

@@ -1,0 +1,1 @@
+glide_add_test_suite(NAME io DEPS glide::io)

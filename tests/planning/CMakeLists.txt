@@ -1,0 +1,1 @@
+glide_add_test_suite(NAME planning DEPS glide::planning)

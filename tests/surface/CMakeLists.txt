@@ -1,0 +1,1 @@
+glide_add_test_suite(NAME surface DEPS glide::surface)
