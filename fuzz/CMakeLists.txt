@@ -1,0 +1,10 @@
+# One libFuzzer executable per fuzz/*_fuzz.cc (scripts/fuzz TARGET SECONDS builds and runs one).
+file(GLOB fuzz_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_fuzz.cc)
+foreach(src ${fuzz_sources})
+  get_filename_component(name ${src} NAME_WE)
+  string(REGEX REPLACE "_fuzz$" "" target ${name})
+  add_executable(fuzz_${target} ${src} fuzz_support.cc)
+  target_include_directories(fuzz_${target} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_link_libraries(fuzz_${target} PRIVATE glide::surface glide::io glide_warnings)
+  target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
+endforeach()

@@ -1,0 +1,13 @@
+// Fuzz target: extrinsics.json reader.
+#include <cstddef>
+#include <cstdint>
+
+#include "fuzz/fuzz_support.h"
+#include "io/capture.h"
+#include "io/error.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const auto path = glide::fuzz::WriteInput(data, size, "extrinsics.json");
+  GLIDE_FUZZ_EXPECT_GLIDE_ERRORS((void)glide::ReadExtrinsicsJson(path));
+  return 0;
+}
