@@ -1,3 +1,3 @@
 glide_add_library(NAME perception
   DEPS glide::io Eigen3::Eigen
-  PRIVATE_DEPS glide_pcl opencv_core opencv_imgproc)
+  PRIVATE_DEPS glide_pcl opencv_core opencv_imgproc spdlog::spdlog fmt::fmt)

@@ -13,12 +13,52 @@
 
 namespace glide {
 
-/// Every option of perception, with its default. (The perception work fills this in.)
+/// Every option of perception, with its default. Lengths in metres, angles in degrees.
 struct PerceptionOptions {
-  double voxel_size = 0.004;          // [m] output spacing
-  double contact_force_threshold = 3.0;  // [N] taught contacts: rows below are out of contact
-  double tool_radius = 0.0;           // [m] taught contacts: ball tool radius
+  // --- region of interest (base frame for captures, the cloud's own frame for cloud files)
+  std::optional<Eigen::Vector3d> roi_min;  // [m] lower corner of an axis-aligned box; both corners or neither
+  std::optional<Eigen::Vector3d> roi_max;  // [m] upper corner
+
+  // --- flying pixels / depth edges (organized input only)
+  // A pixel whose depth differs from any valid 8-neighbour by more than edge_jump_ratio * its
+  // own depth is dropped (mixed pixels at silhouettes and grazing surfaces). 0 disables.
+  double edge_jump_ratio = 0.02;  // [-] relative depth jump
+
+  // --- table plane (RANSAC)
+  bool remove_table = true;             // false: no plane search, every valid point is a candidate
+  double plane_distance = 0.008;        // [m] inlier band of the table plane; points below it go too
+  double min_plane_fraction = 0.10;     // [-] the table must hold at least this share of the points
+  int plane_max_iterations = 200;       // RANSAC iterations
+  int plane_sample_points = 20000;      // RANSAC runs on at most this many points (a fixed stride)
+
+  // --- workpiece selection (Euclidean clustering; organized: connected components on the pixel grid)
+  std::optional<Eigen::Vector3d> seed;  // [m] pick the cluster nearest this point (same frame as roi)
+  double cluster_tolerance = 0.01;      // [m] neighbour distance that joins a cluster (organized: at 1 m
+                                        //     depth, growing with depth^2 as the pixel footprint does)
+  int min_cluster_points = 200;         // smaller clusters are noise
+
+  // --- filters
+  int outlier_neighbours = 16;          // statistical outlier removal: k; 0 disables
+  double outlier_stddev = 2.0;          // [-] keep points whose mean k-NN distance < mean + this * stddev
+  double voxel_size = 0.004;            // [m] output spacing; 0 disables downsampling
+
+  // --- normals
+  double normal_smoothing_px = 10.0;        // organized: integral-image window [px]
+  double normal_max_depth_change = 0.02;    // organized: depth change [m] that stops the window
+  int normal_neighbours = 20;               // unorganized: k of the k-NN PCA
+  double max_surface_variation = 0.05;      // unorganized: PCA lambda0 / sum(lambda) above this is unreliable
+  double max_view_angle_deg = 80.0;         // normals more oblique to the view ray are flagged unreliable
+  std::optional<Eigen::Vector3d> viewpoint; // [m] sensor position for clouds (organized default: origin)
+
+  // --- taught contacts
+  double contact_force_threshold = 3.0;    // [N] rows with |F| at or below are out of contact
+  double tool_radius = 0.0;                // [m] ball tool radius: surface = centre - radius * n
+  double contact_smoothing_radius = 0.005; // [m] normals averaged over contacts this close (0: none)
+  double contact_max_spread_deg = 15.0;    // neighbours' normals farther than this from the mean: unreliable
 };
+
+/// Checks every option. @throws InputError naming the option and the accepted range.
+void ValidatePerceptionOptions(const PerceptionOptions& options);
 
 /// How many points one stage kept.
 struct StageCount {
@@ -26,16 +66,50 @@ struct StageCount {
   long long kept = 0;
 };
 
-struct PerceptionResult {
-  SurfaceCloud cloud;               // unorganized, with normals, base frame
-  std::vector<StageCount> stages;   // in order
+/// The supporting plane found by RANSAC, n . x + d = 0, n pointing to the side the objects
+/// are on (toward the sensor for organized input). Frame: the one the output cloud is in.
+struct TablePlane {
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
+  double offset = 0.0;        // d [m]
+  long long inliers = 0;
+  double inlier_fraction = 0; // of the points the plane was searched among
 };
 
-/// Depth frame to surface points. @throws InputError (all-zero frame, no plane, no cluster).
+/// One cluster of points above the table, before the workpiece was chosen.
+struct ClusterSummary {
+  long long points = 0;
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();  // [m]
+  double max_height = 0.0;   // [m] highest point above the table plane (0 without a plane)
+  double min_height = 0.0;   // [m] lowest point above the table plane
+};
+
+struct PerceptionResult {
+  SurfaceCloud cloud;                    // unorganized, with normals and `reliable`, base frame
+  std::vector<StageCount> stages;        // in order
+  std::optional<TablePlane> table;       // when a plane was searched and found
+  std::vector<ClusterSummary> clusters;  // every cluster >= min_cluster_points, largest first
+  int selected_cluster = -1;             // index into clusters
+};
+
+/// Depth frame to surface points in the base frame (T_base_camera; identity with a warning
+/// when the capture has none). Stages: back-projection (io's BackProjectDepth, with
+/// depth_scale, depth_offset_m and undistortion), edge removal, ROI, dropout filling,
+/// integral-image normals, table RANSAC, organized connected components, workpiece
+/// selection, voxel grid, statistical outliers.
+/// @throws InputError (no valid depth, no plane, no cluster, bad options).
 PerceptionResult PerceiveCapture(const Capture& capture, const PerceptionOptions& options);
-/// Cloud file contents (organized or not) to surface points.
+
+/// Cloud file contents to surface points. Organized clouds (height > 1) are treated as a
+/// sensor frame seen from `options.viewpoint` (default the origin) and run the organized
+/// chain; unorganized ones run the kd-tree chain with k-NN PCA normals, oriented away
+/// from the table (outward from the foot of the selected cluster). Output frame = input's.
+/// @throws InputError (no finite point, no plane, no cluster, bad options).
 PerceptionResult PerceiveCloud(const SurfaceCloud& cloud, const PerceptionOptions& options);
-/// Taught contacts to surface points. @throws InputError if no row is in contact.
+
+/// Taught contacts to surface points: rows with |F| > contact_force_threshold; normal = the
+/// force direction (the surface pushes the tool outward) averaged over contacts within
+/// contact_smoothing_radius; point = tool centre - tool_radius * normal.
+/// @throws InputError if no row is in contact.
 PerceptionResult PerceiveContacts(const std::vector<ContactSample>& contacts, const PerceptionOptions& options);
 
 }  // namespace glide

@@ -1,0 +1,707 @@
+// Depth frames and cloud files to surface points with outward normals (docs/perception.md).
+//
+// Organized chain (depth frame, organized cloud), all in the sensor frame until the end:
+//   valid pixels -> depth-edge removal (OpenCV 3x3 min/max of the range image) -> ROI mask
+//   -> fill isolated dropouts (normals only) -> IntegralImageNormalEstimation
+//   -> table RANSAC on a strided sample -> OrganizedConnectedComponentSegmentation
+//   -> workpiece selection -> VoxelGrid (averages positions, normals, reliability)
+//   -> StatisticalOutlierRemoval on the voxels -> base frame.
+// Unorganized chain: ROI -> table RANSAC -> kd-tree EuclideanClusterExtraction -> selection
+//   -> StatisticalOutlierRemoval -> VoxelGrid -> k-NN PCA normals (NormalEstimation).
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <pcl/features/integral_image_normal.h>
+#include <pcl/features/normal_3d.h>
+#include <pcl/filters/statistical_outlier_removal.h>
+#include <pcl/filters/voxel_grid.h>
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+#include <pcl/sample_consensus/method_types.h>
+#include <pcl/sample_consensus/model_types.h>
+#include <pcl/search/kdtree.h>
+#include <pcl/segmentation/euclidean_cluster_comparator.h>
+#include <pcl/segmentation/extract_clusters.h>
+#include <pcl/segmentation/organized_connected_component_segmentation.h>
+#include <pcl/segmentation/sac_segmentation.h>
+
+#include "io/error.h"
+#include "perception/perception.h"
+#include "perception/stage_log.h"
+
+namespace glide {
+namespace {
+
+using internal::RecordStage;
+using CloudXYZ = pcl::PointCloud<pcl::PointXYZ>;
+using CloudPN = pcl::PointCloud<pcl::PointNormal>;
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+// Two planes closer than this in direction count as parallel (a table and a flat part on it).
+constexpr double kParallelPlaneDeg = 10.0;
+// At most this many nested parallel planes are looked for beyond the first one.
+constexpr int kMaxPlaneSearches = 3;
+
+bool Finite(const pcl::PointXYZ& p) { return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z); }
+
+// ---------------------------------------------------------------- plane search
+
+struct Plane {
+  Eigen::Vector3d n = Eigen::Vector3d::UnitZ();
+  double d = 0.0;
+  [[nodiscard]] double Distance(const Eigen::Vector3d& p) const { return n.dot(p) + d; }
+};
+
+// RANSAC (PCL SACSegmentation, fixed seed: the same result every run) on at most
+// `sample_points` of `indices`, taken at a fixed stride, then refined by least squares.
+std::optional<Plane> FitPlane(const CloudXYZ& cloud, const std::vector<int>& indices, const PerceptionOptions& o) {
+  if (indices.size() < 3) return std::nullopt;
+  auto sample = std::make_shared<CloudXYZ>();
+  const std::size_t stride = std::max<std::size_t>(1, indices.size() / static_cast<std::size_t>(o.plane_sample_points));
+  for (std::size_t i = 0; i < indices.size(); i += stride) sample->push_back(cloud[indices[i]]);
+  pcl::SACSegmentation<pcl::PointXYZ> seg;
+  seg.setModelType(pcl::SACMODEL_PLANE);
+  seg.setMethodType(pcl::SAC_RANSAC);
+  seg.setDistanceThreshold(o.plane_distance);
+  seg.setMaxIterations(o.plane_max_iterations);
+  seg.setOptimizeCoefficients(true);
+  seg.setInputCloud(sample);
+  pcl::PointIndices inliers;
+  pcl::ModelCoefficients coefficients;
+  seg.segment(inliers, coefficients);
+  if (inliers.indices.size() < 3 || coefficients.values.size() != 4) return std::nullopt;
+  Plane plane;
+  plane.n = Eigen::Vector3d(coefficients.values[0], coefficients.values[1], coefficients.values[2]);
+  const double norm = plane.n.norm();
+  if (!(norm > 0.0)) return std::nullopt;
+  plane.n /= norm;
+  plane.d = coefficients.values[3] / norm;
+  return plane;
+}
+
+struct TableSearch {
+  Plane plane;
+  long long inliers = 0;
+  double fraction = 0.0;
+};
+
+long long CountInBand(const CloudXYZ& cloud, const std::vector<int>& indices, const Plane& plane, double band) {
+  long long count = 0;
+  for (int i : indices) {
+    if (std::abs(plane.Distance(cloud[i].getVector3fMap().cast<double>())) <= band) ++count;
+  }
+  return count;
+}
+
+// Finds the table: the largest plane, unless a further large plane parallel to it lies
+// beyond it (a flat part lying on the table, a box top): the table supports everything,
+// so it is the farthest large plane. `orient_up(plane)` flips the normal toward the
+// objects' side. Returns nullopt if no plane holds min_plane_fraction of the points.
+template <typename Orient>
+std::optional<TableSearch> FindTable(const CloudXYZ& cloud, const std::vector<int>& candidates,
+                                     const PerceptionOptions& o, Orient orient_up, std::string* why) {
+  const double total = static_cast<double>(candidates.size());
+  auto first = FitPlane(cloud, candidates, o);
+  if (!first) {
+    *why = "RANSAC found no plane at all";
+    return std::nullopt;
+  }
+  orient_up(*first);
+  TableSearch best{*first, CountInBand(cloud, candidates, *first, o.plane_distance), 0.0};
+  best.fraction = best.inliers / total;
+  if (best.fraction < o.min_plane_fraction) {
+    *why = fmt::format("the best plane holds {} of {} points ({:.1f}%), fewer than min_plane_fraction = {:.1f}%",
+                       best.inliers, candidates.size(), 100.0 * best.fraction, 100.0 * o.min_plane_fraction);
+    return std::nullopt;
+  }
+  for (int search = 0; search < kMaxPlaneSearches; ++search) {
+    std::vector<int> beyond;
+    for (int i : candidates) {
+      if (best.plane.Distance(cloud[i].getVector3fMap().cast<double>()) < -o.plane_distance) beyond.push_back(i);
+    }
+    if (static_cast<double>(beyond.size()) < o.min_plane_fraction * total) break;
+    auto next = FitPlane(cloud, beyond, o);
+    if (!next) break;
+    orient_up(*next);
+    const double angle = std::acos(std::clamp(next->n.dot(best.plane.n), -1.0, 1.0)) * 180.0 / M_PI;
+    const long long inliers = CountInBand(cloud, candidates, *next, o.plane_distance);
+    if (angle > kParallelPlaneDeg || inliers < o.min_plane_fraction * total) break;
+    spdlog::debug("perceive: a larger-distance parallel plane ({} points) lies beyond the first; it is the table",
+                  inliers);
+    best = TableSearch{*next, inliers, inliers / total};
+  }
+  return best;
+}
+
+// ---------------------------------------------------------------- clusters
+
+struct Cluster {
+  std::vector<int> indices;
+  ClusterSummary summary;
+};
+
+void Summarize(const CloudXYZ& cloud, const std::optional<Plane>& plane, const Eigen::Isometry3d& T_out_cloud,
+               Cluster& cluster) {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  double lo = std::numeric_limits<double>::infinity();
+  double hi = -lo;
+  for (int i : cluster.indices) {
+    const Eigen::Vector3d p = cloud[i].getVector3fMap().cast<double>();
+    sum += p;
+    if (plane) {
+      const double h = plane->Distance(p);
+      lo = std::min(lo, h);
+      hi = std::max(hi, h);
+    }
+  }
+  cluster.summary.points = static_cast<long long>(cluster.indices.size());
+  cluster.summary.centroid = T_out_cloud * (sum / static_cast<double>(cluster.indices.size()));
+  cluster.summary.min_height = plane ? lo : 0.0;
+  cluster.summary.max_height = plane ? hi : 0.0;
+}
+
+// Sorts clusters largest first and picks the one nearest `seed_cloud` (cloud frame), or the largest.
+int SelectCluster(std::vector<Cluster>& clusters, const CloudXYZ& cloud, const std::optional<Eigen::Vector3d>& seed_cloud) {
+  std::stable_sort(clusters.begin(), clusters.end(),
+                   [](const Cluster& a, const Cluster& b) { return a.indices.size() > b.indices.size(); });
+  if (!seed_cloud) return 0;
+  int best = 0;
+  double best_distance = std::numeric_limits<double>::infinity();
+  for (std::size_t c = 0; c < clusters.size(); ++c) {
+    for (int i : clusters[c].indices) {
+      const double dist = (cloud[i].getVector3fMap().cast<double>() - *seed_cloud).squaredNorm();
+      if (dist < best_distance) {
+        best_distance = dist;
+        best = static_cast<int>(c);
+      }
+    }
+  }
+  spdlog::info("perceive: seed is {:.4f} m from cluster {} ({} points)", std::sqrt(best_distance), best,
+               clusters[static_cast<std::size_t>(best)].indices.size());
+  return best;
+}
+
+void CopyClusters(const std::vector<Cluster>& clusters, int selected, PerceptionResult& result) {
+  for (const auto& c : clusters) result.clusters.push_back(c.summary);
+  result.selected_cluster = selected;
+}
+
+// ---------------------------------------------------------------- output helpers
+
+// VoxelGrid over points with normals; `curvature` carries the reliability flag (0/1) so that
+// the voxel average is the share of reliable samples. Normals of samples without one are 0.
+CloudPN Voxelize(const std::shared_ptr<CloudPN>& input, double voxel_size) {
+  if (voxel_size <= 0.0) return *input;
+  CloudPN out;
+  pcl::VoxelGrid<pcl::PointNormal> grid;
+  grid.setInputCloud(input);
+  const auto leaf = static_cast<float>(voxel_size);
+  grid.setLeafSize(leaf, leaf, leaf);
+  grid.setDownsampleAllData(true);
+  grid.filter(out);
+  return out;
+}
+
+CloudPN RemoveOutliers(const std::shared_ptr<CloudPN>& input, const PerceptionOptions& o) {
+  if (o.outlier_neighbours <= 0 || input->size() <= static_cast<std::size_t>(o.outlier_neighbours)) return *input;
+  CloudPN out;
+  pcl::StatisticalOutlierRemoval<pcl::PointNormal> sor;
+  sor.setInputCloud(input);
+  sor.setMeanK(o.outlier_neighbours);
+  sor.setStddevMulThresh(o.outlier_stddev);
+  sor.filter(out);
+  return out;
+}
+
+// Re-normalises averaged normals; a voxel is reliable if most of its samples were and its
+// samples agree (|mean normal| >= 0.5). Voxels with no normal get a k-NN PCA normal over the
+// output cloud (flagged unreliable), oriented by `orient(point, normal)`.
+template <typename Orient>
+SurfaceCloud FinishCloud(CloudPN& cloud, int pca_neighbours, const Eigen::Isometry3d& T_out_cloud, Orient orient) {
+  std::vector<int> missing;
+  std::vector<std::uint8_t> reliable(cloud.size(), 0);
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    auto& p = cloud[i];
+    Eigen::Vector3f n(p.normal_x, p.normal_y, p.normal_z);
+    const float norm = n.norm();
+    if (!std::isfinite(norm) || norm < 1e-3f) {
+      missing.push_back(static_cast<int>(i));
+      continue;
+    }
+    reliable[i] = (p.curvature >= 0.5f && norm >= 0.5f) ? 1 : 0;
+    n /= norm;
+    p.normal_x = n.x();
+    p.normal_y = n.y();
+    p.normal_z = n.z();
+  }
+  if (!missing.empty() && cloud.size() >= 3) {
+    auto xyz = std::make_shared<CloudXYZ>();
+    for (const auto& p : cloud) xyz->push_back(pcl::PointXYZ(p.x, p.y, p.z));
+    pcl::NormalEstimation<pcl::PointXYZ, pcl::Normal> estimator;
+    estimator.setInputCloud(xyz);
+    estimator.setIndices(std::make_shared<pcl::Indices>(missing.begin(), missing.end()));
+    estimator.setSearchMethod(std::make_shared<pcl::search::KdTree<pcl::PointXYZ>>());
+    estimator.setKSearch(std::min<int>(pca_neighbours, static_cast<int>(cloud.size())));
+    pcl::PointCloud<pcl::Normal> normals;
+    estimator.compute(normals);
+    for (std::size_t k = 0; k < missing.size(); ++k) {
+      auto& p = cloud[missing[k]];
+      p.normal_x = normals[k].normal_x;
+      p.normal_y = normals[k].normal_y;
+      p.normal_z = normals[k].normal_z;
+    }
+    spdlog::debug("perceive: {} voxels had no integral-image normal; PCA fallback, flagged unreliable", missing.size());
+  }
+  SurfaceCloud out;
+  out.points.resize(3, static_cast<Eigen::Index>(cloud.size()));
+  out.normals.resize(3, static_cast<Eigen::Index>(cloud.size()));
+  out.reliable = reliable;
+  out.width = static_cast<int>(cloud.size());
+  out.height = 1;
+  Eigen::Index kept = 0;
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const auto& p = cloud[i];
+    const Eigen::Vector3d x(p.x, p.y, p.z);
+    Eigen::Vector3d n(p.normal_x, p.normal_y, p.normal_z);
+    if (!x.allFinite()) continue;
+    if (!n.allFinite() || n.norm() < 1e-6) {
+      // Not even PCA gave a direction (degenerate neighbourhood): no trustworthy point.
+      continue;
+    }
+    n.normalize();
+    n = orient(x, n);
+    out.points.col(kept) = T_out_cloud * x;
+    out.normals.col(kept) = T_out_cloud.linear() * n;
+    out.reliable[static_cast<std::size_t>(kept)] = reliable[i];
+    ++kept;
+  }
+  out.points.conservativeResize(3, kept);
+  out.normals.conservativeResize(3, kept);
+  out.reliable.resize(static_cast<std::size_t>(kept));
+  out.width = static_cast<int>(kept);
+  return out;
+}
+
+bool InsideRoi(const Eigen::Vector3d& p_out, const PerceptionOptions& o) {
+  if (!o.roi_min) return true;
+  return (p_out.array() >= o.roi_min->array()).all() && (p_out.array() <= o.roi_max->array()).all();
+}
+
+// ---------------------------------------------------------------- organized chain
+
+// `cloud`: organized, sensor frame (sensor at the origin), NaN where there is no reading.
+// `T_out_sensor`: maps sensor-frame points into the output frame (base frame for captures).
+PerceptionResult PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, const PerceptionOptions& o,
+                                   const std::string& what, PerceptionResult result) {
+  const int w = static_cast<int>(cloud.width);
+  const int h = static_cast<int>(cloud.height);
+  const std::size_t n = cloud.size();
+
+  // Edge / flying-pixel removal: a pixel whose range differs from a valid 8-neighbour by more
+  // than edge_jump_ratio * range lies on a depth discontinuity (mixed pixel, grazing surface).
+  cv::Mat range(h, w, CV_32F);
+  for (int v = 0; v < h; ++v) {
+    for (int u = 0; u < w; ++u) {
+      const auto& p = cloud[static_cast<std::size_t>(v) * w + u];
+      range.at<float>(v, u) = Finite(p) ? p.getVector3fMap().norm() : 0.0f;
+    }
+  }
+  std::vector<std::uint8_t> keep(n, 0);  // pixel goes on to segmentation and output
+  if (o.edge_jump_ratio > 0.0) {
+    cv::Mat range_for_min = range.clone();
+    range_for_min.setTo(std::numeric_limits<float>::max(), range == 0.0f);
+    cv::Mat local_max;
+    cv::Mat local_min;
+    const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3));
+    cv::dilate(range, local_max, kernel, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+    cv::erode(range_for_min, local_min, kernel, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT,
+              cv::Scalar(std::numeric_limits<float>::max()));
+    const auto ratio = static_cast<float>(o.edge_jump_ratio);
+    for (int v = 0; v < h; ++v) {
+      for (int u = 0; u < w; ++u) {
+        const float r = range.at<float>(v, u);
+        if (r <= 0.0f) continue;
+        const float limit = ratio * r;
+        keep[static_cast<std::size_t>(v) * w + u] =
+            (local_max.at<float>(v, u) - r <= limit && r - local_min.at<float>(v, u) <= limit) ? 1 : 0;
+      }
+    }
+  } else {
+    for (std::size_t i = 0; i < n; ++i) keep[i] = Finite(cloud[i]) ? 1 : 0;
+  }
+  // Edge pixels leave the cloud altogether: they must not feed the normals either.
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!keep[i]) cloud[i].x = cloud[i].y = cloud[i].z = kNaN;
+  }
+  RecordStage(result.stages, "edge_filter", std::count(keep.begin(), keep.end(), 1));
+
+  if (o.roi_min) {
+    for (std::size_t i = 0; i < n; ++i) {
+      if (keep[i] && !InsideRoi(T_out_sensor * cloud[i].getVector3fMap().cast<double>(), o)) keep[i] = 0;
+    }
+    RecordStage(result.stages, "roi", std::count(keep.begin(), keep.end(), 1));
+  }
+
+  // Fill isolated single-pixel dropouts (all four 4-neighbours valid and within the edge
+  // ratio of each other) with their mean, so the integral-image window is not cut there.
+  // Filled pixels serve the normals only; they are never output. (By hand: a 4-neighbour
+  // test on the grid, nothing PCL or OpenCV offers directly.)
+  auto filled = std::make_shared<CloudXYZ>(cloud);
+  long long filled_count = 0;
+  const float fill_ratio = o.edge_jump_ratio > 0.0 ? static_cast<float>(o.edge_jump_ratio) : 0.02f;
+  for (int v = 1; v + 1 < h; ++v) {
+    for (int u = 1; u + 1 < w; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * w + u;
+      if (Finite(cloud[i])) continue;
+      const std::size_t nb[4] = {i - 1, i + 1, i - static_cast<std::size_t>(w), i + static_cast<std::size_t>(w)};
+      float lo = std::numeric_limits<float>::max();
+      float hi = 0.0f;
+      Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+      bool ok = true;
+      for (std::size_t j : nb) {
+        if (!Finite(cloud[j])) {
+          ok = false;
+          break;
+        }
+        const float r = cloud[j].getVector3fMap().norm();
+        lo = std::min(lo, r);
+        hi = std::max(hi, r);
+        sum += cloud[j].getVector3fMap();
+      }
+      if (!ok || hi - lo > fill_ratio * lo) continue;
+      (*filled)[i].getVector3fMap() = sum / 4.0f;
+      ++filled_count;
+    }
+  }
+  spdlog::debug("perceive: filled {} isolated dropouts for the normals", filled_count);
+
+  // Normals on the organized cloud, before anything breaks its organisation.
+  pcl::PointCloud<pcl::Normal> normals;
+  {
+    pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal> estimator;
+    estimator.setNormalEstimationMethod(estimator.AVERAGE_3D_GRADIENT);
+    estimator.setMaxDepthChangeFactor(static_cast<float>(o.normal_max_depth_change));
+    estimator.setNormalSmoothingSize(static_cast<float>(o.normal_smoothing_px));
+    estimator.setViewPoint(0.0f, 0.0f, 0.0f);
+    estimator.setInputCloud(filled);
+    estimator.compute(normals);
+  }
+  const double cos_view = std::cos(o.max_view_angle_deg * M_PI / 180.0);
+
+  // Table plane.
+  std::vector<int> candidates;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (keep[i]) candidates.push_back(static_cast<int>(i));
+  }
+  if (candidates.empty()) {
+    throw InputError(fmt::format("{}: no valid point is left after the edge filter and the region of interest", what));
+  }
+  std::optional<Plane> table;
+  if (o.remove_table) {
+    std::string why;
+    auto toward_sensor = [](Plane& p) {
+      if (p.d < 0.0) {  // the sensor (origin) must be on the positive side
+        p.n = -p.n;
+        p.d = -p.d;
+      }
+    };
+    const auto found = FindTable(cloud, candidates, o, toward_sensor, &why);
+    if (!found) {
+      throw InputError(fmt::format("{}: no table plane found: {} (pass --no-table for a scene without one)", what, why));
+    }
+    table = found->plane;
+    TablePlane info;
+    info.normal = T_out_sensor.linear() * found->plane.n;
+    info.offset = found->plane.d - info.normal.dot(T_out_sensor.translation());
+    info.inliers = found->inliers;
+    info.inlier_fraction = found->fraction;
+    result.table = info;
+    spdlog::info("perceive: table plane holds {:.1f}% of the points", 100.0 * found->fraction);
+    for (int i : candidates) {
+      if (table->Distance(cloud[static_cast<std::size_t>(i)].getVector3fMap().cast<double>()) <= o.plane_distance) {
+        keep[static_cast<std::size_t>(i)] = 0;
+      }
+    }
+    RecordStage(result.stages, "table_removed", std::count(keep.begin(), keep.end(), 1));
+  }
+
+  // Connected components on the pixel grid (PCL's organized segmentation): neighbours join
+  // when closer than cluster_tolerance * depth^2.
+  auto segment_input = std::make_shared<CloudXYZ>(cloud);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!keep[i]) (*segment_input)[i].x = (*segment_input)[i].y = (*segment_input)[i].z = kNaN;
+  }
+  auto comparator = std::make_shared<pcl::EuclideanClusterComparator<pcl::PointXYZ, pcl::Label>>();
+  comparator->setInputCloud(segment_input);
+  comparator->setDistanceThreshold(static_cast<float>(o.cluster_tolerance), true);
+  pcl::OrganizedConnectedComponentSegmentation<pcl::PointXYZ, pcl::Label> segmentation(comparator);
+  segmentation.setInputCloud(segment_input);
+  pcl::PointCloud<pcl::Label> labels;
+  std::vector<pcl::PointIndices> components;
+  segmentation.segment(labels, components);
+  std::vector<Cluster> clusters;
+  for (auto& component : components) {
+    if (component.indices.size() < static_cast<std::size_t>(o.min_cluster_points)) continue;
+    Cluster c;
+    c.indices.assign(component.indices.begin(), component.indices.end());
+    Summarize(cloud, table, T_out_sensor, c);
+    clusters.push_back(std::move(c));
+  }
+  if (clusters.empty()) {
+    throw InputError(fmt::format("{}: no cluster of at least {} points {}", what, o.min_cluster_points,
+                                 table ? "above the table" : "in the frame"));
+  }
+  std::optional<Eigen::Vector3d> seed_sensor;
+  if (o.seed) seed_sensor = T_out_sensor.inverse() * *o.seed;
+  const int selected = SelectCluster(clusters, cloud, seed_sensor);
+  CopyClusters(clusters, selected, result);
+  const auto& chosen = clusters[static_cast<std::size_t>(selected)].indices;
+  spdlog::info("perceive: {} clusters, workpiece = cluster {}", clusters.size(), selected);
+  RecordStage(result.stages, "workpiece_cluster", static_cast<long long>(chosen.size()));
+
+  // Points with normals and reliability (curvature field) for the voxel grid.
+  auto points = std::make_shared<CloudPN>();
+  points->reserve(chosen.size());
+  for (int i : chosen) {
+    const auto& p = cloud[static_cast<std::size_t>(i)];
+    const auto& nn = normals[static_cast<std::size_t>(i)];
+    pcl::PointNormal q;
+    q.x = p.x;
+    q.y = p.y;
+    q.z = p.z;
+    const Eigen::Vector3f normal(nn.normal_x, nn.normal_y, nn.normal_z);
+    if (normal.allFinite() && normal.norm() > 0.5f) {
+      const Eigen::Vector3f to_sensor = -p.getVector3fMap().normalized();
+      const float c = normal.normalized().dot(to_sensor);
+      const Eigen::Vector3f oriented = c < 0.0f ? Eigen::Vector3f(-normal) : normal;
+      q.normal_x = oriented.x();
+      q.normal_y = oriented.y();
+      q.normal_z = oriented.z();
+      q.curvature = std::abs(c) >= cos_view ? 1.0f : 0.0f;
+    } else {
+      q.normal_x = q.normal_y = q.normal_z = 0.0f;
+      q.curvature = 0.0f;
+    }
+    points->push_back(q);
+  }
+  auto voxels = std::make_shared<CloudPN>(Voxelize(points, o.voxel_size));
+  RecordStage(result.stages, "voxel_grid", static_cast<long long>(voxels->size()));
+  CloudPN inliers = RemoveOutliers(voxels, o);
+  RecordStage(result.stages, "outlier_filter", static_cast<long long>(inliers.size()));
+  result.cloud = FinishCloud(inliers, o.normal_neighbours, T_out_sensor,
+                             [](const Eigen::Vector3d& x, const Eigen::Vector3d& nrm) -> Eigen::Vector3d {
+                               return nrm.dot(-x) < 0.0 ? Eigen::Vector3d(-nrm) : nrm;
+                             });
+  RecordStage(result.stages, "output", result.cloud.size());
+  if (result.cloud.size() == 0) throw InputError(fmt::format("{}: every point of the workpiece was filtered out", what));
+  return result;
+}
+
+// ---------------------------------------------------------------- unorganized chain
+
+PerceptionResult PerceiveUnorganized(const SurfaceCloud& input, const PerceptionOptions& o) {
+  PerceptionResult result;
+  auto cloud = std::make_shared<CloudXYZ>();
+  cloud->reserve(static_cast<std::size_t>(input.size()));
+  for (Eigen::Index i = 0; i < input.size(); ++i) {
+    const Eigen::Vector3d p = input.points.col(i);
+    if (p.allFinite()) cloud->push_back(pcl::PointXYZ(p.cast<float>().x(), p.cast<float>().y(), p.cast<float>().z()));
+  }
+  RecordStage(result.stages, "input_finite", static_cast<long long>(cloud->size()));
+  if (cloud->empty()) throw InputError("cloud: no finite point");
+  std::vector<int> candidates;
+  for (std::size_t i = 0; i < cloud->size(); ++i) {
+    if (InsideRoi((*cloud)[i].getVector3fMap().cast<double>(), o)) candidates.push_back(static_cast<int>(i));
+  }
+  if (o.roi_min) RecordStage(result.stages, "roi", static_cast<long long>(candidates.size()));
+  if (candidates.empty()) throw InputError("cloud: no point lies inside the region of interest");
+
+  std::optional<Plane> table;
+  if (o.remove_table) {
+    // Objects stand on the table: the normal points to the side holding most off-plane points,
+    // or toward the viewpoint when one is given.
+    auto orient_up = [&](Plane& p) {
+      if (o.viewpoint) {
+        if (p.Distance(*o.viewpoint) < 0.0) p = Plane{-p.n, -p.d};
+        return;
+      }
+      long long above = 0;
+      long long below = 0;
+      for (int i : candidates) {
+        const double dist = p.Distance((*cloud)[static_cast<std::size_t>(i)].getVector3fMap().cast<double>());
+        if (dist > o.plane_distance) ++above;
+        if (dist < -o.plane_distance) ++below;
+      }
+      if (below > above) p = Plane{-p.n, -p.d};
+    };
+    std::string why;
+    const auto found = FindTable(*cloud, candidates, o, orient_up, &why);
+    if (!found) throw InputError(fmt::format("cloud: no table plane found: {} (pass --no-table for a cloud without one)", why));
+    table = found->plane;
+    result.table = TablePlane{found->plane.n, found->plane.d, found->inliers, found->fraction};
+    spdlog::info("perceive: table plane holds {:.1f}% of the points", 100.0 * found->fraction);
+    std::vector<int> above;
+    for (int i : candidates) {
+      if (table->Distance((*cloud)[static_cast<std::size_t>(i)].getVector3fMap().cast<double>()) > o.plane_distance) {
+        above.push_back(i);
+      }
+    }
+    candidates = std::move(above);
+    RecordStage(result.stages, "table_removed", static_cast<long long>(candidates.size()));
+  }
+
+  std::vector<pcl::PointIndices> components;
+  if (!candidates.empty()) {
+    pcl::EuclideanClusterExtraction<pcl::PointXYZ> extraction;
+    extraction.setInputCloud(cloud);
+    extraction.setIndices(std::make_shared<pcl::Indices>(candidates.begin(), candidates.end()));
+    extraction.setSearchMethod(std::make_shared<pcl::search::KdTree<pcl::PointXYZ>>());
+    extraction.setClusterTolerance(o.cluster_tolerance);
+    extraction.setMinClusterSize(o.min_cluster_points);
+    extraction.extract(components);
+  }
+  std::vector<Cluster> clusters;
+  for (auto& component : components) {
+    Cluster c;
+    c.indices.assign(component.indices.begin(), component.indices.end());
+    Summarize(*cloud, table, Eigen::Isometry3d::Identity(), c);
+    clusters.push_back(std::move(c));
+  }
+  if (clusters.empty()) {
+    throw InputError(fmt::format("cloud: no cluster of at least {} points {}", o.min_cluster_points,
+                                 table ? "above the table" : "in the cloud"));
+  }
+  const int selected = SelectCluster(clusters, *cloud, o.seed);
+  CopyClusters(clusters, selected, result);
+  const auto& chosen = clusters[static_cast<std::size_t>(selected)];
+  spdlog::info("perceive: {} clusters, workpiece = cluster {}", clusters.size(), selected);
+  RecordStage(result.stages, "workpiece_cluster", static_cast<long long>(chosen.indices.size()));
+
+  auto points = std::make_shared<CloudPN>();
+  for (int i : chosen.indices) {
+    pcl::PointNormal q;
+    q.getVector3fMap() = (*cloud)[static_cast<std::size_t>(i)].getVector3fMap();
+    q.normal_x = q.normal_y = q.normal_z = q.curvature = 0.0f;
+    points->push_back(q);
+  }
+  auto kept = std::make_shared<CloudPN>(RemoveOutliers(points, o));
+  RecordStage(result.stages, "outlier_filter", static_cast<long long>(kept->size()));
+  CloudPN voxels = Voxelize(kept, o.voxel_size);
+  RecordStage(result.stages, "voxel_grid", static_cast<long long>(voxels.size()));
+
+  // k-NN PCA normals at the voxel centres over the full-density cluster (PCL NormalEstimation).
+  auto surface = std::make_shared<CloudXYZ>();
+  for (const auto& p : *kept) surface->push_back(pcl::PointXYZ(p.x, p.y, p.z));
+  auto centres = std::make_shared<CloudXYZ>();
+  for (const auto& p : voxels) centres->push_back(pcl::PointXYZ(p.x, p.y, p.z));
+  pcl::PointCloud<pcl::Normal> normals;
+  if (!centres->empty()) {
+    pcl::NormalEstimation<pcl::PointXYZ, pcl::Normal> estimator;
+    estimator.setInputCloud(centres);
+    estimator.setSearchSurface(surface);
+    estimator.setSearchMethod(std::make_shared<pcl::search::KdTree<pcl::PointXYZ>>());
+    estimator.setKSearch(std::min<int>(o.normal_neighbours, static_cast<int>(surface->size())));
+    estimator.compute(normals);
+  }
+  const double max_variation = o.max_surface_variation;
+  for (std::size_t i = 0; i < voxels.size(); ++i) {
+    auto& p = voxels[i];
+    p.normal_x = normals[i].normal_x;
+    p.normal_y = normals[i].normal_y;
+    p.normal_z = normals[i].normal_z;
+    p.curvature = (std::isfinite(normals[i].curvature) && normals[i].curvature <= max_variation) ? 1.0f : 0.0f;
+  }
+  // Outward: toward the viewpoint when given; on a table, away from the cluster's foot (its
+  // centroid dropped onto the table), which points along the table normal on top faces and
+  // outward on the sides; with neither, away from the cluster's centroid.
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (const auto& p : *kept) centroid += p.getVector3fMap().cast<double>();
+  centroid /= std::max<double>(1.0, static_cast<double>(kept->size()));
+  const Eigen::Vector3d foot = table ? Eigen::Vector3d(centroid - table->Distance(centroid) * table->n) : centroid;
+  const std::optional<Eigen::Vector3d> viewpoint = o.viewpoint;
+  result.cloud = FinishCloud(voxels, o.normal_neighbours, Eigen::Isometry3d::Identity(),
+                             [&](const Eigen::Vector3d& x, const Eigen::Vector3d& nrm) -> Eigen::Vector3d {
+                               const Eigen::Vector3d out = viewpoint ? Eigen::Vector3d(*viewpoint - x)
+                                                                     : Eigen::Vector3d(x - foot);
+                               return nrm.dot(out) < 0.0 ? Eigen::Vector3d(-nrm) : nrm;
+                             });
+  RecordStage(result.stages, "output", result.cloud.size());
+  if (result.cloud.size() == 0) throw InputError("cloud: every point of the workpiece was filtered out");
+  return result;
+}
+
+}  // namespace
+
+PerceptionResult PerceiveCapture(const Capture& capture, const PerceptionOptions& options) {
+  ValidatePerceptionOptions(options);
+  const std::string what = capture.folder.empty() ? std::string("capture") : "capture " + capture.folder.string();
+  ValidateDepthAgainstCamera(capture.depth, capture.camera, capture.folder);
+  Eigen::Isometry3d T_base_camera = Eigen::Isometry3d::Identity();
+  if (capture.T_base_camera) {
+    T_base_camera = *capture.T_base_camera;
+  } else {
+    spdlog::warn("perceive: {} has no extrinsics.json: using T_base_camera = identity (output in the camera frame)",
+                 what);
+  }
+  PerceptionResult result;
+  const Eigen::Matrix3Xd p_camera = BackProjectDepth(capture.depth, capture.camera);
+  CloudXYZ cloud(static_cast<std::uint32_t>(capture.depth.width), static_cast<std::uint32_t>(capture.depth.height));
+  cloud.is_dense = false;
+  long long valid = 0;
+  for (Eigen::Index i = 0; i < p_camera.cols(); ++i) {
+    const Eigen::Vector3d p = p_camera.col(i);
+    auto& q = cloud[static_cast<std::size_t>(i)];
+    if (p.allFinite() && p.z() > 0.0) {
+      q.x = static_cast<float>(p.x());
+      q.y = static_cast<float>(p.y());
+      q.z = static_cast<float>(p.z());
+      ++valid;
+    } else {
+      q.x = q.y = q.z = kNaN;
+    }
+  }
+  RecordStage(result.stages, "depth_valid", valid);
+  if (valid == 0) throw InputError(fmt::format("{}: depth.png has no valid reading (every pixel is 0)", what));
+  return PerceiveOrganized(std::move(cloud), T_base_camera, options, what, std::move(result));
+}
+
+PerceptionResult PerceiveCloud(const SurfaceCloud& input, const PerceptionOptions& options) {
+  ValidatePerceptionOptions(options);
+  if (input.points.cols() == 0) throw InputError("cloud: it has no point");
+  if (!input.organized()) return PerceiveUnorganized(input, options);
+  if (static_cast<Eigen::Index>(input.width) * input.height != input.size()) {
+    throw InputError(fmt::format("cloud: organized as {} x {} but holds {} points", input.width, input.height,
+                                 input.size()));
+  }
+  const Eigen::Vector3d viewpoint = options.viewpoint.value_or(Eigen::Vector3d::Zero());
+  PerceptionResult result;
+  CloudXYZ cloud(static_cast<std::uint32_t>(input.width), static_cast<std::uint32_t>(input.height));
+  cloud.is_dense = false;
+  long long valid = 0;
+  for (Eigen::Index i = 0; i < input.size(); ++i) {
+    const Eigen::Vector3d p = input.points.col(i) - viewpoint;
+    auto& q = cloud[static_cast<std::size_t>(i)];
+    if (p.allFinite() && p.norm() > 0.0) {
+      q.getVector3fMap() = p.cast<float>();
+      ++valid;
+    } else {
+      q.x = q.y = q.z = kNaN;
+    }
+  }
+  RecordStage(result.stages, "input_finite", valid);
+  if (valid == 0) throw InputError("cloud: organized cloud has no finite point");
+  Eigen::Isometry3d T_out_sensor = Eigen::Isometry3d::Identity();
+  T_out_sensor.translation() = viewpoint;
+  return PerceiveOrganized(std::move(cloud), T_out_sensor, options, "organized cloud", std::move(result));
+}
+
+}  // namespace glide
