@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -55,10 +56,18 @@ void WriteDepthPng(const std::filesystem::path& path, const DepthImage& image);
 /// camera.json. @throws InputError on missing keys, non-finite or non-positive values.
 CameraIntrinsics ReadCameraJson(const std::filesystem::path& path);
 void WriteCameraJson(const std::filesystem::path& path, const CameraIntrinsics& camera);
+/// As above, with a "provenance" block (io/version.h Provenance()) that readers ignore.
+void WriteCameraJson(const std::filesystem::path& path, const CameraIntrinsics& camera,
+                     const nlohmann::json& provenance);
+/// Checks a camera built in memory (positive size and focal lengths, finite values). @throws InputError naming `what`.
+void ValidateCamera(const CameraIntrinsics& camera, const std::string& what);
 
 /// extrinsics.json {"T_base_camera": [16 numbers, row-major]}; must be rigid.
 Eigen::Isometry3d ReadExtrinsicsJson(const std::filesystem::path& path);
 void WriteExtrinsicsJson(const std::filesystem::path& path, const Eigen::Isometry3d& T_base_camera);
+/// Checks that T is rigid: finite, last row 0 0 0 1, R^T R = I and det R = +1 within 1e-5.
+/// @throws InputError naming `what`.
+void ValidateRigid(const Eigen::Matrix4d& T, const std::string& what);
 
 /// Checks that depth and camera agree (sizes). @throws InputError naming `what`.
 void ValidateDepthAgainstCamera(const DepthImage& depth, const CameraIntrinsics& camera,
@@ -68,11 +77,21 @@ void ValidateDepthAgainstCamera(const DepthImage& depth, const CameraIntrinsics&
 /// has a distortion model.
 Eigen::Vector3d PixelRay(const CameraIntrinsics& camera, double u, double v);
 
+/// PixelRay for every pixel, row-major: 2 x (width*height) holding (x/z, y/z). Compute once
+/// per camera and pass to the BackProjectDepth overload below to skip the undistortion.
+Eigen::Matrix2Xd PixelRays(const CameraIntrinsics& camera);
+
 /// Back-projects every pixel to the camera frame: 3 x (width*height), row-major pixels,
 /// NaN where the depth is 0. Depth is z (along the optical axis) = d * depth_scale + depth_offset_m.
+/// Keeps the rays of the last camera it saw (per thread), so repeated frames skip the undistortion.
+/// @throws InputError if depth and camera sizes differ.
 Eigen::Matrix3Xd BackProjectDepth(const DepthImage& depth, const CameraIntrinsics& camera);
+/// As above with precomputed `rays` = PixelRays(camera).
+Eigen::Matrix3Xd BackProjectDepth(const DepthImage& depth, const CameraIntrinsics& camera,
+                                  const Eigen::Matrix2Xd& rays);
 
-/// Projects camera-frame points to pixel coordinates (with distortion when given).
+/// Projects camera-frame points to pixel coordinates (with distortion when given); NaN for
+/// points with z <= 0.
 Eigen::Vector2d ProjectPoint(const CameraIntrinsics& camera, const Eigen::Vector3d& p_camera);
 
 }  // namespace glide

@@ -1,0 +1,142 @@
+// Pinhole camera with OpenCV's 5-coefficient distortion model: pixel rays, depth
+// back-projection and projection (docs/formats.md, camera.json).
+
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include <fmt/format.h>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+
+#include "io/capture.h"
+#include "io/error.h"
+
+namespace glide {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+bool HasDistortion(const CameraIntrinsics& camera) {
+  if (!camera.distortion) return false;
+  for (double k : *camera.distortion) {
+    if (k != 0.0) return true;
+  }
+  return false;
+}
+
+// Undistorts pixel coordinates (2 x N) into normalized image coordinates (x/z, y/z) with
+// cv::undistortPoints; its default stops after 5 iterations, too few for sub-micropixel
+// round trips near the image corners, so it iterates to convergence here.
+Eigen::Matrix2Xd Undistort(const CameraIntrinsics& camera, const Eigen::Matrix2Xd& pixels) {
+  const cv::Matx33d K(camera.fx, 0.0, camera.cx, 0.0, camera.fy, camera.cy, 0.0, 0.0, 1.0);
+  const auto& d = *camera.distortion;
+  const cv::Matx<double, 1, 5> D(d[0], d[1], d[2], d[3], d[4]);
+  std::vector<cv::Point2d> in(static_cast<std::size_t>(pixels.cols()));
+  for (Eigen::Index i = 0; i < pixels.cols(); ++i) in[static_cast<std::size_t>(i)] = {pixels(0, i), pixels(1, i)};
+  std::vector<cv::Point2d> out;
+  cv::undistortPoints(in, out, K, D, cv::noArray(), cv::noArray(),
+                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 100, 1e-12));
+  Eigen::Matrix2Xd normalized(2, pixels.cols());
+  for (Eigen::Index i = 0; i < pixels.cols(); ++i) {
+    normalized(0, i) = out[static_cast<std::size_t>(i)].x;
+    normalized(1, i) = out[static_cast<std::size_t>(i)].y;
+  }
+  return normalized;
+}
+
+bool SameCamera(const CameraIntrinsics& a, const CameraIntrinsics& b) {
+  return a.width == b.width && a.height == b.height && a.fx == b.fx && a.fy == b.fy && a.cx == b.cx &&
+         a.cy == b.cy && a.distortion == b.distortion;
+}
+
+}  // namespace
+
+void ValidateDepthAgainstCamera(const DepthImage& depth, const CameraIntrinsics& camera,
+                                const std::filesystem::path& what) {
+  if (depth.width != camera.width || depth.height != camera.height) {
+    throw InputError(fmt::format("{}: depth image is {}x{} but camera.json says {}x{}", what.string(), depth.width,
+                                 depth.height, camera.width, camera.height));
+  }
+  if (depth.data.size() != static_cast<std::size_t>(depth.width) * static_cast<std::size_t>(depth.height)) {
+    throw InputError(fmt::format("{}: depth image holds {} pixels, expected {}x{}", what.string(), depth.data.size(),
+                                 depth.width, depth.height));
+  }
+}
+
+Eigen::Vector3d PixelRay(const CameraIntrinsics& camera, double u, double v) {
+  if (!HasDistortion(camera)) return {(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, 1.0};
+  Eigen::Matrix2Xd pixel(2, 1);
+  pixel << u, v;
+  const Eigen::Matrix2Xd n = Undistort(camera, pixel);
+  return {n(0, 0), n(1, 0), 1.0};
+}
+
+Eigen::Matrix2Xd PixelRays(const CameraIntrinsics& camera) {
+  ValidateCamera(camera, "PixelRays camera");
+  const Eigen::Index n = static_cast<Eigen::Index>(camera.width) * camera.height;
+  Eigen::Matrix2Xd pixels(2, n);
+  for (int v = 0; v < camera.height; ++v) {
+    for (int u = 0; u < camera.width; ++u) pixels.col(static_cast<Eigen::Index>(v) * camera.width + u) << u, v;
+  }
+  if (HasDistortion(camera)) return Undistort(camera, pixels);
+  pixels.row(0) = (pixels.row(0).array() - camera.cx) / camera.fx;
+  pixels.row(1) = (pixels.row(1).array() - camera.cy) / camera.fy;
+  return pixels;
+}
+
+Eigen::Matrix3Xd BackProjectDepth(const DepthImage& depth, const CameraIntrinsics& camera,
+                                  const Eigen::Matrix2Xd& rays) {
+  ValidateDepthAgainstCamera(depth, camera, "BackProjectDepth");
+  const Eigen::Index n = static_cast<Eigen::Index>(depth.data.size());
+  if (rays.cols() != n) {
+    throw InputError(fmt::format("BackProjectDepth: {} rays for {} pixels (rays must be PixelRays(camera))",
+                                 rays.cols(), n));
+  }
+  Eigen::Matrix3Xd points(3, n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const std::uint16_t d = depth.data[static_cast<std::size_t>(i)];
+    const double z = d == 0 ? kNaN : d * camera.depth_scale + camera.depth_offset_m;
+    if (!(z > 0.0)) {
+      points.col(i).setConstant(kNaN);
+      continue;
+    }
+    points.col(i) << rays(0, i) * z, rays(1, i) * z, z;
+  }
+  return points;
+}
+
+Eigen::Matrix3Xd BackProjectDepth(const DepthImage& depth, const CameraIntrinsics& camera) {
+  // One cached ray table per thread: undistorting every pixel costs far more than the
+  // back-projection itself, and a stream of frames shares one camera.
+  struct RayCache {
+    CameraIntrinsics camera;
+    Eigen::Matrix2Xd rays;
+  };
+  thread_local RayCache cache;
+  ValidateDepthAgainstCamera(depth, camera, "BackProjectDepth");
+  if (cache.rays.cols() == 0 || !SameCamera(cache.camera, camera)) {
+    cache.rays = PixelRays(camera);
+    cache.camera = camera;
+  }
+  return BackProjectDepth(depth, camera, cache.rays);
+}
+
+Eigen::Vector2d ProjectPoint(const CameraIntrinsics& camera, const Eigen::Vector3d& p_camera) {
+  if (!(p_camera.z() > 0.0)) return {kNaN, kNaN};
+  const double x = p_camera.x() / p_camera.z();
+  const double y = p_camera.y() / p_camera.z();
+  double xd = x, yd = y;
+  if (HasDistortion(camera)) {
+    // OpenCV's distortion model (k1, k2, p1, p2, k3), as cv::projectPoints applies it; five
+    // lines by hand beat a cv::Mat round trip per point.
+    const auto& [k1, k2, p1, p2, k3] = *camera.distortion;
+    const double r2 = x * x + y * y;
+    const double radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
+    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
+  }
+  return {camera.fx * xd + camera.cx, camera.fy * yd + camera.cy};
+}
+
+}  // namespace glide
