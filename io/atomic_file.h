@@ -34,7 +34,14 @@ class AtomicOutput {
   bool committed_ = false;
 };
 
-/// Removes leftover temporaries (from a killed run) in `folder`. Returns how many.
+/// Removes leftover temporaries of killed runs (their process is gone) in `folder`.
+/// Returns how many. AtomicOutput sweeps its target's folder on construction.
 int SweepStaleTemporaries(const std::filesystem::path& folder);
+
+/// Test hook for kill tests: when the environment variable GLIDE_TEST_PAUSE_AT equals
+/// `point`, creates the file named by GLIDE_TEST_PAUSE_FILE (if set) and sleeps for up to
+/// 60 s so a test can kill the process at a known point. A no-op otherwise.
+/// AtomicOutput::Commit passes "commit:<target file name>".
+void TestPausePoint(const std::string& point);
 
 }  // namespace glide

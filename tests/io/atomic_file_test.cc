@@ -1,6 +1,9 @@
 #include "io/atomic_file.h"
 
+#include <unistd.h>
+
 #include <filesystem>
+#include <string>
 #include <fstream>
 #include <stdexcept>
 
@@ -39,13 +42,25 @@ TEST(AtomicFile, FailingWriterLeavesExistingFileAndNoTemporary) {
   EXPECT_EQ(CountEntries(dir.path()), 1);
 }
 
-TEST(AtomicFile, SweepRemovesOnlyGlideTemporaries) {
+TEST(AtomicFile, SweepRemovesTemporariesOfDeadProcessesOnly) {
   test::TempDir dir;
-  std::ofstream(dir / ".model.glide-tmp-123-0.bin") << "x";
+  // pid 2^22 + 1 is above Linux's pid_max limit, so no such process can exist.
+  std::ofstream(dir / ".model.glide-tmp-4194305-0.bin") << "x";
+  const auto live = dir / (".model.glide-tmp-" + std::to_string(::getpid()) + "-0.bin");
+  std::ofstream(live) << "x";
   std::ofstream(dir / "keep.txt") << "y";
   EXPECT_EQ(SweepStaleTemporaries(dir.path()), 1);
   EXPECT_TRUE(std::filesystem::exists(dir / "keep.txt"));
+  EXPECT_TRUE(std::filesystem::exists(live));
+  EXPECT_EQ(CountEntries(dir.path()), 2);
+}
+
+TEST(AtomicFile, NewOutputSweepsStaleTemporaryOfSameFolder) {
+  test::TempDir dir;
+  std::ofstream(dir / ".out.glide-tmp-4194305-3.txt") << "half";
+  WriteFileAtomically(dir / "out.txt", [](std::ostream& out) { out << "whole"; });
   EXPECT_EQ(CountEntries(dir.path()), 1);
+  EXPECT_EQ(test::ReadText(dir / "out.txt"), "whole");
 }
 
 TEST(AtomicFile, MissingFolderIsAnInputError) {
