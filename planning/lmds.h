@@ -1,0 +1,249 @@
+#pragma once
+// The locally modulated dynamical system (LMDS) of the paper's Section 2.1 and
+// Algorithm 1, with the resolutions of docs/method.md section 2:
+//
+//   g(x) = kappa * s(x) * R(x) f(x) + u_c(x),   f(x) = -n(x)                 (Eq. 2, 3, 6)
+//   v_d = x* - x,  p = (I - n n^T) v_d,  mu = (-n) x p / |(-n) x p|
+//   w = theta * (1 - tanh(v (Gamma - r_tool))),  theta = angle(-n, p) = pi/2     (Eq. 4)
+//   R = I + sin(w) K + (1 - cos(w)) K^2,  K = [mu]_x                              (Eq. 5)
+//   s(x) = min(1, |x* - x| / taper_radius)            speed taper: reach and hold x*
+//   u_c(x) = -k_c b tanh((Gamma - r_tool) / b) n      contact-keeping normal term
+//
+// Positions and velocities in the base frame [m], [m/s]; n is the outward unit normal
+// (Gamma > 0 above the surface). Departures from the paper's text, and why:
+//  - v_d = x* - x (the text's x - x* drives the tool away from the target);
+//  - the speed taper s: the text's constant speed kappa circles x* instead of stopping;
+//  - the target is first projected onto the level set Gamma = r_tool (Newton steps along
+//    the normal), the set the tool centre of a tool of radius r_tool slides on;
+//  - near the singular line p = 0 (straight above or below x*) mu has no direction; there
+//    the modulation blends smoothly to the pure normal motion (w -> 0 above the level set,
+//    w -> pi below it, both move straight toward x*), see LmdsOptions::singular_radius;
+//  - u_c: v = 20 makes the level set only weakly attracting, and the taper s removes even
+//    that at x*; u_c pulls Gamma toward r_tool at rate k_c, is zero on the level set
+//    (condition (7) holds exactly) and points toward the surface in free space.
+// The evaluation per call allocates nothing and never throws; the constructor validates
+// everything once.
+
+#include <algorithm>
+#include <cmath>
+#include <concepts>
+#include <cstdint>
+#include <limits>
+#include <numbers>
+#include <string>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <fmt/format.h>
+
+#include "io/error.h"
+#include "surface/distance_field.h"
+
+namespace glide {
+
+/// Anything with `FieldSample Evaluate(const Eigen::Vector3d&) const noexcept`:
+/// DistanceField in production, analytic fields in tests (no virtual call either way).
+template <class F>
+concept DistanceFieldLike = requires(const F& field, const Eigen::Vector3d& x) {
+  { field.Evaluate(x) } noexcept -> std::same_as<FieldSample>;
+};
+
+struct LmdsOptions {
+  double kappa = 0.2;               // [m/s]  velocity scaling (Eq. 3), the paper's 0.2
+  double v = 20.0;                  // [1/m]  rotation speed coefficient (Eq. 4), the paper's 20
+  double taper_radius = 0.01;       // [m]    speed tapers as min(1, |x* - x| / taper_radius)
+  double tool_radius = 0.0;         // [m]    tool centre follows Gamma = tool_radius (0: point contact)
+  double contact_gain = 10.0;       // [1/s]  k_c of the contact-keeping term (0 disables it)
+  double contact_band = 0.002;      // [m]    b: the contact term saturates at k_c * b [m/s]
+  double singular_radius = 0.001;   // [m]    |p| scale of the blend at the singular line p = 0
+  double max_target_offset = 0.01;  // [m]    |Gamma(x*) - tool_radius| above which x* is refused
+  int projection_iterations = 30;   //        Newton steps when projecting x* onto the level set
+  double projection_tolerance = 1e-7;  // [m] |Gamma - tool_radius| accepted after projection
+};
+
+enum class LmdsStatus : std::uint8_t {
+  kOk = 0,
+  kFieldUntrusted = 1,  // the field reported kOutsideTrustedRegion or kWeakGradient: velocity is 0
+};
+
+/// Everything one evaluation computes.
+struct LmdsState {
+  Eigen::Vector3d velocity = Eigen::Vector3d::Zero();        // g(x) [m/s], base frame
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();           // modulation rotation R(x) (Eq. 5)
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitX();           // mu, unit, orthogonal to n
+  double angle = 0.0;                                        // w [rad], in [0, pi]
+  double speed_scale = 0.0;                                  // s(x) in [0, 1]
+  Eigen::Vector3d tool_axis = -Eigen::Vector3d::UnitZ();     // desired tool axis: -n(x)
+  FieldSample field;                                         // Gamma, gradient, n, status at x
+  LmdsStatus status = LmdsStatus::kOk;
+};
+
+namespace internal {
+
+/// Cross-product matrix [a]_x, so that [a]_x b = a x b.
+inline Eigen::Matrix3d Skew(const Eigen::Vector3d& a) noexcept {
+  Eigen::Matrix3d k;
+  k << 0.0, -a.z(), a.y(), a.z(), 0.0, -a.x(), -a.y(), a.x(), 0.0;
+  return k;
+}
+
+/// Rodrigues' formula (Eq. 5): rotation by `angle` [rad] about the unit `axis`.
+inline Eigen::Matrix3d Rodrigues(const Eigen::Vector3d& axis, double angle) noexcept {
+  const Eigen::Matrix3d k = Skew(axis);
+  return Eigen::Matrix3d::Identity() + std::sin(angle) * k + (1.0 - std::cos(angle)) * (k * k);
+}
+
+/// A unit vector orthogonal to the unit vector n (deterministic).
+inline Eigen::Vector3d AnyOrthogonal(const Eigen::Vector3d& n) noexcept {
+  const Eigen::Vector3d helper =
+      std::abs(n.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+  return n.cross(helper).normalized();
+}
+
+/// sgn(t) |t|^c for t in (-1, 1), c in [0, 1]; 0 at t = 0.
+inline double SignedPower(double t, double c) noexcept {
+  if (t == 0.0) return 0.0;
+  const double magnitude = c >= 1.0 ? std::abs(t) : std::pow(std::abs(t), c);
+  return t > 0.0 ? magnitude : -magnitude;
+}
+
+inline std::string FormatPoint(const Eigen::Vector3d& x) {
+  return fmt::format("({:.4f}, {:.4f}, {:.4f})", x.x(), x.y(), x.z());
+}
+
+}  // namespace internal
+
+/// Desired tool orientation R_base_tool at a point with outward normal n: the tool z axis
+/// along -n (pressing into the surface), the tool x axis along `heading` projected onto
+/// the tangent plane (any tangent direction if heading is parallel to n). Columns are
+/// the tool axes in the base frame.
+inline Eigen::Matrix3d DesiredToolRotation(const Eigen::Vector3d& n, const Eigen::Vector3d& heading) noexcept {
+  const Eigen::Vector3d z = -n.normalized();
+  Eigen::Vector3d x = heading - z * z.dot(heading);
+  const double norm = x.norm();
+  x = norm > 1e-12 ? Eigen::Vector3d(x / norm) : internal::AnyOrthogonal(z);
+  Eigen::Matrix3d r;
+  r.col(0) = x;
+  r.col(1) = z.cross(x);
+  r.col(2) = z;
+  return r;
+}
+
+/// Checks LmdsOptions. @throws InputError naming the first bad field.
+void ValidateLmdsOptions(const LmdsOptions& options);
+
+/// Projects x onto the level set Gamma = level by Newton steps along the gradient,
+/// x <- x - (Gamma(x) - level) grad / |grad|^2. @throws InputError (naming `what`) if the
+/// field is untrusted along the way or the iteration does not reach `tolerance` [m].
+template <DistanceFieldLike Field>
+Eigen::Vector3d ProjectOntoLevelSet(const Field& field, const Eigen::Vector3d& x, double level, int iterations,
+                                    double tolerance, const std::string& what) {
+  Eigen::Vector3d y = x;
+  for (int i = 0; i <= iterations; ++i) {
+    const FieldSample s = field.Evaluate(y);
+    if (s.status != FieldStatus::kOk) {
+      throw InputError(fmt::format("{} {}: projecting onto the surface left the field's trusted region at {}", what,
+                                   internal::FormatPoint(x), internal::FormatPoint(y)));
+    }
+    const double residual = s.gamma - level;
+    if (std::abs(residual) <= tolerance) return y;
+    if (i == iterations) break;
+    const double g2 = s.gradient.squaredNorm();
+    if (!(g2 > 0.0) || !std::isfinite(g2)) break;
+    y -= residual / g2 * s.gradient;
+  }
+  throw InputError(fmt::format("{} {}: Newton projection onto the level set Gamma = {} m did not converge", what,
+                               internal::FormatPoint(x), level));
+}
+
+/// The LMDS around one target. Holds a pointer to the field: the field must outlive it.
+template <DistanceFieldLike Field>
+class Lmds {
+ public:
+  /// Validates the options, checks the target (inside the trusted region, within
+  /// max_target_offset of the level set Gamma = tool_radius) and projects it onto that
+  /// level set. @throws InputError naming what is wrong.
+  Lmds(const Field& field, const Eigen::Vector3d& target, const LmdsOptions& options = {})
+      : field_(&field), requested_target_(target), options_(options) {
+    ValidateLmdsOptions(options_);
+    if (!target.allFinite()) throw InputError("Lmds: target has a non-finite coordinate");
+    const FieldSample s = field.Evaluate(target);
+    if (s.status == FieldStatus::kOutsideTrustedRegion) {
+      throw InputError(fmt::format("target {} is outside the field's trusted region", internal::FormatPoint(target)));
+    }
+    if (s.status != FieldStatus::kOk) {
+      throw InputError(fmt::format("target {}: the field has no reliable normal there (gradient too weak)",
+                                   internal::FormatPoint(target)));
+    }
+    const double offset = s.gamma - options_.tool_radius;
+    if (std::abs(offset) > options_.max_target_offset) {
+      throw InputError(fmt::format(
+          "target {} is {:.4f} m off the surface (Gamma - tool_radius = {:.4f} m, limit {:.4f} m): a target must lie "
+          "on the surface",
+          internal::FormatPoint(target), std::abs(offset), offset, options_.max_target_offset));
+    }
+    target_ = ProjectOntoLevelSet(field, target, options_.tool_radius, options_.projection_iterations,
+                                  options_.projection_tolerance, "target");
+  }
+
+  /// g(x) and the quantities behind it. Allocation-free, noexcept. Where the field is
+  /// untrusted the velocity is zero and status says why.
+  [[nodiscard]] LmdsState Evaluate(const Eigen::Vector3d& x) const noexcept {
+    LmdsState out;
+    out.field = field_->Evaluate(x);
+    const Eigen::Vector3d& n = out.field.normal;
+    out.tool_axis = -n;
+    if (out.field.status != FieldStatus::kOk) {
+      out.status = LmdsStatus::kFieldUntrusted;
+      return out;
+    }
+    const Eigen::Vector3d v_d = target_ - x;
+    const double distance = v_d.norm();
+    out.speed_scale = std::min(1.0, distance / options_.taper_radius);
+
+    const Eigen::Vector3d f = -n;                    // nominal DS: straight toward the surface
+    const Eigen::Vector3d p = v_d - n * n.dot(v_d);  // tangential direction to the target
+    const Eigen::Vector3d axis = f.cross(p);
+    const double axis_norm = axis.norm();            // = |p| since p is orthogonal to n
+    const double p_norm = p.norm();
+    // Blend toward the singular line: c = 1 far from it (the paper's w), c -> 0 at p = 0.
+    const double eps = options_.singular_radius;
+    const double c = eps > 0.0 ? p_norm / std::sqrt(p_norm * p_norm + eps * eps) : (p_norm > 0.0 ? 1.0 : 0.0);
+    const double t = std::tanh(options_.v * (out.field.gamma - options_.tool_radius));
+    // theta = angle(-n, p) = pi/2 exactly, p being orthogonal to n (Algorithm 1, line 6).
+    constexpr double kTheta = std::numbers::pi / 2.0;
+    out.angle = kTheta * (1.0 - internal::SignedPower(t, c));
+    out.axis = axis_norm > 1e-300 && p_norm > 1e-15 * (1.0 + distance) ? Eigen::Vector3d(axis / axis_norm)
+                                                                         : internal::AnyOrthogonal(n);
+    out.R = internal::Rodrigues(out.axis, out.angle);
+
+    out.velocity = (options_.kappa * out.speed_scale) * (out.R * f);
+    if (options_.contact_gain > 0.0) {
+      const double b = options_.contact_band;
+      out.velocity -= (options_.contact_gain * b * std::tanh((out.field.gamma - options_.tool_radius) / b)) * n;
+    }
+    return out;
+  }
+
+  /// g(x) alone; false (and zero velocity) where the field is untrusted.
+  [[nodiscard]] bool Velocity(const Eigen::Vector3d& x, Eigen::Vector3d& velocity) const noexcept {
+    const LmdsState s = Evaluate(x);
+    velocity = s.velocity;
+    return s.status == LmdsStatus::kOk;
+  }
+
+  [[nodiscard]] const Field& field() const { return *field_; }
+  /// x* projected onto Gamma = tool_radius [m].
+  [[nodiscard]] const Eigen::Vector3d& target() const { return target_; }
+  /// x* as given [m].
+  [[nodiscard]] const Eigen::Vector3d& requested_target() const { return requested_target_; }
+  [[nodiscard]] const LmdsOptions& options() const { return options_; }
+
+ private:
+  const Field* field_;
+  Eigen::Vector3d requested_target_;
+  Eigen::Vector3d target_;
+  LmdsOptions options_;
+};
+
+}  // namespace glide
