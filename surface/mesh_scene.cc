@@ -165,7 +165,10 @@ struct MeshScene::Impl {
         const double cosine = e1.normalized().dot(e2.normalized());
         const double angle = std::acos(std::clamp(cosine, -1.0, 1.0));
         vertex_normals.col(mesh.triangles(k, f)) += angle * n;
-        edge_sum[edge_key(mesh.triangles(k, f), mesh.triangles((k + 1) % 3, f))] += n;
+        // try_emplace with Zero: Eigen's default constructor leaves the vector uninitialised.
+        auto [it, inserted] = edge_sum.try_emplace(edge_key(mesh.triangles(k, f), mesh.triangles((k + 1) % 3, f)),
+                                                   Eigen::Vector3d::Zero());
+        it->second += n;
       }
     }
     for (Eigen::Index f = 0; f < n_faces; ++f) {
