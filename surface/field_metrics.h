@@ -1,0 +1,77 @@
+#pragma once
+// How well a learned distance field Gamma matches an independent reference surface (a
+// reconstruction of the same points, or a synthetic capture's truth.ply), in both
+// directions. docs/metrics.md defines every number and its pass/fail threshold.
+
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "io/geometry.h"
+#include "surface/distance_field.h"
+#include "surface/mesh_scene.h"
+
+namespace glide {
+
+/// Summary of a set of signed errors or distances.
+struct ErrorSummary {
+  Eigen::Index count = 0;
+  double mean = 0.0;     // signed mean
+  double rms = 0.0;
+  double p95_abs = 0.0;  // 95th percentile of |value|
+  double max_abs = 0.0;
+};
+
+/// Summarises `values` (NaN when empty).
+ErrorSummary Summarize(const std::vector<double>& values);
+
+struct FieldMetricsOptions {
+  double band_m = 0.005;              // [m] band half-width around the reference for Gamma vs signed distance
+  int surface_samples = 20000;        // area-uniform samples on each mesh
+  double coverage_tolerance_m = 0.001;  // [m] "covered" = within this of the zero set
+  double grid_step_m = 0.0;           // [m] marching-tetrahedra step; 0: 1/120 of the box's largest side, >= 0.5 mm
+  std::uint64_t seed = 1;
+};
+
+struct FieldMetrics {
+  ErrorSummary gamma_at_vertices;  // Gamma at the reference's vertices inside the box [m]
+  ErrorSummary band;               // Gamma - signed distance to the reference, |sd| <= band [m]
+  ErrorSummary normal_deg;         // angle(grad Gamma, reference normal) on the reference [deg]
+  ErrorSummary zero_to_reference;  // zero-set samples -> reference, unsigned [m] (beyond the reference's border excluded)
+  ErrorSummary reference_to_zero;  // reference samples -> zero set, unsigned [m] (beyond the zero set's border excluded)
+  double hausdorff_m = 0.0;        // max of both directions' max; NaN when the zero set is empty
+  double mean_distance_m = 0.0;    // mean over both directions' samples; NaN when the zero set is empty
+  double coverage = 0.0;           // fraction of reference samples within coverage_tolerance_m of the zero set
+  double coverage_tolerance_m = 0.001;
+  double grid_step_m = 0.0;        // [m] actually used
+  Eigen::AlignedBox3d box;         // where everything was measured
+  Eigen::Index reference_triangles = 0;
+
+  // Raw values for plots.
+  TriangleMesh zero_set;                  // Gamma = 0 inside the box
+  Eigen::VectorXd zero_set_vertex_error;  // signed distance of each zero-set vertex to the reference [m]
+  std::vector<double> vertex_gamma;       // Gamma at each reference vertex in the box [m]
+  std::vector<double> band_error;         // Gamma - sd [m]
+  std::vector<double> normal_angle_deg;   // [deg]
+};
+
+/// The box the metrics look at: the cloud's bounding box grown by `margin_m`. Checks that
+/// the cloud is non-empty and that it lies in the field's frame: at least half of its
+/// finite points must be in the field's trusted region (or, without one, within 3 sigma
+/// of a support vector's bounding box).
+/// @throws InputError naming `what_cloud` / `what_field` on an empty cloud or no overlap.
+Eigen::AlignedBox3d MetricsBox(const SurfaceCloud& cloud, const DistanceField& field, double margin_m,
+                               const char* what_cloud = "cloud", const char* what_field = "model");
+
+/// Every metric of `field` against `reference` inside `box`.
+/// @throws InputError if the field is empty or the reference has no vertex in the box
+/// (`what_reference` names it).
+FieldMetrics ComputeFieldMetrics(const DistanceField& field, const MeshScene& reference, const Eigen::AlignedBox3d& box,
+                                 const FieldMetricsOptions& options = {}, const char* what_reference = "reference");
+
+/// Zero level set of `field` inside `box` (marching tetrahedra, surface/level_set.h).
+TriangleMesh ExtractZeroSet(const DistanceField& field, const Eigen::AlignedBox3d& box, double step_m);
+
+}  // namespace glide
