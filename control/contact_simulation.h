@@ -1,0 +1,132 @@
+#pragma once
+// A simulated polishing contact to run the force controllers on (docs/method.md, section 3).
+//
+// Every tick (period T = the controller's period):
+//   1. the robot moves toward the pose commanded d ticks ago, exactly or through a
+//      first-order lag (exact discretisation: p <- a p + (1 - a) c, a = exp(-T / lag));
+//   2. the environment pushes back with k_e * penetration along the contact normal, where
+//      penetration = tool radius - signed distance of the tool centre to the TRUE surface
+//      (ContactSurface: a mesh through Embree, or an analytic plane/sphere), 0 out of
+//      contact unless the spring is bonded (two-sided, for the linear analysis), plus
+//      optional Coulomb friction against the sliding direction;
+//   3. the force sensor reads that wrench in the tool frame with Gaussian noise and a bias;
+//   4. the controller steps on the reading and the command X_c = X_d + R_base_tool * e is
+//      stored for the robot.
+// The simulation knows the true force: metrics use it, the measured one is logged beside.
+//
+// Step() is the per-tick API a closed loop drives (the planner re-evaluated at the returned
+// tool position every tick); ReplayTrajectory() replays a planned trajectory.
+
+#include <cstdint>
+#include <optional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "control/contact_surface.h"
+#include "control/controller.h"
+#include "io/geometry.h"
+
+namespace glide::control {
+
+struct EnvironmentOptions {
+  double stiffness = 5000.0;  // k_e [N/m] (a compliant polishing pad)
+  double friction = 0.0;      // Coulomb coefficient mu (0 = none)
+  bool bonded = false;        // true: the spring also pulls (tension), so the loop stays linear
+  double tool_radius = 0.0;   // [m] ball tool; 0 = point contact
+};
+
+struct RobotOptions {
+  double lag = 0.0;      // first-order time constant of the robot's position loop [s]; 0 = perfect
+  int delay_cycles = 0;  // dead time in control periods
+};
+
+struct SensorOptions {
+  double noise_std = 0.3;               // Gaussian noise per force component [N]
+  Vector6d bias = Vector6d::Zero();     // constant offset of the reading [N | N m]
+  std::uint64_t seed = 1;
+  // Fault injection (tests, demonstrations): from these times [s] on, the reading is NaN,
+  // or the sensor stops updating (the reading and its stamp freeze).
+  std::optional<double> nan_from;
+  std::optional<double> stale_from;
+};
+
+struct SimulationOptions {
+  EnvironmentOptions environment;
+  RobotOptions robot;
+  SensorOptions sensor;
+};
+
+/// What the planner asks for this tick.
+struct ToolReference {
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();  // X_d: reference tool centre, base frame [m]
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();   // outward surface normal (unit); tool z = -normal
+  double desired_force = 10.0;                          // F_d, compressive along tool z [N]
+};
+
+/// The state after one tick.
+struct SimulationTick {
+  double t = 0.0;                                         // [s]
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();     // actual tool centre, base frame [m]
+  Eigen::Vector3d commanded = Eigen::Vector3d::Zero();    // X_c sent this tick [m]
+  Eigen::Vector3d reference = Eigen::Vector3d::Zero();    // X_d [m]
+  double f_true = 0.0;       // true contact force along the tool z axis, compressive [N]
+  double f_measured = 0.0;   // what the sensor read along tool z [N]
+  double f_desired = 0.0;    // [N]
+  double penetration = 0.0;  // into the true surface [m]; < 0: clearance; NaN: no surface within reach
+  ControlStatus status = ControlStatus::kFreeSpace;
+};
+
+/// The plant options the controller's stability check should assume for this simulation.
+PlantModel PlantOf(const SimulationOptions& options);
+
+class ContactSimulation {
+ public:
+  /// `surface` must outlive the simulation. Builds (and so validates) the controller.
+  /// @throws InputError on bad options, including gains outside the stability bound.
+  ContactSimulation(const ContactSurface& surface, const ControllerOptions& controller,
+                    const SimulationOptions& options);
+
+  /// Puts the robot at rest at `position`, clears the controller and the clock.
+  void Reset(const Eigen::Vector3d& position) noexcept;
+
+  /// Advances one period T. On the first call after construction the robot starts at the
+  /// reference position. Allocation-free, never throws; a non-finite or zero reference
+  /// normal keeps the previous one.
+  SimulationTick Step(const ToolReference& reference) noexcept;
+
+  [[nodiscard]] double time() const noexcept { return t_; }
+  [[nodiscard]] double period() const noexcept { return controller_.options().period; }
+  [[nodiscard]] const ForceController& controller() const noexcept { return controller_; }
+
+ private:
+  const ContactSurface* surface_;
+  ForceController controller_;
+  SimulationOptions options_;
+  std::mt19937_64 rng_;
+  std::normal_distribution<double> noise_{0.0, 1.0};
+  double lag_alpha_ = 0.0;
+  std::vector<Eigen::Vector3d> commands_;  // ring buffer of the last delay + 1 commands
+  std::size_t head_ = 0;
+  bool started_ = false;
+  double t_ = 0.0;
+  Eigen::Vector3d position_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d previous_position_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d normal_ = Eigen::Vector3d::UnitZ();
+  ForceReading last_reading_;
+};
+
+/// Checks a trajectory for replay: at least two samples, finite values, strictly increasing
+/// t, non-zero normals. `what` names it. @throws InputError naming the first bad row.
+void ValidateTrajectory(const std::vector<TrajectorySample>& trajectory, const std::string& what);
+
+/// Replays `trajectory` (resampled at T by linear interpolation of position and normal)
+/// with a constant desired force. Returns one tick per period from the first sample's time
+/// to the last one's. @throws InputError (ValidateTrajectory, options).
+std::vector<SimulationTick> ReplayTrajectory(const std::vector<TrajectorySample>& trajectory,
+                                             const ContactSurface& surface, const ControllerOptions& controller,
+                                             const SimulationOptions& options, double desired_force);
+
+}  // namespace glide::control
