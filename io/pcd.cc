@@ -1,5 +1,6 @@
 // PCD clouds (docs/formats.md): binary written; ascii, binary and binary_compressed read
-// through PCL's PCDReader after glide's own header check.
+// through PCL's PCDReader (binary, binary_compressed) after glide's own header check;
+// ascii bodies are parsed here.
 //
 // PCL's readHeader() resizes the point buffer to WIDTH * HEIGHT * point size before it
 // looks at the data, so a hostile header would make it allocate gigabytes: the header
@@ -200,11 +201,103 @@ const pcl::PCLPointField* FindField(const pcl::PCLPointCloud2& cloud, const std:
   return nullptr;
 }
 
-}  // namespace
+// Values of x, y, z and (optionally) the normal of every point, in file order.
+struct PcdValues {
+  std::size_t width = 0, height = 1;
+  std::vector<double> xyz;      // 3 per point
+  std::vector<double> normals;  // 3 per point, or empty
+};
 
-SurfaceCloud ReadCloudPcd(const std::filesystem::path& path) {
-  const PcdHeader header = ParsePcdHeader(path);
-  CheckBodySize(header, path);
+// ASCII bodies are parsed here, not by PCL: PCL turns a field it cannot parse into 0
+// without a word (atof), glide names the line instead.
+PcdValues ReadAsciiBody(const PcdHeader& h, const std::filesystem::path& path) {
+  std::vector<std::size_t> first_value(h.fields.size());
+  std::size_t values = 0;
+  for (std::size_t i = 0; i < h.fields.size(); ++i) {
+    first_value[i] = values;
+    values += h.counts[i];
+  }
+  const auto index_of = [&](const char* name) -> long {
+    for (std::size_t i = 0; i < h.fields.size(); ++i) {
+      if (h.fields[i] == name) {
+        if (h.types[i] != 'F') {
+          throw InputError(fmt::format("{}: PCD field '{}' is not a float, expected F 4 or F 8", path.string(), name));
+        }
+        return static_cast<long>(first_value[i]);
+      }
+    }
+    return -1;
+  };
+  const long ix = index_of("x"), iy = index_of("y"), iz = index_of("z");
+  if (ix < 0 || iy < 0 || iz < 0) throw InputError(fmt::format("{}: PCD has no x, y, z fields", path.string()));
+  const long inx = index_of("normal_x"), iny = index_of("normal_y"), inz = index_of("normal_z");
+  const bool normals = inx >= 0 && iny >= 0 && inz >= 0;
+  const std::size_t wanted[6] = {static_cast<std::size_t>(ix),  static_cast<std::size_t>(iy),
+                                 static_cast<std::size_t>(iz),  static_cast<std::size_t>(inx),
+                                 static_cast<std::size_t>(iny), static_cast<std::size_t>(inz)};
+  PcdValues out;
+  out.width = h.width;
+  out.height = h.height;
+  out.xyz.reserve(3 * h.points);
+  if (normals) out.normals.reserve(3 * h.points);
+  std::ifstream in(path, std::ios::binary);
+  in.seekg(static_cast<std::streamoff>(h.body));
+  std::string line;
+  std::size_t line_number = 0, rows = 0;
+  // Line numbers count from the top of the file: the header's lines first.
+  {
+    std::ifstream head(path, std::ios::binary);
+    std::string skipped;
+    std::size_t consumed = 0;
+    while (consumed < h.body && std::getline(head, skipped)) {
+      consumed += skipped.size() + 1;
+      ++line_number;
+    }
+  }
+  std::vector<double> row(values);
+  while (std::getline(in, line)) {
+    ++line_number;
+    std::size_t pos = 0, count = 0;
+    const auto is_space = [](char c) { return c == ' ' || c == '\t' || c == '\r'; };
+    while (true) {
+      while (pos < line.size() && is_space(line[pos])) ++pos;
+      if (pos >= line.size()) break;
+      std::size_t end = pos;
+      while (end < line.size() && !is_space(line[end])) ++end;
+      if (count >= values) {
+        throw InputError(fmt::format("{}: line {}: more than {} values", path.string(), line_number, values));
+      }
+      double value = 0.0;
+      const auto r = std::from_chars(line.data() + pos, line.data() + end, value);
+      if (r.ec != std::errc() || r.ptr != line.data() + end) {
+        throw InputError(fmt::format("{}: line {}: '{}' is not a number (corrupt PCD data)", path.string(),
+                                     line_number, line.substr(pos, std::min<std::size_t>(end - pos, 40))));
+      }
+      row[count++] = value;
+      pos = end;
+    }
+    if (count == 0) continue;
+    if (count != values) {
+      throw InputError(fmt::format("{}: line {}: {} values, expected {} (corrupt PCD data)", path.string(),
+                                   line_number, count, values));
+    }
+    if (++rows > h.points) {
+      throw InputError(fmt::format("{}: line {}: more points than the header's {}", path.string(), line_number,
+                                   h.points));
+    }
+    for (int k = 0; k < 3; ++k) out.xyz.push_back(row[wanted[k]]);
+    if (normals) {
+      for (int k = 3; k < 6; ++k) out.normals.push_back(row[wanted[k]]);
+    }
+  }
+  if (rows != h.points) {
+    throw InputError(fmt::format("{}: PCD data holds {} points, header says {} (truncated or corrupt)", path.string(),
+                                 rows, h.points));
+  }
+  return out;
+}
+
+PcdValues ReadBinaryBody(const std::filesystem::path& path) {
   pcl::PCLPointCloud2 raw;
   Eigen::Vector4f origin;
   Eigen::Quaternionf orientation;
@@ -225,14 +318,34 @@ SurfaceCloud ReadCloudPcd(const std::filesystem::path& path) {
   const pcl::PCLPointField* ny = FindField(raw, "normal_y", path);
   const pcl::PCLPointField* nz = FindField(raw, "normal_z", path);
   const bool normals = nx && ny && nz;
-  const bool organized = raw.height > 1;
+  PcdValues out;
+  out.width = raw.width;
+  out.height = raw.height;
+  out.xyz.reserve(3 * n);
+  if (normals) out.normals.reserve(3 * n);
+  for (std::size_t i = 0; i < n; ++i) {
+    out.xyz.insert(out.xyz.end(), {ReadField(raw, i, *x), ReadField(raw, i, *y), ReadField(raw, i, *z)});
+    if (normals) out.normals.insert(out.normals.end(), {ReadField(raw, i, *nx), ReadField(raw, i, *ny), ReadField(raw, i, *nz)});
+  }
+  return out;
+}
+
+}  // namespace
+
+SurfaceCloud ReadCloudPcd(const std::filesystem::path& path) {
+  const PcdHeader header = ParsePcdHeader(path);
+  CheckBodySize(header, path);
+  const PcdValues values = header.data == "ascii" ? ReadAsciiBody(header, path) : ReadBinaryBody(path);
+  const std::size_t n = values.xyz.size() / 3;
+  const bool organized = values.height > 1;
+  const bool normals = !values.normals.empty();
 
   // Unorganized clouds drop points without a reading; organized ones keep them as NaN.
   std::vector<std::size_t> keep;
   keep.reserve(n);
   for (std::size_t i = 0; i < n; ++i) {
-    if (organized || (std::isfinite(ReadField(raw, i, *x)) && std::isfinite(ReadField(raw, i, *y)) &&
-                      std::isfinite(ReadField(raw, i, *z)))) {
+    if (organized || (std::isfinite(values.xyz[3 * i]) && std::isfinite(values.xyz[3 * i + 1]) &&
+                      std::isfinite(values.xyz[3 * i + 2]))) {
       keep.push_back(i);
     }
   }
@@ -242,11 +355,11 @@ SurfaceCloud ReadCloudPcd(const std::filesystem::path& path) {
   if (normals) cloud.normals.resize(3, count);
   for (Eigen::Index k = 0; k < count; ++k) {
     const std::size_t i = keep[static_cast<std::size_t>(k)];
-    cloud.points.col(k) << ReadField(raw, i, *x), ReadField(raw, i, *y), ReadField(raw, i, *z);
-    if (normals) cloud.normals.col(k) << ReadField(raw, i, *nx), ReadField(raw, i, *ny), ReadField(raw, i, *nz);
+    cloud.points.col(k) << values.xyz[3 * i], values.xyz[3 * i + 1], values.xyz[3 * i + 2];
+    if (normals) cloud.normals.col(k) << values.normals[3 * i], values.normals[3 * i + 1], values.normals[3 * i + 2];
   }
-  cloud.width = organized ? static_cast<int>(raw.width) : static_cast<int>(count);
-  cloud.height = organized ? static_cast<int>(raw.height) : 1;
+  cloud.width = organized ? static_cast<int>(values.width) : static_cast<int>(count);
+  cloud.height = organized ? static_cast<int>(values.height) : 1;
   return cloud;
 }
 
