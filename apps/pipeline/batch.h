@@ -1,0 +1,62 @@
+#pragma once
+// Offline processing of a dataset folder (`glide process`): discovery of items, running
+// them in parallel with a progress display, skipping finished ones, and the summary files.
+
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+namespace glide {
+
+enum class BatchItemKind { kCapture, kContacts };
+
+struct BatchItem {
+  std::string name;             // unique within the batch: the subfolder name or the CSV's stem
+  BatchItemKind kind = BatchItemKind::kCapture;
+  std::filesystem::path input;  // the capture folder, or the contacts CSV
+};
+
+/// Every subfolder of `dataset` holding a depth.png is a capture item; every top-level
+/// *.csv whose header is the contacts header is a contacts item. Sorted by name.
+/// @throws InputError if `dataset` is not a folder or holds no item.
+std::vector<BatchItem> DiscoverBatchItems(const std::filesystem::path& dataset);
+
+/// The work of one item: writes its outputs into `item_out` (an existing, empty folder)
+/// and returns its metrics; throws (any exception) to fail the item with its message.
+using BatchWork = std::function<nlohmann::json(const BatchItem& item, const std::filesystem::path& item_out)>;
+
+struct BatchOptions {
+  int jobs = 0;            // parallel items; 0 = the number of cores
+  bool overwrite = false;  // redo items that finished in an earlier run
+  bool progress = true;    // progress on stderr: a bar on a terminal, plain lines otherwise
+  nlohmann::json options = nlohmann::json::object();  // recorded in summary.json's provenance
+};
+
+struct BatchItemResult {
+  std::string name;
+  std::string kind;         // "capture" | "contacts"
+  bool ok = false;
+  bool skipped = false;     // finished in an earlier run, not redone
+  std::string error;        // the reason, when !ok
+  double seconds = 0.0;
+  nlohmann::json metrics = nlohmann::json::object();
+};
+
+struct BatchResult {
+  std::vector<BatchItemResult> items;  // in the order of DiscoverBatchItems
+  int failed = 0;
+  int skipped = 0;
+};
+
+/// Runs `work` on every item of `dataset` into `out/<name>/`, `jobs` at a time. One item's
+/// failure never stops the others. A finished item leaves `out/<name>/item.json` (written
+/// last); such items are skipped unless options.overwrite. Writes `out/summary.csv` and
+/// `out/summary.json` (`items`: name, kind, ok, error, skipped, seconds, metrics).
+/// @throws InputError for a bad dataset or an output path that is not a folder.
+BatchResult RunBatch(const std::filesystem::path& dataset, const std::filesystem::path& out, const BatchWork& work,
+                     const BatchOptions& options = {});
+
+}  // namespace glide

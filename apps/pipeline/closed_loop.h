@@ -1,0 +1,46 @@
+#pragma once
+// The closed plan-control loop of the paper's experiment: every control tick the LMDS is
+// re-evaluated where the simulated tool really is, its velocity advances the reference
+// X_d, and the force controller presses along -n around X_d (control does not depend on
+// planning; this library joins them).
+//
+// What "where the tool really is" means here: the tool sits a few millimetres inside the
+// reference (the admittance offset that makes the press), so evaluating the LMDS at the
+// raw tool position would make its contact term pull X_d back out, against the force
+// loop. The planner is evaluated at the tool's position moved along the normal back to
+// the reference's level: x_eval = X_d + (I - n n^T)(x_tool - X_d). Tangentially that is
+// the real tool (friction, lag and delay show up in the path), normally it is the plan.
+
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "control/contact_simulation.h"
+#include "planning/lmds.h"
+#include "surface/distance_field.h"
+
+namespace glide {
+
+struct ClosedLoopOptions {
+  double desired_force = 10.0;      // F_d, compressive [N] (the paper's -10 N sensor reading)
+  double max_duration = 30.0;       // [s] the loop stops here even if the target is not reached
+  double arrival_tolerance = 1e-3;  // [m] |X_d - x*| at which the target counts as reached
+  double hold_time = 1.0;           // [s] kept pressing at the target after arrival
+};
+
+struct ClosedLoopResult {
+  std::vector<control::SimulationTick> ticks;  // one per control period
+  std::vector<Eigen::Vector3d> references;     // X_d per tick [m]
+  bool reached = false;                        // X_d came within arrival_tolerance of x*
+  bool retracted = false;                      // the controller retracted (a fault) at some tick
+  double final_error_m = 0.0;                  // |x_tool - x*| at the last tick, tangentially [m]
+  int stopped_at_tick = -1;                    // tick of the first retract, or -1
+};
+
+/// Runs the loop from `start` (the tool is put there at rest). Stops after the hold at the
+/// target, at max_duration, on a retract (which then plays out for retract_distance), or
+/// when the planner reports the field untrusted. @throws InputError on bad options.
+ClosedLoopResult RunClosedLoop(const Lmds<DistanceField>& lmds, control::ContactSimulation& simulation,
+                               const Eigen::Vector3d& start, const ClosedLoopOptions& options = {});
+
+}  // namespace glide

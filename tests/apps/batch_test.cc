@@ -1,0 +1,86 @@
+#include "apps/pipeline/batch.h"
+
+#include <fstream>
+#include <stdexcept>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "io/error.h"
+#include "tests/support/test_support.h"
+
+namespace glide {
+namespace {
+
+namespace fs = std::filesystem;
+
+void MakeDataset(const fs::path& root) {
+  for (const char* name : {"alpha", "beta", "broken"}) {
+    fs::create_directories(root / name);
+    std::ofstream(root / name / "depth.png") << "not really a png";
+  }
+  fs::create_directories(root / "no_depth");  // not an item
+  std::ofstream(root / "taught.csv") << "t,x,y,z,fx,fy,fz\n0,0,0,0,0,0,5\n";
+  std::ofstream(root / "notes.csv") << "a,b\n1,2\n";  // not a contacts file
+}
+
+TEST(Batch, DiscoversCapturesAndContactsFiles) {
+  test::TempDir dir;
+  MakeDataset(dir.path());
+  const auto items = DiscoverBatchItems(dir.path());
+  ASSERT_EQ(items.size(), 4u);
+  EXPECT_EQ(items[0].name, "alpha");
+  EXPECT_EQ(items[2].name, "broken");
+  EXPECT_EQ(items[3].name, "taught");
+  EXPECT_EQ(items[3].kind, BatchItemKind::kContacts);
+}
+
+TEST(Batch, EmptyOrMissingDatasetIsAnInputError) {
+  test::TempDir dir;
+  EXPECT_THROW(DiscoverBatchItems(dir.path()), InputError);
+  EXPECT_THROW(DiscoverBatchItems(dir / "missing"), InputError);
+}
+
+TEST(Batch, OneFailureDoesNotStopTheOthersAndFinishedItemsAreSkipped) {
+  test::TempDir dir;
+  MakeDataset(dir / "data");
+  const fs::path out = dir / "out";
+  int calls = 0;
+  BatchWork work = [&](const BatchItem& item, const fs::path& item_out) {
+    ++calls;
+    if (item.name == "broken") throw InputError("broken/depth.png: not a PNG file");
+    std::ofstream(item_out / "result.txt") << item.name;
+    return nlohmann::json{{"field", {{"support_vectors", 42}}}};
+  };
+  BatchOptions options;
+  options.jobs = 2;
+  options.progress = false;
+  const BatchResult first = RunBatch(dir / "data", out, work, options);
+  EXPECT_EQ(calls, 4);
+  EXPECT_EQ(first.failed, 1);
+  EXPECT_FALSE(first.items[2].ok);
+  EXPECT_NE(first.items[2].error.find("not a PNG"), std::string::npos);
+  EXPECT_TRUE(fs::exists(out / "alpha" / "item.json"));
+  EXPECT_FALSE(fs::exists(out / "broken" / "item.json"));
+
+  const auto summary = nlohmann::json::parse(test::ReadText(out / "summary.json"));
+  ASSERT_EQ(summary["items"].size(), 4u);
+  EXPECT_EQ(summary["items"][2]["ok"], false);
+  EXPECT_EQ(summary["items"][0]["metrics"]["field"]["support_vectors"], 42);
+  const std::string csv = test::ReadText(out / "summary.csv");
+  EXPECT_NE(csv.find("field.support_vectors"), std::string::npos) << csv;
+
+  calls = 0;
+  const BatchResult second = RunBatch(dir / "data", out, work, options);
+  EXPECT_EQ(calls, 1);  // only the failed item runs again
+  EXPECT_EQ(second.skipped, 3);
+  EXPECT_EQ(second.failed, 1);
+
+  calls = 0;
+  options.overwrite = true;
+  RunBatch(dir / "data", out, work, options);
+  EXPECT_EQ(calls, 4);
+}
+
+}  // namespace
+}  // namespace glide
