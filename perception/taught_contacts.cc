@@ -40,7 +40,7 @@ PerceptionResult PerceiveContacts(const std::vector<ContactSample>& contacts, co
                                  contacts.size(), options.contact_force_threshold));
   }
 
-  // Smooth the normals: mean direction over contacts within contact_smoothing_radius of the
+  // Smooth the normals: Gaussian-weighted mean direction over contacts within contact_smoothing_radius of the
   // tool centre (kd-tree radius search). A contact is reliable when its neighbourhood agrees
   // (every neighbour within contact_max_spread_deg of the mean) and has at least 3 members.
   const std::size_t n = centres.size();
@@ -52,13 +52,18 @@ PerceptionResult PerceiveContacts(const std::vector<ContactSample>& contacts, co
                                                                  static_cast<float>(p.z())));
     pcl::KdTreeFLANN<pcl::PointXYZ> tree;
     tree.setInputCloud(cloud);
+    const double sigma = 0.5 * options.contact_smoothing_radius;
+    const double two_sigma2 = 2.0 * sigma * sigma;  // radiusSearch returns squared distances
     const double cos_spread = std::cos(options.contact_max_spread_deg * M_PI / 180.0);
     pcl::Indices neighbours;
     std::vector<float> distances;
     for (std::size_t i = 0; i < n; ++i) {
       tree.radiusSearch((*cloud)[i], options.contact_smoothing_radius, neighbours, distances);
+      // Gaussian weights (sigma = radius / 2): far neighbours on a curved surface bias the mean.
       Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-      for (auto j : neighbours) sum += directions[static_cast<std::size_t>(j)];
+      for (std::size_t k = 0; k < neighbours.size(); ++k) {
+        sum += std::exp(-distances[k] / two_sigma2) * directions[static_cast<std::size_t>(neighbours[k])];
+      }
       if (sum.norm() < 1e-9) {
         reliable[i] = 0;  // opposing forces cancel: keep the raw direction, distrust it
         continue;
