@@ -4,6 +4,7 @@
 // grad Gamma(x) = sum_i a_i (-2 lambda) exp(-lambda |x - x_i|^2) (x - x_i)   (Eq. 11-12).
 // Positions in the base frame [m]; Gamma > 0 above the surface; n = grad Gamma / |grad Gamma| outward.
 
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
@@ -59,6 +60,10 @@ class DistanceField {
   [[nodiscard]] double b() const { return b_; }
   [[nodiscard]] const TrustedRegion& trusted_region() const { return region_; }
   [[nodiscard]] Eigen::Index size() const { return coefficients_.size(); }
+  /// lambda = 1 / (2 sigma^2) [1/m^2], the kernel's exponent scale.
+  [[nodiscard]] double lambda() const { return lambda_; }
+  /// sum_i |a_i| [m]: the scale of the fast path's error bound (|fast - reference| <= 1e-5 of it).
+  [[nodiscard]] double sum_abs_coefficients() const { return sum_abs_coefficients_; }
 
  private:
   Eigen::Matrix3Xd support_vectors_;
@@ -66,8 +71,14 @@ class DistanceField {
   double sigma_ = 1.0;
   double b_ = 0.0;
   TrustedRegion region_;
-  // Fast-path storage (structure of arrays, padded) is the implementation's choice.
-  std::vector<float> soa_;  // implementation-defined layout
+  double lambda_ = 0.5;
+  double sum_abs_coefficients_ = 0.0;
+  // Fast path: support vectors relative to origin_ (so float keeps sub-micrometre
+  // resolution), structure of arrays [x | y | z | a], each padded_ floats long; padding
+  // lanes have a = 0 and contribute nothing.
+  Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();
+  std::size_t padded_ = 0;
+  std::vector<float> soa_;
 };
 
 }  // namespace glide

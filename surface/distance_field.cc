@@ -1,0 +1,250 @@
+// DistanceField: Gamma(x) = sum_i a_i exp(-lambda |x - x_i|^2) + b and its gradient
+// (docs/method.md section 1, the paper's Eq. 11-12).
+//
+// The fast path is a structure-of-arrays float loop written with Highway and compiled
+// for every x86 target Highway knows (SSE4, AVX2, AVX-512, ...); HWY_DYNAMIC_DISPATCH
+// picks the best one the CPU has at run time, so the binary does not need -march=native.
+// Precision: coordinates are stored relative to the support vectors' centroid, and the
+// float lane accumulators are flushed into double every kBlock support vectors, which
+// keeps |fast - reference| well inside 1e-5 * sum|a_i| (tests/surface/field_eval_test.cc).
+
+#include <cmath>
+#include <cstddef>
+
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "surface/distance_field.cc"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+
+#include <hwy/contrib/math/math-inl.h>
+#include <hwy/highway.h>
+
+HWY_BEFORE_NAMESPACE();
+namespace glide {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+// Support vectors per float accumulation block before the lane sums go to double.
+constexpr std::size_t kBlock = 256;
+
+// out[0] = sum a_i K_i; out[1..3] = sum a_i K_i (q - s_i). soa = [x | y | z | a], each
+// `stride` floats; n (<= stride) is a multiple of 16 (the padding has a = 0).
+void KernelValueGrad(const float* HWY_RESTRICT soa, std::size_t stride, std::size_t n, const float* HWY_RESTRICT q,
+                     float neg_lambda, double* HWY_RESTRICT out) {
+  const hn::ScalableTag<float> d;
+  const std::size_t lanes = hn::Lanes(d);
+  const float* HWY_RESTRICT sx = soa;
+  const float* HWY_RESTRICT sy = soa + stride;
+  const float* HWY_RESTRICT sz = soa + 2 * stride;
+  const float* HWY_RESTRICT sa = soa + 3 * stride;
+  const auto qx = hn::Set(d, q[0]);
+  const auto qy = hn::Set(d, q[1]);
+  const auto qz = hn::Set(d, q[2]);
+  const auto nl = hn::Set(d, neg_lambda);
+  double total[4] = {0.0, 0.0, 0.0, 0.0};
+  std::size_t i = 0;
+  for (std::size_t block = 0; block < n; block += kBlock) {
+    const std::size_t end = block + kBlock < n ? block + kBlock : n;
+    auto s0 = hn::Zero(d);
+    auto s1 = hn::Zero(d);
+    auto s2 = hn::Zero(d);
+    auto s3 = hn::Zero(d);
+    for (i = block; i + lanes <= end; i += lanes) {
+      const auto dx = hn::Sub(qx, hn::LoadU(d, sx + i));
+      const auto dy = hn::Sub(qy, hn::LoadU(d, sy + i));
+      const auto dz = hn::Sub(qz, hn::LoadU(d, sz + i));
+      const auto r2 = hn::MulAdd(dx, dx, hn::MulAdd(dy, dy, hn::Mul(dz, dz)));
+      const auto k = hn::Mul(hn::LoadU(d, sa + i), hn::Exp(d, hn::Mul(nl, r2)));
+      s0 = hn::Add(s0, k);
+      s1 = hn::MulAdd(k, dx, s1);
+      s2 = hn::MulAdd(k, dy, s2);
+      s3 = hn::MulAdd(k, dz, s3);
+    }
+    total[0] += static_cast<double>(hn::GetLane(hn::SumOfLanes(d, s0)));
+    total[1] += static_cast<double>(hn::GetLane(hn::SumOfLanes(d, s1)));
+    total[2] += static_cast<double>(hn::GetLane(hn::SumOfLanes(d, s2)));
+    total[3] += static_cast<double>(hn::GetLane(hn::SumOfLanes(d, s3)));
+    // Scalar tail, only when the vector length does not divide the block (not on x86).
+    for (; i < end; ++i) {
+      const double dx = q[0] - sx[i], dy = q[1] - sy[i], dz = q[2] - sz[i];
+      const double k = sa[i] * std::exp(neg_lambda * (dx * dx + dy * dy + dz * dz));
+      total[0] += k;
+      total[1] += k * dx;
+      total[2] += k * dy;
+      total[3] += k * dz;
+    }
+  }
+  for (int c = 0; c < 4; ++c) out[c] = total[c];
+}
+
+// Value only: returns sum a_i K_i.
+double KernelValue(const float* HWY_RESTRICT soa, std::size_t stride, std::size_t n, const float* HWY_RESTRICT q,
+                   float neg_lambda) {
+  const hn::ScalableTag<float> d;
+  const std::size_t lanes = hn::Lanes(d);
+  const float* HWY_RESTRICT sx = soa;
+  const float* HWY_RESTRICT sy = soa + stride;
+  const float* HWY_RESTRICT sz = soa + 2 * stride;
+  const float* HWY_RESTRICT sa = soa + 3 * stride;
+  const auto qx = hn::Set(d, q[0]);
+  const auto qy = hn::Set(d, q[1]);
+  const auto qz = hn::Set(d, q[2]);
+  const auto nl = hn::Set(d, neg_lambda);
+  double total = 0.0;
+  std::size_t i = 0;
+  for (std::size_t block = 0; block < n; block += kBlock) {
+    const std::size_t end = block + kBlock < n ? block + kBlock : n;
+    auto s0 = hn::Zero(d);
+    for (i = block; i + lanes <= end; i += lanes) {
+      const auto dx = hn::Sub(qx, hn::LoadU(d, sx + i));
+      const auto dy = hn::Sub(qy, hn::LoadU(d, sy + i));
+      const auto dz = hn::Sub(qz, hn::LoadU(d, sz + i));
+      const auto r2 = hn::MulAdd(dx, dx, hn::MulAdd(dy, dy, hn::Mul(dz, dz)));
+      s0 = hn::MulAdd(hn::LoadU(d, sa + i), hn::Exp(d, hn::Mul(nl, r2)), s0);
+    }
+    total += static_cast<double>(hn::GetLane(hn::SumOfLanes(d, s0)));
+    for (; i < end; ++i) {
+      const double dx = q[0] - sx[i], dy = q[1] - sy[i], dz = q[2] - sz[i];
+      total += sa[i] * std::exp(neg_lambda * (dx * dx + dy * dy + dz * dz));
+    }
+  }
+  return total;
+}
+
+}  // namespace HWY_NAMESPACE
+}  // namespace glide
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+
+#include <cmath>
+#include <string>
+#include <utility>
+
+#include <fmt/format.h>
+
+#include "io/error.h"
+#include "surface/distance_field.h"
+
+namespace glide {
+
+HWY_EXPORT(KernelValueGrad);
+HWY_EXPORT(KernelValue);
+
+namespace {
+
+constexpr std::size_t kPadding = 16;  // floats: a multiple of every x86 vector length
+
+bool AllFinite(const Eigen::MatrixXd& m) { return m.allFinite(); }
+
+FieldStatus StatusFor(bool inside, double gradient_norm, double min_norm) {
+  if (!inside) return FieldStatus::kOutsideTrustedRegion;
+  if (!(gradient_norm >= min_norm)) return FieldStatus::kWeakGradient;
+  return FieldStatus::kOk;
+}
+
+}  // namespace
+
+DistanceField::DistanceField(Eigen::Matrix3Xd support_vectors, Eigen::VectorXd coefficients, double sigma, double b,
+                             TrustedRegion region)
+    : support_vectors_(std::move(support_vectors)),
+      coefficients_(std::move(coefficients)),
+      sigma_(sigma),
+      b_(b),
+      region_(std::move(region)) {
+  if (support_vectors_.cols() != coefficients_.size()) {
+    throw InputError(fmt::format("DistanceField: {} support vectors but {} coefficients; expected equal counts",
+                                 support_vectors_.cols(), coefficients_.size()));
+  }
+  if (!AllFinite(support_vectors_)) throw InputError("DistanceField: support vectors contain NaN or infinity");
+  if (!AllFinite(coefficients_)) throw InputError("DistanceField: coefficients contain NaN or infinity");
+  if (!(std::isfinite(sigma_) && sigma_ > 0.0)) {
+    throw InputError(fmt::format("DistanceField: sigma = {} m; expected a finite value > 0", sigma_));
+  }
+  if (!std::isfinite(b_)) throw InputError(fmt::format("DistanceField: b = {}; expected a finite number", b_));
+  if (!region_.R_base_box.allFinite() || !region_.center.allFinite() || !region_.half_extent.allFinite() ||
+      (region_.half_extent.array() < 0.0).any()) {
+    throw InputError("DistanceField: trusted region has non-finite numbers or a negative half extent");
+  }
+  if ((region_.R_base_box.transpose() * region_.R_base_box - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() >
+      1e-6) {
+    throw InputError("DistanceField: trusted region axes (R_base_box) are not orthonormal");
+  }
+  if (!(std::isfinite(region_.min_gradient_norm) && region_.min_gradient_norm >= 0.0)) {
+    throw InputError("DistanceField: trusted region min_gradient_norm must be finite and >= 0");
+  }
+  lambda_ = 1.0 / (2.0 * sigma_ * sigma_);
+  sum_abs_coefficients_ = coefficients_.cwiseAbs().sum();
+
+  const std::size_t n = static_cast<std::size_t>(coefficients_.size());
+  padded_ = (n + kPadding - 1) / kPadding * kPadding;
+  origin_ = n > 0 ? Eigen::Vector3d(support_vectors_.rowwise().mean()) : Eigen::Vector3d::Zero();
+  soa_.assign(4 * padded_, 0.0f);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d p = support_vectors_.col(static_cast<Eigen::Index>(i)) - origin_;
+    soa_[i] = static_cast<float>(p.x());
+    soa_[padded_ + i] = static_cast<float>(p.y());
+    soa_[2 * padded_ + i] = static_cast<float>(p.z());
+    soa_[3 * padded_ + i] = static_cast<float>(coefficients_[static_cast<Eigen::Index>(i)]);
+  }
+}
+
+bool DistanceField::InTrustedRegion(const Eigen::Vector3d& x) const noexcept {
+  const Eigen::Vector3d local = region_.R_base_box.transpose() * (x - region_.center);
+  // Written so that NaN is outside.
+  return local.x() >= -region_.half_extent.x() && local.x() <= region_.half_extent.x() &&
+         local.y() >= -region_.half_extent.y() && local.y() <= region_.half_extent.y() &&
+         local.z() >= -region_.half_extent.z() && local.z() <= region_.half_extent.z();
+}
+
+FieldSample DistanceField::Evaluate(const Eigen::Vector3d& x) const noexcept {
+  FieldSample s;
+  const Eigen::Vector3d rel = x - origin_;
+  const float q[3] = {static_cast<float>(rel.x()), static_cast<float>(rel.y()), static_cast<float>(rel.z())};
+  double sums[4] = {0.0, 0.0, 0.0, 0.0};
+  if (padded_ > 0) {
+    HWY_DYNAMIC_DISPATCH(KernelValueGrad)(soa_.data(), padded_, padded_, q, static_cast<float>(-lambda_), sums);
+  }
+  s.gamma = sums[0] + b_;
+  s.gradient = Eigen::Vector3d(sums[1], sums[2], sums[3]) * (-2.0 * lambda_);
+  const double norm = s.gradient.norm();
+  if (norm > 0.0 && std::isfinite(norm)) s.normal = s.gradient / norm;
+  s.status = StatusFor(InTrustedRegion(x), norm, region_.min_gradient_norm);
+  return s;
+}
+
+double DistanceField::Gamma(const Eigen::Vector3d& x) const noexcept {
+  if (padded_ == 0) return b_;
+  const Eigen::Vector3d rel = x - origin_;
+  const float q[3] = {static_cast<float>(rel.x()), static_cast<float>(rel.y()), static_cast<float>(rel.z())};
+  return HWY_DYNAMIC_DISPATCH(KernelValue)(soa_.data(), padded_, padded_, q, static_cast<float>(-lambda_)) + b_;
+}
+
+void DistanceField::EvaluateBatch(const Eigen::Matrix3Xd& x, std::vector<FieldSample>& out) const {
+  out.resize(static_cast<std::size_t>(x.cols()));
+  for (Eigen::Index j = 0; j < x.cols(); ++j) out[static_cast<std::size_t>(j)] = Evaluate(x.col(j));
+}
+
+FieldSample DistanceField::EvaluateReference(const Eigen::Vector3d& x) const noexcept {
+  FieldSample s;
+  double value = 0.0;
+  Eigen::Vector3d weighted = Eigen::Vector3d::Zero();
+  for (Eigen::Index i = 0; i < coefficients_.size(); ++i) {
+    const Eigen::Vector3d diff = x - support_vectors_.col(i);
+    // Same operation order as libsvm's k_function (sum of squared differences, then exp).
+    double r2 = 0.0;
+    for (int c = 0; c < 3; ++c) r2 += diff[c] * diff[c];
+    const double k = coefficients_[i] * std::exp(-lambda_ * r2);
+    value += k;
+    weighted += k * diff;
+  }
+  s.gamma = value + b_;
+  s.gradient = weighted * (-2.0 * lambda_);
+  const double norm = s.gradient.norm();
+  if (norm > 0.0 && std::isfinite(norm)) s.normal = s.gradient / norm;
+  s.status = StatusFor(InTrustedRegion(x), norm, region_.min_gradient_norm);
+  return s;
+}
+
+}  // namespace glide
+
+#endif  // HWY_ONCE

@@ -1,0 +1,124 @@
+#pragma once
+// Fitting the distance field: epsilon-SVR with a Gaussian kernel through libsvm
+// (docs/method.md section 1), presets `paper` and `auto`.
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include "io/geometry.h"
+#include "surface/distance_field.h"
+#include "surface/training_set.h"
+
+struct svm_model;  // libsvm
+
+namespace glide {
+
+enum class FieldPreset {
+  kAuto,   // sigma, C, epsilon, offsets chosen from the data by held-out validation
+  kPaper,  // the paper's C = 100, epsilon = 0.01 m, sigma = 0.2 m; offsets +/-2 and +/-5 cm (ours)
+};
+
+/// Parses "auto" / "paper". @throws InputError otherwise.
+FieldPreset ParseFieldPreset(const std::string& text);
+const char* ToString(FieldPreset preset);
+
+struct SvrParameters {
+  double sigma = 0.2;     // [m] Gaussian kernel width; lambda = 1 / (2 sigma^2)
+  double C = 100.0;       // [-] penalty
+  double epsilon = 0.01;  // [m] half-width of the insensitive tube
+};
+
+/// Every option of `glide fit`. Unset optionals take the preset's value.
+struct FitOptions {
+  FieldPreset preset = FieldPreset::kAuto;
+  std::optional<double> sigma;             // [m]
+  std::optional<double> C;                 // [-]
+  std::optional<double> epsilon;           // [m]
+  std::vector<double> offsets;             // [m] empty: the preset's
+  std::optional<std::vector<double>> shell_heights;  // [m] unset: {0.03, 0.06, 0.10}
+  double time_budget_s = 10.0;             // [s] auto: wall time for search + final fit (best effort)
+  int max_points = 1500;                   // surface points trained on at most (voxel subsample)
+  std::uint64_t seed = 1;
+  double min_gradient_norm = 0.05;         // [m/m] below: kWeakGradient
+  double solver_tolerance = 1e-3;          // libsvm's stopping tolerance (its -e)
+};
+
+/// Errors of a field on held-out surface points p (normal n): probes p + t n, t in
+/// {-1, -0.5, 0, 0.5, 1} cm, compared with t; normals compared at p.
+struct ValidationError {
+  double rms_m = 0.0;
+  double max_abs_m = 0.0;
+  double normal_p95_deg = 0.0;
+  double trusted_fraction = 0.0;  // of the probes, status kOk
+  Eigen::Index probes = 0;
+};
+
+struct FitCandidate {
+  SvrParameters params;
+  std::vector<double> offsets;
+  Eigen::Index surface_points = 0;
+  Eigen::Index training_samples = 0;
+  Eigen::Index support_vectors = 0;
+  double fit_time_s = 0.0;
+  ValidationError validation;
+};
+
+struct FitStatistics {
+  double fit_time_s = 0.0;     // final libsvm fit
+  double total_time_s = 0.0;   // including the auto search
+  Eigen::Index input_points = 0;
+  Eigen::Index surface_points = 0;
+  Eigen::Index shell_points = 0;
+  Eigen::Index training_samples = 0;
+  Eigen::Index support_vectors = 0;
+  CloudScale scale;            // noise, spacing, extent of the input
+  ValidationError validation;  // of the final field
+  std::vector<FitCandidate> candidates;  // auto: every candidate tried, in order
+};
+
+struct FieldFit {
+  DistanceField field;
+  SvrParameters params;
+  std::vector<double> offsets;        // [m]
+  std::vector<double> shell_heights;  // [m]
+  FitStatistics stats;
+  nlohmann::json options;  // the resolved options, for the model file
+};
+
+/// Fits a distance field to surface points with outward normals. `what` names the input
+/// in error messages. @throws InputError (too few points, identical points, NaN, bad options).
+FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, const std::string& what = "cloud");
+
+/// One libsvm epsilon-SVR fit on a training set. @throws InputError on bad parameters.
+DistanceField TrainField(const TrainingSet& set, const SvrParameters& params, double solver_tolerance = 1e-3);
+
+/// Validation errors of `field` on the held-out points of `set`.
+ValidationError Validate(const DistanceField& field, const TrainingSet& set);
+
+namespace internal {
+/// The field of a trained libsvm epsilon-SVR RBF model (Gamma = sum sv_coef K + b, b = -rho).
+/// `sigma` must be the one the model was trained with (gamma = 1 / (2 sigma^2)).
+DistanceField FieldFromLibsvmModel(const struct svm_model& model, double sigma, const TrustedRegion& region);
+
+/// libsvm's svm_predict over the columns of x, on a model built from the field's own
+/// support vectors, coefficients and b (for tests and benchmarks).
+class LibsvmModel {
+ public:
+  explicit LibsvmModel(const DistanceField& field);
+  ~LibsvmModel();
+  LibsvmModel(const LibsvmModel&) = delete;
+  LibsvmModel& operator=(const LibsvmModel&) = delete;
+  [[nodiscard]] double Predict(const Eigen::Vector3d& x) const;
+
+ private:
+  struct Impl;
+  Impl* impl_;
+};
+}  // namespace internal
+
+}  // namespace glide
