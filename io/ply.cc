@@ -275,6 +275,8 @@ PlyContent ReadPly(const std::filesystem::path& path, bool want_faces) {
   PlyContent content;
   bool have_vertices = false;
   for (const auto& element : ply.elements) {
+    // Rows without properties hold no bytes: nothing to read (and a huge count must not spin).
+    if (element.properties.empty() && element.name != "vertex") continue;
     const bool is_vertex = element.name == "vertex";
     const bool is_face = element.name == "face";
     int ix = -1, iy = -1, iz = -1, inx = -1, iny = -1, inz = -1, iface = -1;

@@ -101,7 +101,12 @@ TEST(MeshPly, HugeHeaderIsRejectedBeforeAllocating) {
                               "end_header\n" + std::string(512, '\0'));
     test::ExpectInputError([&] { ReadMeshPly(path); }, path, "1000000000 vertex");
   }
-  // A face whose list claims 255 entries in a file that holds fewer bytes.
+  // An element without properties claims no bytes: its count must not make the reader spin.
+  test::WriteText(path, "ply\nformat ascii 1.0\nelement nothing 1000000000000000000\nelement vertex 3\n"
+                        "property float x\nproperty float y\nproperty float z\nelement face 1\n"
+                        "property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  EXPECT_EQ(ReadMeshPly(path).triangles.cols(), 1);
+  // A face whose list claims 2^31 entries in a file that holds fewer bytes.
   test::WriteText(path, "ply\nformat binary_little_endian 1.0\nelement vertex 0\nproperty float x\n"
                         "property float y\nproperty float z\nelement face 1\nproperty list uint int vertex_indices\n"
                         "end_header\n" + std::string("\xff\xff\xff\x7f", 4) + std::string(16, '\0'));
