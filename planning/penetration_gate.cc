@@ -113,10 +113,21 @@ class Walker {
       const Eigen::Vector3d step = y - x;
       const double length = step.norm();
       const int index = static_cast<int>(i);
-      // Segment: it can only meet the mesh if it starts within its own length of it.
-      if (length > 0.0 && here.lower_bound <= length) {
+      // Next sample: the previous distance minus the step bounds its distance below
+      // (skip the query while that stays beyond the band), plus the step bounds it above.
+      Probe next;
+      const double lower = here.lower_bound - length;
+      if (lower > band_) {
+        next.lower_bound = lower;
+      } else {
+        next = Query(y, here.known ? here.lower_bound + length : std::numeric_limits<double>::infinity());
+      }
+      // Segment: the balls of radius d(x) and d(y) around its ends hold no surface and
+      // cover it when d(x) + d(y) > |y - x|; otherwise cast rays along it.
+      if (length > 0.0 && here.lower_bound + next.lower_bound <= length) {
         inside = WalkSegment(x, step / length, length, inside, index);
       }
+      if (next.known) inside = next.signed_distance < 0.0;
       // Long segments near the mesh: interior points every `tolerance`, so a chord that
       // dips below a curved surface (or a tool ball that clips a corner) is seen.
       if (length > options_.tolerance && here.lower_bound <= length + band_) {
@@ -126,15 +137,6 @@ class Walker {
           const Probe p = Query(z, std::numeric_limits<double>::infinity());
           if (p.known) Depth(p.signed_distance - r_tool, index, z);
         }
-      }
-      // Next sample: the previous closest distance plus the step bounds its distance above.
-      Probe next;
-      const double lower = here.lower_bound - length;
-      if (lower > band_) {
-        next.lower_bound = lower;  // still beyond the band: no query needed
-      } else {
-        next = Query(y, here.known ? here.lower_bound + length : std::numeric_limits<double>::infinity());
-        if (next.known) inside = next.signed_distance < 0.0;
       }
       x = y;
       here = next;
