@@ -1,0 +1,72 @@
+// glide run CAPTURE --out DIR: the end-to-end run (apps/pipeline/run.h).
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include "apps/cli/cli_common.h"
+#include "apps/pipeline/run.h"
+
+namespace glide::cli {
+
+void RegisterRun(CLI::App& app) {
+  struct Args {
+    std::string capture;
+    std::string out;
+    std::string from = "0.356,-0.100,0.37";
+    std::string to = "0.356,0.040,0.315";
+    std::string preset = "auto";
+    std::string controller = "iaac";
+    RunOptions options;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* sub = app.add_subcommand("run", "End-to-end run from a depth capture: perceive, fit, validate, plan, gate, "
+                                            "closed-loop control simulation, report");
+  AddCommonOptions(sub);
+  sub->add_option("capture", args->capture, "Capture folder (depth.png, camera.json, extrinsics.json, ...)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  sub->add_option("--out", args->out, "Output folder (must be empty or new unless --overwrite)")->required();
+  sub->add_flag("--overwrite", args->options.overwrite, "Replace the files of an earlier run in --out");
+  sub->add_option("--from", args->from, "Start x0 in the base frame [m] (default: the paper's)")
+      ->check(Vector3Validator())
+      ->capture_default_str();
+  sub->add_option("--to", args->to, "Target x* on the surface, base frame [m] (default: the paper's)")
+      ->check(Vector3Validator())
+      ->capture_default_str();
+  sub->add_option("--preset", args->preset, "Field preset: auto | paper")->capture_default_str();
+  sub->add_option("--time-budget", args->options.fit.time_budget_s, "Fit time budget [s]")->capture_default_str();
+  sub->add_option("--fit-seed", args->options.fit.seed, "Seed of the fit's subsampling and split")->capture_default_str();
+  sub->add_option("--tool-radius", args->options.lmds.tool_radius, "Tool radius [m] (0: point contact)")
+      ->capture_default_str();
+  sub->add_option("--controller", args->controller, "iaac | admittance | pos-adaptive | vel-adaptive")
+      ->capture_default_str();
+  sub->add_option("--period", args->options.controller.period, "Control period T [s]")->capture_default_str();
+  sub->add_option("--desired-force", args->options.loop.desired_force, "Desired contact force [N], compressive")
+      ->capture_default_str();
+  sub->add_option("--ke", args->options.simulation.environment.stiffness, "Simulated environment stiffness [N/m]")
+      ->capture_default_str();
+  sub->add_option("--noise", args->options.simulation.sensor.noise_std, "Simulated force-sensor noise [N]")
+      ->capture_default_str();
+  sub->add_option("--sensor-seed", args->options.simulation.sensor.seed, "Seed of the sensor noise")
+      ->capture_default_str();
+  sub->callback([args] {
+    RunOptions options = args->options;
+    options.from = ParseVector3(args->from, "--from");
+    options.to = ParseVector3(args->to, "--to");
+    options.fit.preset = ParseFieldPreset(args->preset);
+    options.controller.kind = control::ParseControllerKind(args->controller);
+    options.controller.plant = control::PlantOf(options.simulation);
+    const RunResult result = RunEndToEnd(args->capture, args->out, options);
+    std::printf("glide run: %s; output in %s\n", result.ok ? "ok" : ("failed at " + result.failed_stage).c_str(),
+                args->out.c_str());
+    if (!result.ok) {
+      std::fprintf(stderr, "glide: error: %s stage: %s\n", result.failed_stage.c_str(), result.error.c_str());
+      throw ExitCode{result.exit_code};
+    }
+  });
+}
+
+}  // namespace glide::cli

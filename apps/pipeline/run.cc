@@ -1,0 +1,244 @@
+#include "apps/pipeline/run.h"
+
+#include <chrono>
+#include <cmath>
+#include <functional>
+#include <memory>
+#include <optional>
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include "control/contact_surface.h"
+#include "control/force_metrics.h"
+#include "io/atomic_file.h"
+#include "io/capture.h"
+#include "io/error.h"
+#include "io/formats.h"
+#include "io/version.h"
+#include "surface/field_model.h"
+#include "surface/mesh_scene.h"
+
+namespace glide {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+json Vec(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); }
+
+void WriteJson(const fs::path& path, const json& document) {
+  WriteFileAtomically(path, [&](std::ostream& s) { s << document.dump(2) << "\n"; });
+}
+
+// The `vs_reference` / `vs_truth` object of glide report's metrics.json.
+json CompareJson(const FieldMetrics& m) {
+  return {{"gamma_at_vertices_p95_m", m.gamma_at_vertices.p95_abs},
+          {"band_rms_m", m.band.rms},
+          {"band_mean_m", m.band.mean},
+          {"band_p95_m", m.band.p95_abs},
+          {"band_max_m", m.band.max_abs},
+          {"normal_p95_deg", m.normal_deg.p95_abs},
+          {"hausdorff_m", m.hausdorff_m},
+          {"mean_distance_m", m.mean_distance_m},
+          {"coverage_1mm", m.coverage}};
+}
+
+json OptionsJson(const RunOptions& o) {
+  return {{"from", Vec(o.from)},
+          {"to", Vec(o.to)},
+          {"overwrite", o.overwrite},
+          {"perception", {{"voxel_size_m", o.perception.voxel_size}, {"plane_distance_m", o.perception.plane_distance}}},
+          {"fit", {{"preset", ToString(o.fit.preset)}, {"time_budget_s", o.fit.time_budget_s}, {"max_points", o.fit.max_points}, {"seed", o.fit.seed}}},
+          {"lmds", {{"kappa", o.lmds.kappa}, {"v", o.lmds.v}, {"taper_radius_m", o.lmds.taper_radius}, {"tool_radius_m", o.lmds.tool_radius}}},
+          {"integration", {{"time_step_s", o.integration.time_step}, {"max_steps", o.integration.max_steps}}},
+          {"gate", {{"tolerance_m", o.gate.tolerance}}},
+          {"controller", {{"kind", std::string(control::ControllerName(o.controller.kind))}, {"period_s", o.controller.period}}},
+          {"simulation", {{"stiffness_N_per_m", o.simulation.environment.stiffness},
+                          {"noise_N", o.simulation.sensor.noise_std},
+                          {"seed", o.simulation.sensor.seed}}},
+          {"loop", {{"desired_force_N", o.loop.desired_force}, {"max_duration_s", o.loop.max_duration}}}};
+}
+
+int ExitCodeOf(const std::exception_ptr& error) {
+  try {
+    std::rethrow_exception(error);
+  } catch (const SafetyError&) {
+    return 3;
+  } catch (const InputError&) {
+    return 2;
+  } catch (const std::invalid_argument&) {
+    return 2;
+  } catch (...) {
+    return 1;
+  }
+}
+
+}  // namespace
+
+const std::vector<std::string>& RunOutputFiles() {
+  static const std::vector<std::string> files = {"cloud.ply",      "field.model",     "reconstruction.ply", "metrics.json",
+                                                 "trajectory.csv", "trajectory.json", "force.csv",          "force.json",
+                                                 "report.html",    "run.json"};
+  return files;
+}
+
+RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const RunOptions& options) {
+  std::error_code error;
+  if (fs::exists(out, error)) {
+    if (!fs::is_directory(out, error)) {
+      throw InputError(fmt::format("{}: exists and is not a folder (expected an output folder)", out.string()));
+    }
+    if (!fs::is_empty(out, error) && !options.overwrite) {
+      throw InputError(fmt::format("{}: output folder is not empty (pass --overwrite to replace a run's files)", out.string()));
+    }
+  }
+  fs::create_directories(out, error);
+  if (error) throw InputError(fmt::format("{}: cannot create the output folder: {}", out.string(), error.message()));
+  for (const auto& name : RunOutputFiles()) fs::remove(out / name, error);
+
+  RunResult result;
+  json& run = result.run;
+  run["ok"] = false;
+  run["failed_stage"] = nullptr;
+  run["capture"] = fs::absolute(capture_dir).string();
+  run["timings_s"] = json::object();
+  json seeds = {{"fit", options.fit.seed}, {"sensor", options.simulation.sensor.seed}};
+
+  // Values handed from stage to stage.
+  Capture capture;
+  PerceptionResult perceived;
+  std::optional<FieldFit> fit;
+  std::optional<Reconstruction> reconstruction;
+  std::unique_ptr<MeshScene> reference_scene;
+  std::unique_ptr<MeshScene> truth_scene;
+  std::unique_ptr<Lmds<DistanceField>> lmds;
+  PlannedTrajectory plan;
+  GateReport gate;
+
+  const std::vector<std::pair<std::string, std::function<void()>>> stages = {
+      {"perceive",
+       [&] {
+         capture = ReadCapture(capture_dir);
+         perceived = PerceiveCapture(capture, options.perception);
+         WriteCloud(out / "cloud.ply", perceived.cloud);
+         json counts = json::object();
+         for (const auto& s : perceived.stages) counts[s.stage] = s.kept;
+         run["perception"] = {{"points", perceived.cloud.size()}, {"stages", counts}};
+       }},
+      {"fit",
+       [&] {
+         fit = FitDistanceField(perceived.cloud, options.fit, (capture_dir / "depth.png").string());
+         WriteFieldModel(out / "field.model", *fit);
+         run["field"] = {{"support_vectors", fit->stats.support_vectors},
+                         {"fit_s", fit->stats.fit_time_s},
+                         {"total_s", fit->stats.total_time_s},
+                         {"validation_rms_m", fit->stats.validation.rms_m},
+                         {"sigma_m", fit->params.sigma},
+                         {"C", fit->params.C},
+                         {"epsilon_m", fit->params.epsilon}};
+       }},
+      {"reconstruct",
+       [&] {
+         reconstruction = ReconstructSurface(perceived.cloud, options.reconstruction);
+         WriteMeshPly(out / "reconstruction.ply", reconstruction->mesh);
+         reference_scene = std::make_unique<MeshScene>(reconstruction->mesh);
+         run["reference"] = {{"kind", "reconstruction"}, {"triangles", reconstruction->mesh.triangles.cols()}};
+       }},
+      {"validate",
+       [&] {
+         const Eigen::AlignedBox3d box = MetricsBox(perceived.cloud, fit->field, 0.01);
+         const FieldMetrics vs_reference = ComputeFieldMetrics(fit->field, *reference_scene, box, options.metrics);
+         run["vs_reference"] = CompareJson(vs_reference);
+         if (capture.truth) {
+           truth_scene = std::make_unique<MeshScene>(*capture.truth);
+           const FieldMetrics vs_truth = ComputeFieldMetrics(fit->field, *truth_scene, box, options.metrics);
+           run["vs_truth"] = CompareJson(vs_truth);
+         }
+         json metrics = {{"field", run["field"]}, {"reference", run["reference"]}, {"vs_reference", run["vs_reference"]}};
+         if (run.contains("vs_truth")) metrics["vs_truth"] = run["vs_truth"];
+         metrics["provenance"] = Provenance(OptionsJson(options), seeds);
+         WriteJson(out / "metrics.json", metrics);
+       }},
+      {"plan",
+       [&] {
+         lmds = std::make_unique<Lmds<DistanceField>>(fit->field, options.to, options.lmds);
+         plan = IntegrateTrajectory(*lmds, options.from, options.integration);
+         WriteTrajectoryCsv(out / "trajectory.csv", plan.samples);
+         run["plan"] = {{"reached", plan.reached},
+                        {"stop", StopReasonName(plan.stop)},
+                        {"final_error_m", plan.final_error_m},
+                        {"steps", plan.steps},
+                        {"duration_s", plan.duration_s},
+                        {"path_length_m", plan.path_length_m},
+                        {"target", Vec(plan.target)}};
+         if (!plan.reached) {
+           throw Error(fmt::format("the plan stopped ({}) {:.4f} m from the target", StopReasonName(plan.stop),
+                                   plan.final_error_m));
+         }
+       }},
+      {"gate",
+       [&] {
+         GateOptions gate_options = options.gate;
+         gate_options.tool_radius = options.lmds.tool_radius;
+         gate = CheckPenetration(*reference_scene, plan.samples, gate_options);
+         run["plan"]["min_clearance_m"] = gate.min_clearance_m;
+         run["plan"]["penetration_free"] = gate.penetration_free;
+         json plan_json = run["plan"];
+         plan_json["provenance"] = Provenance(OptionsJson(options), seeds);
+         WriteJson(out / "trajectory.json", plan_json);
+         RequirePenetrationFree(gate, "planned trajectory");
+       }},
+      {"control",
+       [&] {
+         // The contact is simulated on the workpiece's own geometry when the capture has it.
+         const MeshScene& surface_scene = truth_scene ? *truth_scene : *reference_scene;
+         control::MeshContactSurface surface(surface_scene);
+         control::SimulationOptions simulation = options.simulation;
+         simulation.environment.tool_radius = options.lmds.tool_radius;
+         control::ContactSimulation sim(surface, options.controller, simulation);
+         const ClosedLoopResult loop = RunClosedLoop(*lmds, sim, options.from, options.loop);
+         control::WriteForceLogCsv(out / "force.csv", loop.ticks);
+         const control::ForceMetrics metrics = control::ComputeForceMetrics(loop.ticks);
+         json control_json = control::MetricsJson(metrics);
+         control_json["controller"] = std::string(control::ControllerName(options.controller.kind));
+         control_json["period_s"] = options.controller.period;
+         control_json["surface"] = truth_scene ? "truth" : "reconstruction";
+         control_json["reached"] = loop.reached;
+         control_json["retracted"] = loop.retracted;
+         control_json["final_error_m"] = loop.final_error_m;
+         control_json["ticks"] = loop.ticks.size();
+         run["control"] = control_json;
+         json file = control_json;
+         file["provenance"] = Provenance(OptionsJson(options), seeds);
+         WriteJson(out / "force.json", file);
+         if (loop.retracted) throw SafetyError("the force controller retracted during the closed loop (see force.csv)");
+         if (!loop.reached) throw Error("the closed loop did not reach the target in time");
+       }},
+  };
+
+  for (const auto& [name, stage] : stages) {
+    const auto start = std::chrono::steady_clock::now();
+    try {
+      spdlog::info("run: {}", name);
+      stage();
+    } catch (const std::exception& e) {
+      result.failed_stage = name;
+      result.error = e.what();
+      result.exit_code = ExitCodeOf(std::current_exception());
+    }
+    run["timings_s"][name] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (!result.failed_stage.empty()) break;
+  }
+  result.ok = result.failed_stage.empty();
+  run["ok"] = result.ok;
+  if (!result.ok) {
+    run["failed_stage"] = result.failed_stage;
+    run["error"] = result.error;
+  }
+  run["provenance"] = Provenance(OptionsJson(options), seeds);
+  WriteJson(out / "run.json", run);
+  return result;
+}
+
+}  // namespace glide

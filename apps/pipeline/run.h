@@ -1,0 +1,63 @@
+#pragma once
+// The end-to-end run from a depth capture (`glide run`, docs/cli.md): perception, fit,
+// reconstruction and validation, plan, non-penetration gate, closed-loop control
+// simulation, report. Each stage's output lands in the run folder as it is produced; a
+// failing stage stops the run and run.json names it.
+
+#include <filesystem>
+#include <string>
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include "apps/pipeline/closed_loop.h"
+#include "control/contact_simulation.h"
+#include "control/controller.h"
+#include "perception/perception.h"
+#include "planning/lmds.h"
+#include "planning/penetration_gate.h"
+#include "planning/trajectory.h"
+#include "surface/field_metrics.h"
+#include "surface/reconstruction.h"
+#include "surface/svr_fit.h"
+
+namespace glide {
+
+/// The paper's experiment (docs/method.md section 4), base frame [m].
+inline const Eigen::Vector3d kPaperStart{0.356, -0.100, 0.37};
+inline const Eigen::Vector3d kPaperTarget{0.356, 0.040, 0.315};
+
+struct RunOptions {
+  Eigen::Vector3d from = kPaperStart;  // x0 [m]
+  Eigen::Vector3d to = kPaperTarget;   // x* [m]
+  bool overwrite = false;              // allow a non-empty output folder
+  PerceptionOptions perception;
+  FitOptions fit;
+  ReconstructionOptions reconstruction;
+  FieldMetricsOptions metrics;
+  LmdsOptions lmds;
+  IntegrationOptions integration;
+  GateOptions gate;
+  control::ControllerOptions controller;
+  control::SimulationOptions simulation;
+  ClosedLoopOptions loop;
+};
+
+struct RunResult {
+  bool ok = false;
+  std::string failed_stage;  // empty when ok
+  std::string error;         // the failing stage's reason
+  int exit_code = 0;         // 0 ok, 1 runtime failure, 2 bad input, 3 a safety gate refused
+  nlohmann::json run;        // what run.json holds
+};
+
+/// The files a run writes into its folder (and removes first when overwriting).
+const std::vector<std::string>& RunOutputFiles();
+
+/// Runs every stage on the capture folder `capture` into `out`. Never throws for a stage
+/// failure (it is reported in the result and run.json); throws InputError before starting
+/// if `out` is a non-empty folder and !options.overwrite, or not a folder.
+RunResult RunEndToEnd(const std::filesystem::path& capture, const std::filesystem::path& out,
+                      const RunOptions& options = {});
+
+}  // namespace glide
