@@ -323,7 +323,8 @@ ControlStatus ForceController::Step(double now, const ForceReading& reading, con
     command_.acceleration(i) = step.acceleration;
     command_.offset(i) = axis.offset;
     command_.velocity(i) = axis.velocity;
-    velocity_limited = velocity_limited || step.velocity_clipped;
+    // Clipping to the approach speed in free space is the approach, not a limit event.
+    velocity_limited = velocity_limited || (step.velocity_clipped && (!p.enabled || std::abs(force) >= p.contact_threshold));
   }
 
   ControlStatus status = ControlStatus::kFreeSpace;
