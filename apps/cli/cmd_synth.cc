@@ -1,0 +1,73 @@
+// `glide synth SCENE|--mesh FILE --out DIR`: a synthetic Kinect V2 capture with ground truth.
+
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include "apps/cli/cli_common.h"
+#include "apps/synth/synth.h"
+#include "io/error.h"
+
+namespace glide::cli {
+
+void RegisterSynth(CLI::App& app) {
+  struct Args {
+    synth::SynthOptions options;
+    std::string scene;
+    std::string mesh;
+    std::string out;
+    bool overwrite = false;
+    bool no_noise = false;
+    bool no_distortion = false;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* sub = app.add_subcommand("synth", "Render a synthetic Kinect V2 capture (depth, camera, truth, contacts)");
+  AddCommonOptions(sub);
+  sub->add_option("scene", args->scene, "Built-in scene: mirror, plane or wave (or give --mesh FILE)");
+  sub->add_option("--mesh", args->mesh, "PLY triangle mesh to place on the table instead of a built-in scene")
+      ->check(CLI::ExistingFile);
+  sub->add_option("--out", args->out, "Output folder (must be empty unless --overwrite)")->required();
+  sub->add_flag("--overwrite", args->overwrite, "Replace the capture in a non-empty output folder");
+  sub->add_option("--seed", args->options.seed, "Random seed (noise, dropouts, contacts)")->capture_default_str();
+  sub->add_flag("--no-noise", args->no_noise, "Ideal depth: no noise, dropouts or flying pixels (still 1 mm steps)");
+  sub->add_option("--noise-sigma", args->options.noise.sigma_ref_m, "Range noise std at 0.8 m, normal incidence [m]")
+      ->capture_default_str();
+  sub->add_option("--noise-max", args->options.noise.sigma_max_m, "Largest range noise std [m]")->capture_default_str();
+  sub->add_option("--dropout", args->options.noise.dropout_rate, "Fraction of pixels lost at random")->capture_default_str();
+  sub->add_option("--flying", args->options.noise.flying_pixel_rate, "Chance an edge pixel becomes a flying pixel")
+      ->capture_default_str();
+  sub->add_option("--max-incidence", args->options.noise.max_incidence_deg, "Grazing limit [deg]")->capture_default_str();
+  sub->add_flag("--no-distortion", args->no_distortion, "Write no lens distortion (pinhole rays)");
+  sub->add_option("--tool-radius", args->options.contacts.tool_radius_m, "Ball tool radius of the taught contacts [m]")
+      ->capture_default_str();
+  sub->add_option("--camera-distance", args->options.camera.distance_m, "Camera distance from the workpiece [m]")
+      ->capture_default_str();
+  sub->add_option("--camera-elevation", args->options.camera.elevation_deg, "Camera elevation above the table [deg]")
+      ->capture_default_str();
+  sub->callback([args] {
+    synth::SynthOptions options = args->options;
+    if (!args->mesh.empty() && !args->scene.empty()) {
+      throw InputError(fmt::format("synth: give a scene name ('{}') or --mesh FILE, not both", args->scene));
+    }
+    if (!args->mesh.empty()) {
+      options.scene = "mesh";
+      options.mesh_path = args->mesh;
+    } else if (!args->scene.empty()) {
+      options.scene = args->scene;
+    } else {
+      throw InputError("synth: no scene (expected mirror, plane, wave, or --mesh FILE)");
+    }
+    options.noise.enabled = !args->no_noise;
+    options.distortion = !args->no_distortion;
+    const synth::SynthCapture capture = synth::Synthesize(options);
+    synth::WriteCapture(args->out, capture, args->overwrite);
+    spdlog::info("synth: scene {}, {} contact rows, seed {}", capture.scene.name, capture.contacts.size(), options.seed);
+    std::printf("%s\n", args->out.c_str());
+  });
+}
+
+}  // namespace glide::cli

@@ -1,0 +1,145 @@
+#pragma once
+// Synthetic Kinect V2 captures (`glide synth`): a workpiece mesh on a table, rendered by
+// casting one ray per pixel through MeshScene, with a time-of-flight noise model, plus
+// taught contacts of a ball tool hand-guided in raster strokes over the workpiece's face.
+// Everything is in the robot base frame [m]; the table is the plane z = table_z.
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+
+#include "io/capture.h"
+#include "io/geometry.h"
+
+namespace glide::synth {
+
+/// The paper's start and target (METHOD.md section 4), base frame [m].
+inline const Eigen::Vector3d kPaperStart{0.356, -0.100, 0.37};
+inline const Eigen::Vector3d kPaperTarget{0.356, 0.040, 0.315};
+
+/// Time-of-flight depth noise. Range noise std:
+///   sigma = min(sigma_max, sigma_ref * (z / reference_depth)^2 * (1 + incidence_gain * tan^2(theta)))
+/// with z the depth and theta the angle between the ray and the surface normal.
+struct NoiseOptions {
+  bool enabled = true;              // false: ideal depth, only 1 mm quantisation
+  double sigma_ref_m = 0.0012;      // [m] at reference depth, normal incidence
+  double reference_depth_m = 0.8;   // [m]
+  double incidence_gain = 0.25;     // [-]
+  double sigma_max_m = 0.003;       // [m]
+  double dropout_rate = 0.004;      // [-] pixels lost at random
+  double max_incidence_deg = 78.0;  // [deg] beyond: no reading (grazing)
+  double flying_pixel_rate = 0.6;   // [-] chance an edge pixel mixes fore- and background
+  double edge_jump_m = 0.015;       // [m] depth step between neighbours that makes an edge
+  double min_depth_m = 0.5;         // [m] Kinect V2 working range
+  double max_depth_m = 4.5;         // [m]
+};
+
+/// Camera above the table looking down obliquely at the workpiece.
+struct CameraPlacement {
+  double distance_m = 0.75;     // [m] from the workpiece's centre (raised for large meshes)
+  double elevation_deg = 58.0;  // [deg] above the table plane
+  double azimuth_deg = 20.0;    // [deg] about +z, from +x
+};
+
+/// Hand-guided raster strokes of a ball tool over the face (surface normal within
+/// max_slope_deg of +z).
+struct ContactOptions {
+  double tool_radius_m = 0.005;      // [m]
+  double stroke_spacing_m = 0.012;   // [m] between strokes
+  double sample_spacing_m = 0.002;   // [m] along a stroke
+  double speed_m_s = 0.05;           // [m/s] along a stroke
+  double force_min_N = 5.0;          // [N]
+  double force_max_N = 15.0;         // [N]
+  double force_noise_N = 0.5;        // [N] std of the magnitude noise
+  double direction_noise_deg = 3.0;  // [deg] std of the direction noise
+  double lift_m = 0.015;             // [m] lift between strokes (out of contact)
+  double max_slope_deg = 50.0;       // [deg]
+  double edge_margin_m = 0.004;      // [m] strokes keep this far inside the face
+  int max_rows = 4000;
+};
+
+struct SynthOptions {
+  std::string scene = "mirror";      // mirror, plane, wave, or mesh (then mesh_path)
+  std::filesystem::path mesh_path;   // PLY mesh for scene == "mesh"
+  std::uint64_t seed = 1;
+  NoiseOptions noise;
+  CameraPlacement camera;
+  ContactOptions contacts;
+  bool distortion = true;            // write the iai_kinect2 distortion and render through it
+  double table_half_size_m = 0.6;    // [m] the table is a square of this half size
+};
+
+/// The workpiece of a scene and where it stands.
+struct SceneGeometry {
+  std::string name;
+  TriangleMesh workpiece;            // base frame, outward winding
+  double table_z_m = 0.0;            // [m]
+  Eigen::Vector3d look_at = Eigen::Vector3d::Zero();
+  nlohmann::json extra = nlohmann::json::object();  // scene-specific facts for scene.json
+};
+
+/// Per-pixel ground truth kept beside the rendered frame (row-major, width*height).
+enum PixelFlag : std::uint8_t {
+  kPixelDropout = 1,
+  kPixelGrazing = 2,
+  kPixelFlying = 4,
+  kPixelOutOfRange = 8,
+};
+enum PixelLabel : std::uint8_t { kLabelNone = 0, kLabelTable = 1, kLabelWorkpiece = 2 };
+
+struct SynthCapture {
+  SceneGeometry scene;
+  CameraIntrinsics camera;
+  Eigen::Isometry3d T_base_camera = Eigen::Isometry3d::Identity();
+  DepthImage depth;
+  TriangleMesh table;
+  std::vector<ContactSample> contacts;
+  std::vector<std::uint8_t> in_contact;  // per contact row: 1 when the tool touches
+  std::vector<float> ideal_z;            // [m] noiseless depth, NaN where no hit
+  std::vector<float> sigma;              // [m] the noise std used at each pixel (range)
+  std::vector<std::uint8_t> label;       // PixelLabel
+  std::vector<std::uint8_t> flags;       // PixelFlag bits
+  nlohmann::json scene_json;             // what scene.json holds
+};
+
+/// Kinect V2 depth intrinsics of iai_kinect2's calibration 196605135147 (512 x 424).
+CameraIntrinsics KinectV2Intrinsics(bool with_distortion);
+
+/// The mirror: a convex freeform shell, rounded-rectangle outline 0.12 (x) by 0.20 (y) m,
+/// placed so that kPaperTarget lies on its face and kPaperStart is above it.
+SceneGeometry MirrorScene();
+/// A flat plate tilted toward the camera.
+SceneGeometry PlaneScene();
+/// A smooth non-convex (wavy) patch on a block.
+SceneGeometry WaveScene();
+/// Any mesh: oriented so its mean normal points up, centred at (0.40, 0.0), resting on the
+/// table at z = 0.0. @throws InputError if the file cannot be read.
+SceneGeometry MeshFileScene(const std::filesystem::path& path);
+/// Dispatches on options.scene. @throws InputError on an unknown scene name.
+SceneGeometry MakeScene(const SynthOptions& options);
+
+/// Camera pose from the placement, looking at `look_at` from above (OpenCV camera axes:
+/// x right, y down, z forward).
+Eigen::Isometry3d PlaceCamera(const CameraPlacement& placement, const Eigen::Vector3d& look_at);
+
+/// Validates options. @throws InputError naming the bad option.
+void ValidateOptions(const SynthOptions& options);
+
+/// Renders the capture in memory. @throws InputError on bad options.
+SynthCapture Synthesize(const SynthOptions& options);
+/// Same with an already built scene.
+SynthCapture Synthesize(const SynthOptions& options, SceneGeometry scene);
+
+/// Writes depth.png, camera.json, extrinsics.json, truth.ply, scene.json, contacts.csv into
+/// `folder` (created if missing). @throws InputError if the folder is not empty and
+/// !overwrite.
+void WriteCapture(const std::filesystem::path& folder, const SynthCapture& capture, bool overwrite);
+
+/// The options as JSON (for scene.json's provenance).
+nlohmann::json OptionsToJson(const SynthOptions& options);
+
+}  // namespace glide::synth
