@@ -233,14 +233,18 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
   } else {
     // Guidance measured in docs/method.md: epsilon about the noise (never below 1 mm: the
     // fit gets slow and no better), sigma 0.05-0.2 m, C 10-100, offsets about 1 cm.
+    // The tube epsilon is free deviation: the flattest function inside it cuts curved
+    // surfaces short by up to epsilon, so it stays near the noise; C = 10 first (C = 100
+    // costs 3-10x the fit time for a small gain, measured on the analytic test shapes).
     const double noise = scale.noise;
-    epsilons = {std::clamp(1.5 * noise, 0.001, 0.005)};
+    epsilons = {std::clamp(2.0 * noise, 0.001, 0.005), std::clamp(noise, 0.001, 0.005)};
+    if (epsilons[1] == epsilons[0]) epsilons.pop_back();
     offset_sets = {{std::clamp(5.0 * noise, 0.01, 0.03)}};
-    for (double s : {0.05, 0.1, 0.2, 0.03}) {
+    for (double s : {0.1, 0.05, 0.2}) {
       if (s <= 2.0 * scale.extent) sigmas.push_back(s);
     }
-    if (sigmas.empty()) sigmas = {0.03};
-    cs = {100.0, 10.0};
+    if (sigmas.empty()) sigmas = {std::max(0.01, 0.5 * scale.extent)};
+    cs = {10.0, 100.0};
   }
   if (options.sigma) sigmas = {*options.sigma};
   if (options.C) cs = {*options.C};
@@ -264,7 +268,7 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
     // the search fits (exponent 1.7, measured between 1.3 and 2) and the search stops
     // early when it would not leave room for it.
     TrainingOptions small = training;
-    small.max_surface_points = std::min(options.max_points, 400);
+    small.max_surface_points = std::min(options.max_points, 600);
     const TrainingSet probe_set = [&] {
       TrainingOptions o = small;
       o.offsets = offset_sets.front();
@@ -314,9 +318,9 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
       if (more) more = try_candidate({s, cs.front(), epsilons.front()}, offset_sets.front());
     }
     const SvrParameters after_sigma = best;
-    for (std::size_t i = 1; i < cs.size() && more; ++i) more = try_candidate({after_sigma.sigma, cs[i], after_sigma.epsilon}, best_offsets);
-    const SvrParameters after_c = best;
-    for (std::size_t i = 1; i < epsilons.size() && more; ++i) more = try_candidate({after_c.sigma, after_c.C, epsilons[i]}, best_offsets);
+    for (std::size_t i = 1; i < epsilons.size() && more; ++i) more = try_candidate({after_sigma.sigma, after_sigma.C, epsilons[i]}, best_offsets);
+    const SvrParameters after_eps_step = best;
+    for (std::size_t i = 1; i < cs.size() && more; ++i) more = try_candidate({after_eps_step.sigma, cs[i], after_eps_step.epsilon}, best_offsets);
     const SvrParameters after_eps = best;
     for (std::size_t i = 1; i < offset_sets.size() && more; ++i) more = try_candidate(after_eps, offset_sets[i]);
   }

@@ -1,1 +1,1 @@
-glide_add_test_suite(NAME surface DEPS glide::surface)
+glide_add_test_suite(NAME surface DEPS glide::surface libsvm::svm)

@@ -1,0 +1,187 @@
+// DistanceField evaluation: the double reference against libsvm's own svm_predict, the
+// fast path against the reference, the gradient against central differences, the
+// trusted region and weak-gradient status, and constructor validation.
+
+#include <libsvm/svm.h>
+
+#include <cmath>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "io/error.h"
+#include "surface/distance_field.h"
+#include "surface/svr_fit.h"
+#include "surface/training_set.h"
+#include "tests/surface/field_test_shapes.h"
+
+namespace glide {
+namespace {
+
+void Quiet(const char*) {}
+
+TrustedRegion UnitBox() {
+  TrustedRegion r;
+  r.center = Eigen::Vector3d(0.0, 0.0, 0.3);
+  r.half_extent = Eigen::Vector3d(0.2, 0.2, 0.15);
+  return r;
+}
+
+// A random field with n support vectors in a 0.3 m box and coefficients of mixed sign.
+DistanceField RandomField(int n, double sigma, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-0.15, 0.15), a(-0.5, 0.5);
+  Eigen::Matrix3Xd sv(3, n);
+  Eigen::VectorXd coef(n);
+  for (int i = 0; i < n; ++i) {
+    sv.col(i) = Eigen::Vector3d(u(rng), u(rng), 0.3 + 0.3 * u(rng));
+    coef[i] = a(rng);
+  }
+  return DistanceField(sv, coef, sigma, 0.01, UnitBox());
+}
+
+TEST(FieldEval, ReferenceMatchesLibsvmSvmPredictOnTheSameTrainedModel) {
+  // Train with libsvm directly, convert with the same function the fit uses.
+  const SurfaceCloud cloud = test::SampleShape(test::WaveShape(), 0.012, 0.001, 3u);
+  TrainingOptions options;
+  options.max_surface_points = 300;
+  const TrainingSet set = BuildTrainingSet(ValidatedSurface(cloud, "wave"), options);
+  const auto n = static_cast<std::size_t>(set.x.cols());
+  std::vector<svm_node> nodes(4 * n);
+  std::vector<svm_node*> rows(n);
+  std::vector<double> labels(set.y.data(), set.y.data() + n);
+  for (std::size_t i = 0; i < n; ++i) {
+    for (int c = 0; c < 3; ++c) nodes[4 * i + static_cast<std::size_t>(c)] = {c + 1, set.x(c, static_cast<Eigen::Index>(i))};
+    nodes[4 * i + 3] = {-1, 0.0};
+    rows[i] = &nodes[4 * i];
+  }
+  svm_problem problem{static_cast<int>(n), labels.data(), rows.data()};
+  const double sigma = 0.05;
+  svm_parameter param{};
+  param.svm_type = EPSILON_SVR;
+  param.kernel_type = RBF;
+  param.gamma = 1.0 / (2.0 * sigma * sigma);
+  param.C = 100.0;
+  param.p = 0.002;
+  param.eps = 1e-3;
+  param.cache_size = 100;
+  param.shrinking = 1;
+  svm_set_print_string_function(&Quiet);
+  ASSERT_EQ(svm_check_parameter(&problem, &param), nullptr);
+  svm_model* model = svm_train(&problem, &param);
+  ASSERT_NE(model, nullptr);
+  const DistanceField field = internal::FieldFromLibsvmModel(*model, sigma, set.region);
+  ASSERT_GT(field.size(), 20);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-0.2, 0.2);
+  double worst = 0.0;
+  for (int k = 0; k < 500; ++k) {
+    const Eigen::Vector3d x(u(rng), u(rng), 0.3 + 0.5 * u(rng));
+    const svm_node q[4] = {{1, x.x()}, {2, x.y()}, {3, x.z()}, {-1, 0.0}};
+    worst = std::max(worst, std::abs(field.EvaluateReference(x).gamma - svm_predict(model, q)));
+  }
+  EXPECT_LE(worst, 1e-9);
+  // The same holds through the model wrapper the benchmarks use.
+  const internal::LibsvmModel wrapped(field);
+  const Eigen::Vector3d x(0.01, -0.02, 0.31);
+  EXPECT_NEAR(wrapped.Predict(x), field.EvaluateReference(x).gamma, 1e-9);
+  svm_free_and_destroy_model(&model);
+}
+
+TEST(FieldEval, FastPathMatchesReferenceWithinBoundOfSumAbsCoefficients) {
+  for (int n : {1, 7, 100, 1000, 3001}) {
+    const DistanceField field = RandomField(n, 0.08, 11u + static_cast<unsigned>(n));
+    std::mt19937 rng(2);
+    std::uniform_real_distribution<double> u(-0.25, 0.25);
+    const double bound = 1e-5 * field.sum_abs_coefficients();
+    double worst_value = 0.0, worst_grad = 0.0;
+    for (int k = 0; k < 300; ++k) {
+      const Eigen::Vector3d x(u(rng), u(rng), 0.3 + u(rng));
+      const FieldSample fast = field.Evaluate(x);
+      const FieldSample ref = field.EvaluateReference(x);
+      worst_value = std::max(worst_value, std::abs(fast.gamma - ref.gamma));
+      // The gradient carries a factor 2 lambda (1/m^2 times m): compare it on its own scale.
+      worst_grad = std::max(worst_grad, (fast.gradient - ref.gradient).norm() / (2.0 * field.lambda() * 0.5));
+      EXPECT_NEAR(field.Gamma(x), ref.gamma, bound);
+      EXPECT_EQ(fast.status, ref.status);
+    }
+    EXPECT_LE(worst_value, bound) << n << " support vectors";
+    EXPECT_LE(worst_grad, bound) << n << " support vectors";
+  }
+}
+
+TEST(FieldEval, GradientMatchesCentralDifferencesOfReference) {
+  const DistanceField field = RandomField(200, 0.06, 4u);
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<double> u(-0.15, 0.15);
+  const double h = 1e-5;
+  for (int k = 0; k < 100; ++k) {
+    const Eigen::Vector3d x(u(rng), u(rng), 0.3 + u(rng));
+    Eigen::Vector3d numeric;
+    for (int c = 0; c < 3; ++c) {
+      Eigen::Vector3d e = Eigen::Vector3d::Zero();
+      e[c] = h;
+      numeric[c] = (field.EvaluateReference(x + e).gamma - field.EvaluateReference(x - e).gamma) / (2 * h);
+    }
+    const Eigen::Vector3d analytic = field.EvaluateReference(x).gradient;
+    EXPECT_LE((analytic - numeric).norm(), 1e-6 * std::max(1.0, numeric.norm())) << k;
+  }
+}
+
+TEST(FieldEval, BatchEqualsSinglePoint) {
+  const DistanceField field = RandomField(50, 0.1, 1u);
+  Eigen::Matrix3Xd x = Eigen::Matrix3Xd::Random(3, 20) * 0.1;
+  std::vector<FieldSample> out;
+  field.EvaluateBatch(x, out);
+  ASSERT_EQ(out.size(), 20u);
+  for (int i = 0; i < 20; ++i) {
+    EXPECT_EQ(out[static_cast<std::size_t>(i)].gamma, field.Evaluate(x.col(i)).gamma);
+  }
+}
+
+TEST(FieldEval, StatusFlagsOutsideRegionAndWeakGradient) {
+  // One Gaussian bump: the gradient vanishes at its centre and far away.
+  Eigen::Matrix3Xd sv(3, 1);
+  sv.col(0) = Eigen::Vector3d(0.0, 0.0, 0.3);
+  const DistanceField field(sv, Eigen::VectorXd::Constant(1, 1.0), 0.05, 0.0, UnitBox());
+  EXPECT_EQ(field.Evaluate(Eigen::Vector3d(0.0, 0.0, 0.3)).status, FieldStatus::kWeakGradient);
+  EXPECT_EQ(field.Evaluate(Eigen::Vector3d(0.05, 0.0, 0.3)).status, FieldStatus::kOk);
+  EXPECT_EQ(field.Evaluate(Eigen::Vector3d(0.0, 0.0, 0.5)).status, FieldStatus::kOutsideTrustedRegion);
+  EXPECT_EQ(field.Evaluate(Eigen::Vector3d(0.25, 0.0, 0.3)).status, FieldStatus::kOutsideTrustedRegion);
+  EXPECT_FALSE(field.InTrustedRegion(Eigen::Vector3d(NAN, 0.0, 0.3)));
+  EXPECT_TRUE(field.InTrustedRegion(Eigen::Vector3d(0.19, -0.19, 0.16)));
+  // The normal points along the gradient (away from the bump's centre, outward of -Gamma).
+  const FieldSample s = field.Evaluate(Eigen::Vector3d(0.0, 0.05, 0.3));
+  EXPECT_NEAR(s.normal.y(), -1.0, 1e-6);
+}
+
+TEST(FieldEval, TrainedRegionCoversDataAndShellButNotBesideOrAbove) {
+  const test::AnalyticShape plane = test::PlaneShape();
+  const SurfaceCloud cloud = test::SampleShape(plane, 0.01, 0.001, 2u);
+  TrainingOptions options;
+  const TrainingSet set = BuildTrainingSet(ValidatedSurface(cloud, "plane"), options);
+  const DistanceField field(Eigen::Matrix3Xd(3, 0), Eigen::VectorXd(0), 0.1, 0.0, set.region);
+  EXPECT_TRUE(field.InTrustedRegion(plane.Point(0.0, 0.0)));
+  EXPECT_TRUE(field.InTrustedRegion(plane.Point(0.1, -0.1) + 0.095 * plane.Normal(0.1, -0.1)));
+  EXPECT_TRUE(field.InTrustedRegion(plane.Point(-0.1, 0.1) - 0.009 * plane.Normal(-0.1, 0.1)));
+  EXPECT_FALSE(field.InTrustedRegion(plane.Point(0.0, 0.0) + 0.13 * plane.Normal(0.0, 0.0)));
+  EXPECT_FALSE(field.InTrustedRegion(plane.Point(0.0, 0.0) - 0.03 * plane.Normal(0.0, 0.0)));
+  EXPECT_FALSE(field.InTrustedRegion(plane.Point(0.2, 0.0)));
+}
+
+TEST(FieldEval, ConstructorRejectsBadInput) {
+  Eigen::Matrix3Xd sv = Eigen::Matrix3Xd::Zero(3, 2);
+  EXPECT_THROW(DistanceField(sv, Eigen::VectorXd::Ones(3), 0.1, 0.0, UnitBox()), InputError);
+  EXPECT_THROW(DistanceField(sv, Eigen::VectorXd::Ones(2), 0.0, 0.0, UnitBox()), InputError);
+  EXPECT_THROW(DistanceField(sv, Eigen::VectorXd::Constant(2, NAN), 0.1, 0.0, UnitBox()), InputError);
+  sv(1, 1) = INFINITY;
+  EXPECT_THROW(DistanceField(sv, Eigen::VectorXd::Ones(2), 0.1, 0.0, UnitBox()), InputError);
+  TrustedRegion skew = UnitBox();
+  skew.R_base_box(0, 1) = 0.5;
+  EXPECT_THROW(DistanceField(Eigen::Matrix3Xd::Zero(3, 2), Eigen::VectorXd::Ones(2), 0.1, 0.0, skew), InputError);
+}
+
+}  // namespace
+}  // namespace glide
