@@ -41,7 +41,6 @@
 namespace glide {
 namespace {
 
-using internal::RecordStage;
 using CloudXYZ = pcl::PointCloud<pcl::PointXYZ>;
 using CloudPN = pcl::PointCloud<pcl::PointNormal>;
 
@@ -301,7 +300,7 @@ bool InsideRoi(const Eigen::Vector3d& p_out, const PerceptionOptions& o) {
 // `cloud`: organized, sensor frame (sensor at the origin), NaN where there is no reading.
 // `T_out_sensor`: maps sensor-frame points into the output frame (base frame for captures).
 PerceptionResult PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, const PerceptionOptions& o,
-                                   const std::string& what, PerceptionResult result) {
+                                   const std::string& what, PerceptionResult result, internal::StageRecorder& rec) {
   const int w = static_cast<int>(cloud.width);
   const int h = static_cast<int>(cloud.height);
   const std::size_t n = cloud.size();
@@ -342,13 +341,13 @@ PerceptionResult PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_ou
   for (std::size_t i = 0; i < n; ++i) {
     if (!keep[i]) cloud[i].x = cloud[i].y = cloud[i].z = kNaN;
   }
-  RecordStage(result.stages, "edge_filter", std::count(keep.begin(), keep.end(), 1));
+  rec("edge_filter", std::count(keep.begin(), keep.end(), 1));
 
   if (o.roi_min) {
     for (std::size_t i = 0; i < n; ++i) {
       if (keep[i] && !InsideRoi(T_out_sensor * cloud[i].getVector3fMap().cast<double>(), o)) keep[i] = 0;
     }
-    RecordStage(result.stages, "roi", std::count(keep.begin(), keep.end(), 1));
+    rec("roi", std::count(keep.begin(), keep.end(), 1));
   }
 
   // Fill isolated single-pixel dropouts (all four 4-neighbours valid and within the edge
@@ -395,6 +394,11 @@ PerceptionResult PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_ou
     estimator.setInputCloud(filled);
     estimator.compute(normals);
   }
+  {
+    long long with_normal = 0;
+    for (std::size_t i = 0; i < n; ++i) with_normal += keep[i] && std::isfinite(normals[i].normal_x);
+    rec("normals", with_normal);
+  }
   const double cos_view = std::cos(o.max_view_angle_deg * M_PI / 180.0);
 
   // Table plane.
@@ -431,7 +435,7 @@ PerceptionResult PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_ou
         keep[static_cast<std::size_t>(i)] = 0;
       }
     }
-    RecordStage(result.stages, "table_removed", std::count(keep.begin(), keep.end(), 1));
+    rec("table_removed", std::count(keep.begin(), keep.end(), 1));
   }
 
   // Connected components on the pixel grid (PCL's organized segmentation): neighbours join
@@ -466,7 +470,7 @@ PerceptionResult PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_ou
   CopyClusters(clusters, selected, result);
   const auto& chosen = clusters[static_cast<std::size_t>(selected)].indices;
   spdlog::info("perceive: {} clusters, workpiece = cluster {}", clusters.size(), selected);
-  RecordStage(result.stages, "workpiece_cluster", static_cast<long long>(chosen.size()));
+  rec("workpiece_cluster", static_cast<long long>(chosen.size()));
 
   // Points with normals and reliability (curvature field) for the voxel grid.
   auto points = std::make_shared<CloudPN>();
@@ -494,14 +498,14 @@ PerceptionResult PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_ou
     points->push_back(q);
   }
   auto voxels = std::make_shared<CloudPN>(Voxelize(points, o.voxel_size));
-  RecordStage(result.stages, "voxel_grid", static_cast<long long>(voxels->size()));
+  rec("voxel_grid", static_cast<long long>(voxels->size()));
   CloudPN inliers = RemoveOutliers(voxels, o);
-  RecordStage(result.stages, "outlier_filter", static_cast<long long>(inliers.size()));
+  rec("outlier_filter", static_cast<long long>(inliers.size()));
   result.cloud = FinishCloud(inliers, o.normal_neighbours, T_out_sensor,
                              [](const Eigen::Vector3d& x, const Eigen::Vector3d& nrm) -> Eigen::Vector3d {
                                return nrm.dot(-x) < 0.0 ? Eigen::Vector3d(-nrm) : nrm;
                              });
-  RecordStage(result.stages, "output", result.cloud.size());
+  rec("output", result.cloud.size());
   if (result.cloud.size() == 0) throw InputError(fmt::format("{}: every point of the workpiece was filtered out", what));
   return result;
 }
@@ -510,19 +514,20 @@ PerceptionResult PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_ou
 
 PerceptionResult PerceiveUnorganized(const SurfaceCloud& input, const PerceptionOptions& o) {
   PerceptionResult result;
+  internal::StageRecorder rec(result.stages);
   auto cloud = std::make_shared<CloudXYZ>();
   cloud->reserve(static_cast<std::size_t>(input.size()));
   for (Eigen::Index i = 0; i < input.size(); ++i) {
     const Eigen::Vector3d p = input.points.col(i);
     if (p.allFinite()) cloud->push_back(pcl::PointXYZ(p.cast<float>().x(), p.cast<float>().y(), p.cast<float>().z()));
   }
-  RecordStage(result.stages, "input_finite", static_cast<long long>(cloud->size()));
+  rec("input_finite", static_cast<long long>(cloud->size()));
   if (cloud->empty()) throw InputError("cloud: no finite point");
   std::vector<int> candidates;
   for (std::size_t i = 0; i < cloud->size(); ++i) {
     if (InsideRoi((*cloud)[i].getVector3fMap().cast<double>(), o)) candidates.push_back(static_cast<int>(i));
   }
-  if (o.roi_min) RecordStage(result.stages, "roi", static_cast<long long>(candidates.size()));
+  if (o.roi_min) rec("roi", static_cast<long long>(candidates.size()));
   if (candidates.empty()) throw InputError("cloud: no point lies inside the region of interest");
 
   std::optional<Plane> table;
@@ -556,7 +561,7 @@ PerceptionResult PerceiveUnorganized(const SurfaceCloud& input, const Perception
       }
     }
     candidates = std::move(above);
-    RecordStage(result.stages, "table_removed", static_cast<long long>(candidates.size()));
+    rec("table_removed", static_cast<long long>(candidates.size()));
   }
 
   std::vector<pcl::PointIndices> components;
@@ -584,7 +589,7 @@ PerceptionResult PerceiveUnorganized(const SurfaceCloud& input, const Perception
   CopyClusters(clusters, selected, result);
   const auto& chosen = clusters[static_cast<std::size_t>(selected)];
   spdlog::info("perceive: {} clusters, workpiece = cluster {}", clusters.size(), selected);
-  RecordStage(result.stages, "workpiece_cluster", static_cast<long long>(chosen.indices.size()));
+  rec("workpiece_cluster", static_cast<long long>(chosen.indices.size()));
 
   auto points = std::make_shared<CloudPN>();
   for (int i : chosen.indices) {
@@ -594,9 +599,9 @@ PerceptionResult PerceiveUnorganized(const SurfaceCloud& input, const Perception
     points->push_back(q);
   }
   auto kept = std::make_shared<CloudPN>(RemoveOutliers(points, o));
-  RecordStage(result.stages, "outlier_filter", static_cast<long long>(kept->size()));
+  rec("outlier_filter", static_cast<long long>(kept->size()));
   CloudPN voxels = Voxelize(kept, o.voxel_size);
-  RecordStage(result.stages, "voxel_grid", static_cast<long long>(voxels.size()));
+  rec("voxel_grid", static_cast<long long>(voxels.size()));
 
   // k-NN PCA normals at the voxel centres over the full-density cluster (PCL NormalEstimation).
   auto surface = std::make_shared<CloudXYZ>();
@@ -634,7 +639,7 @@ PerceptionResult PerceiveUnorganized(const SurfaceCloud& input, const Perception
                                                                      : Eigen::Vector3d(x - foot);
                                return nrm.dot(out) < 0.0 ? Eigen::Vector3d(-nrm) : nrm;
                              });
-  RecordStage(result.stages, "output", result.cloud.size());
+  rec("output", result.cloud.size());
   if (result.cloud.size() == 0) throw InputError("cloud: every point of the workpiece was filtered out");
   return result;
 }
@@ -653,6 +658,7 @@ PerceptionResult PerceiveCapture(const Capture& capture, const PerceptionOptions
                  what);
   }
   PerceptionResult result;
+  internal::StageRecorder rec(result.stages);
   const Eigen::Matrix3Xd p_camera = BackProjectDepth(capture.depth, capture.camera);
   CloudXYZ cloud(static_cast<std::uint32_t>(capture.depth.width), static_cast<std::uint32_t>(capture.depth.height));
   cloud.is_dense = false;
@@ -669,9 +675,9 @@ PerceptionResult PerceiveCapture(const Capture& capture, const PerceptionOptions
       q.x = q.y = q.z = kNaN;
     }
   }
-  RecordStage(result.stages, "depth_valid", valid);
+  rec("depth_valid", valid);
   if (valid == 0) throw InputError(fmt::format("{}: depth.png has no valid reading (every pixel is 0)", what));
-  return PerceiveOrganized(std::move(cloud), T_base_camera, options, what, std::move(result));
+  return PerceiveOrganized(std::move(cloud), T_base_camera, options, what, std::move(result), rec);
 }
 
 PerceptionResult PerceiveCloud(const SurfaceCloud& input, const PerceptionOptions& options) {
@@ -684,6 +690,7 @@ PerceptionResult PerceiveCloud(const SurfaceCloud& input, const PerceptionOption
   }
   const Eigen::Vector3d viewpoint = options.viewpoint.value_or(Eigen::Vector3d::Zero());
   PerceptionResult result;
+  internal::StageRecorder rec(result.stages);
   CloudXYZ cloud(static_cast<std::uint32_t>(input.width), static_cast<std::uint32_t>(input.height));
   cloud.is_dense = false;
   long long valid = 0;
@@ -697,11 +704,11 @@ PerceptionResult PerceiveCloud(const SurfaceCloud& input, const PerceptionOption
       q.x = q.y = q.z = kNaN;
     }
   }
-  RecordStage(result.stages, "input_finite", valid);
+  rec("input_finite", valid);
   if (valid == 0) throw InputError("cloud: organized cloud has no finite point");
   Eigen::Isometry3d T_out_sensor = Eigen::Isometry3d::Identity();
   T_out_sensor.translation() = viewpoint;
-  return PerceiveOrganized(std::move(cloud), T_out_sensor, options, "organized cloud", std::move(result));
+  return PerceiveOrganized(std::move(cloud), T_out_sensor, options, "organized cloud", std::move(result), rec);
 }
 
 }  // namespace glide

@@ -64,6 +64,7 @@ void ValidatePerceptionOptions(const PerceptionOptions& options);
 struct StageCount {
   std::string stage;
   long long kept = 0;
+  double seconds = 0.0;  // [s] wall time of the stage (since the previous one)
 };
 
 /// The supporting plane found by RANSAC, n . x + d = 0, n pointing to the side the objects

@@ -18,7 +18,8 @@ namespace glide {
 PerceptionResult PerceiveContacts(const std::vector<ContactSample>& contacts, const PerceptionOptions& options) {
   ValidatePerceptionOptions(options);
   PerceptionResult result;
-  internal::RecordStage(result.stages, "contacts_read", static_cast<long long>(contacts.size()));
+  internal::StageRecorder rec(result.stages);
+  rec("contacts_read", static_cast<long long>(contacts.size()));
 
   // In contact: |F| above the threshold. The surface pushes the tool outward, so the force
   // direction is the outward normal.
@@ -34,7 +35,7 @@ PerceptionResult PerceiveContacts(const std::vector<ContactSample>& contacts, co
       directions.push_back(c.f_surface / force);
     }
   }
-  internal::RecordStage(result.stages, "in_contact", static_cast<long long>(centres.size()));
+  rec("in_contact", static_cast<long long>(centres.size()));
   if (centres.empty()) {
     throw InputError(fmt::format("contacts: no row of {} is in contact (none has |F| > {} N, the contact force threshold)",
                                  contacts.size(), options.contact_force_threshold));
@@ -88,7 +89,7 @@ PerceptionResult PerceiveContacts(const std::vector<ContactSample>& contacts, co
     out.normals.col(k) = smoothed[i];
     out.points.col(k) = centres[i] - options.tool_radius * smoothed[i];
   }
-  internal::RecordStage(result.stages, "output", static_cast<long long>(n));
+  rec("output", static_cast<long long>(n));
   return result;
 }
 
