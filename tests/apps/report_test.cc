@@ -10,7 +10,12 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "apps/synth/synth.h"
+#include "io/capture.h"
 #include "io/error.h"
+#include "perception/perception.h"
+#include "surface/mesh_scene.h"
+#include "surface/reconstruction.h"
 #include "io/formats.h"
 #include "surface/field_model.h"
 #include "tests/support/test_support.h"
@@ -277,6 +282,43 @@ TEST(Report, CliWritesTheReportAndMapsBadInputToExit2) {
   const auto missing = test::RunGlide({"report", "--model", (dir / "nope.json").string(), "--cloud",
                                        (dir / "cloud.ply").string(), "--out", (dir / "bad").string()});
   EXPECT_EQ(missing.exit_code, 2) << missing.err;
+}
+
+// Issue 5's check of the reconstruction: a `glide synth` capture (the mirror scene), through
+// perception, reconstructed within 2 mm (mean) of truth.ply with no flipped faces.
+TEST(Report, ReconstructionOfASynthCaptureMatchesTruth) {
+  synth::SynthOptions options;
+  options.scene = "mirror";
+  options.seed = 7;
+  const synth::SynthCapture capture = synth::Synthesize(options);
+  test::TempDir dir;
+  synth::WriteCapture(dir / "capture", capture, true);
+  const Capture read = ReadCapture(dir / "capture");
+  ASSERT_TRUE(read.truth.has_value());
+  const PerceptionResult perceived = PerceiveCapture(read, PerceptionOptions{});
+  const Reconstruction r = ReconstructSurface(perceived.cloud, {}, "mirror capture");
+  const MeshScene truth(*read.truth, "truth.ply");
+  double sum = 0.0;
+  int flipped = 0;
+  const TriangleMesh& mesh = r.mesh;
+  for (Eigen::Index v = 0; v < mesh.vertices.cols(); ++v) sum += truth.Closest(mesh.vertices.col(v)).distance;
+  for (Eigen::Index f = 0; f < mesh.triangles.cols(); ++f) {
+    const Eigen::Vector3d a = mesh.vertices.col(mesh.triangles(0, f)), b = mesh.vertices.col(mesh.triangles(1, f)),
+                          c = mesh.vertices.col(mesh.triangles(2, f));
+    const ClosestPoint cp = truth.Closest((a + b + c) / 3.0);
+    sum += cp.distance;
+    if ((b - a).cross(c - a).dot(cp.pseudo_normal) < 0.0) ++flipped;
+  }
+  const double mean = sum / static_cast<double>(mesh.vertices.cols() + mesh.triangles.cols());
+  std::printf("synth mirror: %ld points -> %ld faces, spacing %.2f mm, noise %.2f mm, k %d, mean to truth %.3f mm, "
+              "flipped %d, folds removed %d\n",
+              static_cast<long>(perceived.cloud.size()), static_cast<long>(mesh.triangles.cols()),
+              r.average_spacing_m * 1e3, r.noise_estimate_m * 1e3, r.smoothing_neighbors, mean * 1e3, flipped,
+              r.folded_faces_removed);
+  EXPECT_GT(mesh.triangles.cols(), perceived.cloud.size());
+  EXPECT_LT(mean, 0.002);
+  EXPECT_EQ(flipped, 0);
+  EXPECT_EQ(r.flipped_faces, 0);
 }
 
 }  // namespace
