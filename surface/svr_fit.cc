@@ -268,7 +268,7 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
     // the search fits (exponent 1.7, measured between 1.3 and 2) and the search stops
     // early when it would not leave room for it.
     TrainingOptions small = training;
-    small.max_surface_points = std::min(options.max_points, 600);
+    small.max_surface_points = std::min(options.max_points, 400);
     const TrainingSet probe_set = [&] {
       TrainingOptions o = small;
       o.offsets = offset_sets.front();

@@ -1,0 +1,125 @@
+// `glide fit INPUT --out MODEL`: surface points (a capture folder's depth frame or its
+// contacts.csv, a cloud file, a contacts.csv) to a distance-field model (docs/model-format.md).
+
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include "apps/cli/cli_common.h"
+#include "io/capture.h"
+#include "io/error.h"
+#include "io/formats.h"
+#include "perception/perception.h"
+#include "surface/field_model.h"
+#include "surface/svr_fit.h"
+
+namespace glide::cli {
+namespace {
+
+struct FitArgs {
+  std::string input;
+  std::string out;
+  std::string preset = "auto";
+  std::optional<double> sigma, C, epsilon;
+  std::vector<double> offsets;
+  std::vector<double> shell;
+  bool no_shell = false;
+  bool from_contacts = false;
+  FitOptions options;
+};
+
+// Surface points with normals from whatever INPUT is, running perception where needed.
+SurfaceCloud LoadSurface(const FitArgs& args) {
+  const std::filesystem::path input(args.input);
+  if (!std::filesystem::exists(input)) throw InputError(fmt::format("{}: no such file or folder", args.input));
+  const PerceptionOptions perception;
+  if (std::filesystem::is_directory(input)) {
+    const Capture capture = ReadCapture(input);
+    if (args.from_contacts) {
+      if (!capture.contacts) {
+        throw InputError(fmt::format("{}: --from-contacts but the capture has no contacts.csv", args.input));
+      }
+      spdlog::info("fit: taught contacts of capture {}", args.input);
+      return PerceiveContacts(*capture.contacts, perception).cloud;
+    }
+    spdlog::info("fit: depth frame of capture {}", args.input);
+    return PerceiveCapture(capture, perception).cloud;
+  }
+  if (args.from_contacts) throw InputError("--from-contacts needs a capture folder as INPUT");
+  if (LooksLikeContactsCsv(input)) {
+    spdlog::info("fit: taught contacts {}", args.input);
+    return PerceiveContacts(ReadContactsCsv(input), perception).cloud;
+  }
+  SurfaceCloud cloud = ReadCloud(input);
+  if (cloud.has_normals() && !cloud.organized()) {
+    spdlog::info("fit: cloud {} with its own normals", args.input);
+    return cloud;
+  }
+  spdlog::info("fit: cloud {} (perception for normals)", args.input);
+  return PerceiveCloud(cloud, perception).cloud;
+}
+
+void Run(FitArgs& args) {
+  FitOptions& o = args.options;
+  o.preset = ParseFieldPreset(args.preset);
+  o.sigma = args.sigma;
+  o.C = args.C;
+  o.epsilon = args.epsilon;
+  o.offsets = args.offsets;
+  if (args.no_shell) {
+    o.shell_heights = std::vector<double>{};
+  } else if (!args.shell.empty()) {
+    o.shell_heights = args.shell;
+  }
+  const SurfaceCloud surface = LoadSurface(args);
+  const FieldFit fit = FitDistanceField(surface, o, args.input);
+  WriteFieldModel(args.out, fit);
+  const FitStatistics& s = fit.stats;
+  fmt::print("fit: preset {}, sigma {:.4g} m, C {:.4g}, epsilon {:.4g} m, offsets {} m\n", args.preset,
+             fit.params.sigma, fit.params.C, fit.params.epsilon, fmt::join(fit.offsets, ", "));
+  fmt::print("fit: {} input points, {} surface points, {} training samples ({} shell), {} support vectors\n",
+             s.input_points, s.surface_points, s.training_samples, s.shell_points, s.support_vectors);
+  fmt::print("fit: fit time {:.2f} s (total {:.2f} s, {} candidates), noise estimate {:.2f} mm\n", s.fit_time_s,
+             s.total_time_s, s.candidates.size(), s.scale.noise * 1e3);
+  fmt::print("fit: validation RMS {:.3f} mm (max {:.3f} mm) on {} held-out probes, normal p95 {:.2f} deg, "
+             "trusted {:.1f} %\n",
+             s.validation.rms_m * 1e3, s.validation.max_abs_m * 1e3, s.validation.probes,
+             s.validation.normal_p95_deg, s.validation.trusted_fraction * 100.0);
+  fmt::print("fit: wrote {}\n", args.out);
+}
+
+}  // namespace
+
+void RegisterFit(CLI::App& app) {
+  auto args = std::make_shared<FitArgs>();
+  FitOptions& o = args->options;
+  CLI::App* sub = app.add_subcommand("fit", "Fit a distance field (epsilon-SVR, Gaussian kernel) to surface points");
+  sub->add_option("input", args->input, "Capture folder, contacts.csv, or cloud file (.pcd/.ply/.csv)")->required();
+  sub->add_option("--out", args->out, "Model file to write (glide's own format, any name)")->required();
+  sub->add_option("--preset", args->preset, "auto (chosen from the data) or paper (C=100, eps=0.01, sigma=0.2)")
+      ->check(CLI::IsMember({"auto", "paper"}))
+      ->capture_default_str();
+  sub->add_option("--sigma", args->sigma, "Kernel width [m] (overrides the preset)");
+  sub->add_option("--C", args->C, "SVR penalty C (overrides the preset)");
+  sub->add_option("--epsilon", args->epsilon, "SVR tube half-width [m] (overrides the preset)");
+  sub->add_option("--offset", args->offsets, "Offset d [m] for samples at x +/- d n; repeat for several");
+  sub->add_option("--shell", args->shell, "Far-field shell heights [m]; repeat for several (default 0.03 0.06 0.10)");
+  sub->add_flag("--no-shell", args->no_shell, "No far-field shell");
+  sub->add_option("--time-budget", o.time_budget_s, "auto: wall time for search and fit [s]")->capture_default_str();
+  sub->add_option("--max-points", o.max_points, "Train on at most this many surface points (voxel subsample)")
+      ->capture_default_str();
+  sub->add_option("--seed", o.seed, "Random seed (held-out split)")->capture_default_str();
+  sub->add_option("--min-gradient-norm", o.min_gradient_norm, "Below this |grad Gamma| the normal is untrusted")
+      ->capture_default_str();
+  sub->add_flag("--from-contacts", args->from_contacts, "Capture folder: fit its contacts.csv, not its depth frame");
+  AddCommonOptions(sub);
+  sub->callback([args] { Run(*args); });
+}
+
+}  // namespace glide::cli

@@ -1,0 +1,119 @@
+// Distance-field speed: Gamma + grad Gamma per query for glide's DistanceField, libsvm's
+// svm_predict (value only) and a plain Eigen loop (double, one support vector at a time),
+// registered as FieldEval/<impl>/<support vectors> so they compare line by line; and the
+// libsvm fit time against the number of training samples.
+
+#include <random>
+
+#include <benchmark/benchmark.h>
+
+#include "surface/distance_field.h"
+#include "surface/svr_fit.h"
+#include "surface/training_set.h"
+#include "tests/surface/field_test_shapes.h"
+
+namespace {
+
+glide::DistanceField MakeField(int n) {
+  std::mt19937 rng(static_cast<unsigned>(n));
+  std::uniform_real_distribution<double> u(-0.15, 0.15), a(-0.5, 0.5);
+  Eigen::Matrix3Xd sv(3, n);
+  Eigen::VectorXd coef(n);
+  for (int i = 0; i < n; ++i) {
+    sv.col(i) = Eigen::Vector3d(u(rng), u(rng), 0.3 + 0.2 * u(rng));
+    coef[i] = a(rng);
+  }
+  glide::TrustedRegion region;
+  region.center = Eigen::Vector3d(0, 0, 0.3);
+  region.half_extent = Eigen::Vector3d(0.2, 0.2, 0.2);
+  return glide::DistanceField(sv, coef, 0.08, 0.0, region);
+}
+
+Eigen::Matrix3Xd Queries() {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-0.15, 0.15);
+  Eigen::Matrix3Xd q(3, 64);
+  for (int i = 0; i < 64; ++i) q.col(i) = Eigen::Vector3d(u(rng), u(rng), 0.3 + u(rng));
+  return q;
+}
+
+void SetCounters(benchmark::State& state, int n) {
+  state.counters["ns_per_sv"] = benchmark::Counter(
+      static_cast<double>(state.iterations()) * n * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+
+void Glide(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const glide::DistanceField field = MakeField(n);
+  const Eigen::Matrix3Xd q = Queries();
+  Eigen::Index k = 0;
+  for (auto _ : state) {
+    const glide::FieldSample s = field.Evaluate(q.col(k));
+    benchmark::DoNotOptimize(s);
+    k = (k + 1) & 63;
+  }
+  SetCounters(state, n);
+}
+
+void Libsvm(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const glide::DistanceField field = MakeField(n);
+  const glide::internal::LibsvmModel model(field);
+  const Eigen::Matrix3Xd q = Queries();
+  Eigen::Index k = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(model.Predict(q.col(k)));
+    k = (k + 1) & 63;
+  }
+  SetCounters(state, n);
+}
+
+// The plain loop LASA-style code uses: Eigen, double, one support vector at a time.
+void EigenLoop(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const glide::DistanceField field = MakeField(n);
+  const Eigen::Matrix3Xd& sv = field.support_vectors();
+  const Eigen::VectorXd& a = field.coefficients();
+  const double lambda = field.lambda();
+  const Eigen::Matrix3Xd q = Queries();
+  Eigen::Index k = 0;
+  for (auto _ : state) {
+    const Eigen::Vector3d x = q.col(k);
+    double gamma = field.b();
+    Eigen::Vector3d grad = Eigen::Vector3d::Zero();
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector3d d = x - sv.col(i);
+      const double w = a[i] * std::exp(-lambda * d.squaredNorm());
+      gamma += w;
+      grad += (-2.0 * lambda * w) * d;
+    }
+    benchmark::DoNotOptimize(gamma);
+    benchmark::DoNotOptimize(grad);
+    k = (k + 1) & 63;
+  }
+  SetCounters(state, n);
+}
+
+// Fit time against the number of training samples (surface points x (1 + 2 offsets) + shell),
+// auto-like parameters: sigma 0.1 m, C 10, epsilon 3 mm, on a noisy sphere cap.
+void Fit(benchmark::State& state) {
+  const glide::SurfaceCloud cloud =
+      glide::ValidatedSurface(glide::test::SampleShape(glide::test::SphereCapShape(), 0.004, 0.0015, 1u), "cap");
+  glide::TrainingOptions options;
+  options.max_surface_points = static_cast<int>(state.range(0));
+  const glide::TrainingSet set = glide::BuildTrainingSet(cloud, options);
+  Eigen::Index sv = 0;
+  for (auto _ : state) {
+    const glide::DistanceField field = glide::TrainField(set, {0.1, 10.0, 0.003});
+    sv = field.size();
+  }
+  state.counters["samples"] = static_cast<double>(set.x.cols());
+  state.counters["support_vectors"] = static_cast<double>(sv);
+}
+
+}  // namespace
+
+BENCHMARK(Glide)->Name("FieldEval/glide")->Arg(100)->Arg(300)->Arg(1000)->Arg(3000);
+BENCHMARK(Libsvm)->Name("FieldEval/libsvm")->Arg(100)->Arg(300)->Arg(1000)->Arg(3000);
+BENCHMARK(EigenLoop)->Name("FieldEval/eigen")->Arg(100)->Arg(300)->Arg(1000)->Arg(3000);
+BENCHMARK(Fit)->Name("FieldFit/surface_points")->Arg(250)->Arg(500)->Arg(1000)->Arg(1500)->Unit(benchmark::kMillisecond)->Iterations(1);

@@ -1,0 +1,38 @@
+#pragma once
+// glide's distance-field model file (docs/model-format.md): one JSON document, format
+// "glide-distance-field" version 1, holding the kernel, sigma, b, the support vectors and
+// coefficients, units and frame, the trusted region, the training options, the fit
+// statistics and the provenance. The format is recognised by content, not by file name.
+
+#include <filesystem>
+
+#include <nlohmann/json.hpp>
+
+#include "surface/distance_field.h"
+#include "surface/svr_fit.h"
+
+namespace glide {
+
+inline constexpr const char* kFieldModelFormat = "glide-distance-field";
+inline constexpr int kFieldModelVersion = 1;
+
+/// The model document of a fit (provenance included).
+nlohmann::json FieldModelJson(const FieldFit& fit);
+
+/// Writes the model atomically. @throws Error when the file cannot be written.
+void WriteFieldModel(const std::filesystem::path& path, const FieldFit& fit);
+
+/// A loaded model: the field plus the document's metadata (options, statistics, provenance).
+struct FieldModel {
+  DistanceField field;
+  nlohmann::json metadata;  // the whole document minus the support vectors and coefficients
+};
+
+/// Parses and validates a model document; `what` names it in messages.
+/// @throws InputError (not a glide model, wrong version, wrong sizes, non-finite numbers).
+FieldModel ParseFieldModel(const nlohmann::json& document, const std::string& what);
+
+/// Reads a model file. @throws InputError naming the file.
+FieldModel ReadFieldModel(const std::filesystem::path& path);
+
+}  // namespace glide
