@@ -17,7 +17,10 @@
 //    the normal), the set the tool centre of a tool of radius r_tool slides on;
 //  - near the singular line p = 0 (straight above or below x*) mu has no direction; there
 //    the modulation blends smoothly to the pure normal motion (w -> 0 above the level set,
-//    w -> pi below it, both move straight toward x*), see LmdsOptions::singular_radius;
+//    w -> pi below it, both move straight toward x*): with t = tanh(v (Gamma - r_tool)) and
+//    c = |p| / sqrt(|p|^2 + eps^2), w = theta (1 - t / (|t| + (1 - |t|) c)), which is the
+//    paper's theta (1 - t) for c = 1 (|p| >> eps, i.e. everywhere but within a few eps of
+//    the line) and keeps w = theta exactly on the level set; see LmdsOptions::singular_radius;
 //  - u_c: v = 20 makes the level set only weakly attracting, and the taper s removes even
 //    that at x*; u_c pulls Gamma toward r_tool at rate k_c, is zero on the level set
 //    (condition (7) holds exactly) and points toward the surface in free space.
@@ -100,11 +103,14 @@ inline Eigen::Vector3d AnyOrthogonal(const Eigen::Vector3d& n) noexcept {
   return n.cross(helper).normalized();
 }
 
-/// sgn(t) |t|^c for t in (-1, 1), c in [0, 1]; 0 at t = 0.
-inline double SignedPower(double t, double c) noexcept {
+/// The singular-line blend of tanh's value t in (-1, 1) with weight c in [0, 1]:
+/// t / (|t| + (1 - |t|) c). c = 1 gives t (the paper's modulation), c = 0 gives sgn(t)
+/// (pure normal motion toward x*); odd, increasing in t, |value| <= 1, slope 1/c at t = 0
+/// (Lipschitz for c > 0, so the level set stays a smooth attractor).
+inline double SingularBlend(double t, double c) noexcept {
   if (t == 0.0) return 0.0;
-  const double magnitude = c >= 1.0 ? std::abs(t) : std::pow(std::abs(t), c);
-  return t > 0.0 ? magnitude : -magnitude;
+  const double a = std::abs(t);
+  return t / (a + (1.0 - a) * c);
 }
 
 inline std::string FormatPoint(const Eigen::Vector3d& x) {
@@ -212,7 +218,7 @@ class Lmds {
     const double t = std::tanh(options_.v * (out.field.gamma - options_.tool_radius));
     // theta = angle(-n, p) = pi/2 exactly, p being orthogonal to n (Algorithm 1, line 6).
     constexpr double kTheta = std::numbers::pi / 2.0;
-    out.angle = kTheta * (1.0 - internal::SignedPower(t, c));
+    out.angle = kTheta * (1.0 - internal::SingularBlend(t, c));
     out.axis = axis_norm > 1e-300 && p_norm > 1e-15 * (1.0 + distance) ? Eigen::Vector3d(axis / axis_norm)
                                                                          : internal::AnyOrthogonal(n);
     out.R = internal::Rodrigues(out.axis, out.angle);

@@ -1,0 +1,158 @@
+// `glide plan --model MODEL --from x,y,z --to x,y,z [--mesh MESH] --out TRAJ.csv`: the LMDS
+// trajectory from a start to a target on the learned surface (docs/method.md section 2),
+// checked by the non-penetration gate against MESH, written as TRAJ.csv and TRAJ.json.
+// A plan that fails the gate exits 3 and leaves no TRAJ.csv (the rejected samples go to
+// TRAJ.rejected.csv, the verdict to TRAJ.json); one that does not reach the target exits 1.
+
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include "apps/cli/cli_common.h"
+#include "io/atomic_file.h"
+#include "io/error.h"
+#include "io/formats.h"
+#include "io/version.h"
+#include "planning/lmds.h"
+#include "planning/penetration_gate.h"
+#include "planning/plan_summary.h"
+#include "planning/trajectory.h"
+#include "surface/field_model.h"
+#include "surface/mesh_scene.h"
+
+namespace glide::cli {
+namespace {
+
+struct PlanArgs {
+  std::string model, from, to, mesh, out;
+  LmdsOptions lmds;
+  IntegrationOptions integration;
+  GateOptions gate;
+};
+
+std::filesystem::path WithSuffix(const std::filesystem::path& csv, const std::string& suffix) {
+  std::filesystem::path p = csv;
+  p.replace_extension(suffix);
+  return p;
+}
+
+void WriteJson(const std::filesystem::path& path, const nlohmann::json& j) {
+  WriteFileAtomically(path, [&](std::ostream& out) { out << j.dump(2) << '\n'; });
+}
+
+void Run(PlanArgs& args) {
+  const Eigen::Vector3d from = ParseVector3(args.from, "--from");
+  const Eigen::Vector3d to = ParseVector3(args.to, "--to");
+  const std::filesystem::path out(args.out);
+  if (out.extension() != ".csv") throw InputError(fmt::format("--out {}: expected a .csv file name", args.out));
+  if (out.has_parent_path() && !std::filesystem::is_directory(out.parent_path())) {
+    throw InputError(fmt::format("--out {}: folder {} does not exist", args.out, out.parent_path().string()));
+  }
+  ValidateLmdsOptions(args.lmds);
+  ValidateIntegrationOptions(args.integration);
+  args.gate.tool_radius = args.lmds.tool_radius;
+  ValidateGateOptions(args.gate);
+
+  const FieldModel model = ReadFieldModel(args.model);
+  std::optional<MeshScene> scene;
+  if (!args.mesh.empty()) {
+    scene.emplace(ReadMeshPly(args.mesh), args.mesh);
+  } else {
+    spdlog::warn("plan: no --mesh: the trajectory is not checked by the non-penetration gate");
+  }
+
+  const Lmds<DistanceField> lmds(model.field, to, args.lmds);
+  spdlog::info("plan: target ({:.4f}, {:.4f}, {:.4f}) projected to ({:.4f}, {:.4f}, {:.4f})", to.x(), to.y(), to.z(),
+               lmds.target().x(), lmds.target().y(), lmds.target().z());
+  const PlannedTrajectory traj = IntegrateTrajectory(lmds, from, args.integration);
+  spdlog::info("plan: {} after {} steps ({:.3f} s), {:.2e} m from the target, path {:.4f} m", StopReasonName(traj.stop),
+               traj.steps, traj.duration_s, traj.final_error_m, traj.path_length_m);
+
+  std::optional<GateReport> gate;
+  if (scene) {
+    gate = CheckPenetration(*scene, traj.samples, args.gate);
+    spdlog::info("plan: gate: {}", gate->Describe());
+  }
+
+  nlohmann::json summary = PlanSummaryJson(traj, args.lmds.tool_radius, gate ? &*gate : nullptr);
+  const nlohmann::json options = {{"model", args.model},
+                                  {"mesh", args.mesh.empty() ? nlohmann::json(nullptr) : nlohmann::json(args.mesh)},
+                                  {"from_m", {from.x(), from.y(), from.z()}},
+                                  {"to_m", {to.x(), to.y(), to.z()}},
+                                  {"lmds", ToJson(args.lmds)},
+                                  {"integration", ToJson(args.integration)},
+                                  {"gate", ToJson(args.gate)}};
+  summary["provenance"] = Provenance(options);
+
+  const std::filesystem::path json_path = WithSuffix(out, ".json");
+  const std::filesystem::path rejected = WithSuffix(out, ".rejected.csv");
+  const bool passed = traj.reached && (!gate || gate->penetration_free);
+  if (!passed) {
+    // Nothing that looks like a usable trajectory: drop a previous run's CSV at this path.
+    std::error_code ignored;
+    std::filesystem::remove(out, ignored);
+    WriteTrajectoryCsv(rejected, traj.samples);
+    summary["rejected_trajectory"] = rejected.string();
+    summary["error"] = gate && !gate->penetration_free
+                           ? gate->Describe()
+                           : fmt::format("did not reach the target ({})", StopReasonName(traj.stop));
+    WriteJson(json_path, summary);
+    if (gate && !gate->penetration_free) RequirePenetrationFree(*gate, "planned trajectory");  // exit 3
+    throw Error(fmt::format("the plan stopped ({}) {:.4f} m from the target after {} steps; nothing written to {} "
+                            "(samples in {})",
+                            StopReasonName(traj.stop), traj.final_error_m, traj.steps, args.out, rejected.string()));
+  }
+  std::error_code ignored;
+  std::filesystem::remove(rejected, ignored);
+  WriteTrajectoryCsv(out, traj.samples);
+  WriteJson(json_path, summary);
+  spdlog::info("plan: wrote {} samples to {} and {}", traj.samples.size(), args.out, json_path.string());
+}
+
+}  // namespace
+
+void RegisterPlan(CLI::App& app) {
+  auto args = std::make_shared<PlanArgs>();
+  CLI::App* sub = app.add_subcommand("plan", "Plan the LMDS contact trajectory from a start to a target on the surface");
+  sub->add_option("--model", args->model, "Distance-field model file (from glide fit)")->required();
+  sub->add_option("--from", args->from, "Start x,y,z [m, base frame], above the surface")
+      ->required()
+      ->check(Vector3Validator());
+  sub->add_option("--to", args->to, "Target x,y,z [m, base frame], on the surface")->required()->check(Vector3Validator());
+  sub->add_option("--mesh", args->mesh, "Reference mesh (.ply) for the non-penetration gate");
+  sub->add_option("--out", args->out, "Trajectory CSV (t,x,y,z,vx,vy,vz,nx,ny,nz,gamma); metrics beside it as .json")
+      ->required();
+  LmdsOptions& l = args->lmds;
+  sub->add_option("--kappa", l.kappa, "Speed scaling kappa [m/s] (Eq. 3)")->capture_default_str();
+  sub->add_option("--v", l.v, "Rotation speed coefficient v [1/m] (Eq. 4)")->capture_default_str();
+  sub->add_option("--taper-radius", l.taper_radius, "Speed tapers within this distance of the target [m]")
+      ->capture_default_str();
+  sub->add_option("--tool-radius", l.tool_radius, "Tool radius [m]: the centre follows Gamma = tool radius")
+      ->capture_default_str();
+  sub->add_option("--contact-gain", l.contact_gain, "Contact-keeping gain [1/s] (0 = off)")->capture_default_str();
+  sub->add_option("--contact-band", l.contact_band, "Contact-keeping term saturates beyond this [m]")
+      ->capture_default_str();
+  sub->add_option("--max-target-offset", l.max_target_offset, "Refuse a target farther than this off the surface [m]")
+      ->capture_default_str();
+  IntegrationOptions& i = args->integration;
+  sub->add_option("--time-step", i.time_step, "Integration step [s] (RK4)")->capture_default_str();
+  sub->add_option("--max-steps", i.max_steps, "Step limit")->capture_default_str();
+  sub->add_option("--convergence-tolerance", i.convergence_tolerance, "Reached when this close to the target [m]")
+      ->capture_default_str();
+  sub->add_option("--max-start-penetration", i.max_start_penetration, "Refuse a start deeper below the surface [m]")
+      ->capture_default_str();
+  GateOptions& g = args->gate;
+  sub->add_option("--tolerance", g.tolerance, "Gate: deepest penetration accepted [m]")->capture_default_str();
+  sub->add_option("--search-radius", g.search_radius, "Gate: band whose samples are queried [m] (0 = 2 x tolerance)")
+      ->capture_default_str();
+  AddCommonOptions(sub);
+  sub->callback([args] { Run(*args); });
+}
+
+}  // namespace glide::cli
