@@ -1,0 +1,138 @@
+// `glide control --traj TRAJ.csv --surface MESH.ply --out FORCE.csv`: replays a planned
+// trajectory on the simulated contact (control/contact_simulation.h) with one of the four
+// force controllers and writes the force log and FORCE.json (docs/method.md, section 3).
+
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include "apps/cli/cli_common.h"
+#include "control/contact_simulation.h"
+#include "control/force_metrics.h"
+#include "control/stability.h"
+#include "io/atomic_file.h"
+#include "io/error.h"
+#include "io/formats.h"
+#include "io/version.h"
+
+namespace glide::cli {
+namespace {
+
+struct ControlArgs {
+  std::string traj, surface, out, controller = "iaac";
+  double period = 0.008;
+  double desired_force = 10.0;
+  double m = control::DefaultGains().m(2);
+  double b = control::DefaultGains().b(2);
+  double k = control::DefaultGains().k(2);
+  double ki = control::DefaultGains().ki(2);
+  double ke = 5000.0;
+  double noise = 0.3;
+  double bias = 0.0;
+  double friction = 0.0;
+  double tool_radius = 0.0;
+  double robot_lag = 0.0;
+  int robot_delay = 0;
+  std::uint64_t seed = 1;
+};
+
+void Run(const ControlArgs& args) {
+  using namespace glide::control;
+  if (!(args.period > 0.0)) throw InputError(fmt::format("--period {}: expected a period > 0 [s]", args.period));
+  if (args.out.empty() || std::filesystem::path(args.out).extension() != ".csv") {
+    throw InputError(fmt::format("--out {}: expected a .csv file name (FORCE.json is written beside it)", args.out));
+  }
+  ControllerOptions controller;
+  controller.kind = ParseControllerKind(args.controller);
+  controller.period = args.period;
+  controller.gains.m(2) = args.m;
+  controller.gains.b(2) = args.b;
+  controller.gains.k(2) = args.k;
+  controller.gains.ki(2) = args.ki;
+  SimulationOptions simulation;
+  simulation.environment.stiffness = args.ke;
+  simulation.environment.friction = args.friction;
+  simulation.environment.tool_radius = args.tool_radius;
+  simulation.robot.lag = args.robot_lag;
+  simulation.robot.delay_cycles = args.robot_delay;
+  simulation.sensor.noise_std = args.noise;
+  simulation.sensor.bias(2) = args.bias;
+  simulation.sensor.seed = args.seed;
+  controller.plant = PlantOf(simulation);
+  // Validates everything (gains against the stability bound) before reading any file.
+  const ForceController check(controller);
+  const StabilityReport stability = AnalyzeStability(controller);
+
+  const std::vector<TrajectorySample> trajectory = ReadTrajectoryCsv(args.traj);
+  ValidateTrajectory(trajectory, args.traj);
+  const TriangleMesh mesh = ReadMeshPly(args.surface);
+  const MeshContactSurface surface(mesh);
+  spdlog::info("control: {} on {} ({} triangles), {} trajectory samples, T = {} s", args.controller, args.surface,
+               mesh.triangles.cols(), trajectory.size(), args.period);
+
+  const std::vector<SimulationTick> log = ReplayTrajectory(trajectory, surface, controller, simulation, args.desired_force);
+  const ForceMetrics metrics = ComputeForceMetrics(log);
+
+  nlohmann::json report = MetricsJson(metrics);
+  report["controller"] = args.controller;
+  report["period_s"] = args.period;
+  report["stable_bound_ki"] = std::min(stability.continuous_bound_ki, stability.discrete_bound_ki);
+  report["stability"] = {{"continuous_bound_ki", stability.continuous_bound_ki},
+                         {"discrete_bound_ki", stability.discrete_bound_ki},
+                         {"spectral_radius", stability.spectral_radius}};
+  report["desired_force_N"] = args.desired_force;
+  report["ticks"] = log.size();
+  const nlohmann::json options = {{"traj", args.traj},       {"surface", args.surface},
+                                  {"controller", args.controller}, {"period", args.period},
+                                  {"desired_force", args.desired_force}, {"m", args.m},
+                                  {"b", args.b},             {"k", args.k},
+                                  {"ki", args.ki},           {"ke", args.ke},
+                                  {"noise", args.noise},     {"bias", args.bias},
+                                  {"friction", args.friction}, {"tool_radius", args.tool_radius},
+                                  {"robot_lag", args.robot_lag}, {"robot_delay", args.robot_delay}};
+  report["provenance"] = Provenance(options, {{"sensor_noise", args.seed}});
+
+  const std::filesystem::path csv(args.out);
+  WriteForceLogCsv(csv, log);
+  WriteFileAtomically(ForceReportPath(csv), [&](std::ostream& out) { out << report.dump(2) << "\n"; });
+  spdlog::info("control: force mean {:.3f} N, RMS error {:.3f} N, overshoot {:.3f} N -> {}", metrics.force_mean_N,
+               metrics.force_rms_error_N, metrics.contact_overshoot_N, args.out);
+}
+
+}  // namespace
+
+void RegisterControl(CLI::App& app) {
+  auto args = std::make_shared<ControlArgs>();
+  CLI::App* sub = app.add_subcommand("control", "Replay a planned trajectory on the simulated contact with a force controller");
+  sub->add_option("--traj", args->traj, "Trajectory CSV t,x,y,z,vx,vy,vz,nx,ny,nz,gamma")->required();
+  sub->add_option("--surface", args->surface, "True surface mesh (.ply) the tool presses on")->required();
+  sub->add_option("--out", args->out, "Force log FORCE.csv (FORCE.json is written beside it)")->required();
+  sub->add_option("--controller", args->controller, "iaac | admittance | pos-adaptive | vel-adaptive")
+      ->capture_default_str();
+  sub->add_option("--period", args->period, "Control and sensor period T [s]")->capture_default_str();
+  sub->add_option("--desired-force", args->desired_force, "Desired press F_d, compressive [N]")->capture_default_str();
+  sub->add_option("--m", args->m, "Virtual mass along the tool axis [kg]")->capture_default_str();
+  sub->add_option("--b", args->b, "Damping along the tool axis [N s/m]")->capture_default_str();
+  sub->add_option("--k", args->k, "Stiffness along the tool axis [N/m]")->capture_default_str();
+  sub->add_option("--ki", args->ki, "Integral gain k_i [1/s] (sigma = k_i T for the adaptive baselines)")
+      ->capture_default_str();
+  sub->add_option("--ke", args->ke, "Environment stiffness k_e [N/m] (simulated, and assumed by the bound)")
+      ->capture_default_str();
+  sub->add_option("--noise", args->noise, "Force sensor noise, standard deviation [N]")->capture_default_str();
+  sub->add_option("--bias", args->bias, "Force sensor bias along the tool axis [N]")->capture_default_str();
+  sub->add_option("--friction", args->friction, "Coulomb friction coefficient")->capture_default_str();
+  sub->add_option("--tool-radius", args->tool_radius, "Ball tool radius [m]")->capture_default_str();
+  sub->add_option("--robot-lag", args->robot_lag, "Robot position-loop time constant [s] (0 = perfect)")
+      ->capture_default_str();
+  sub->add_option("--robot-delay", args->robot_delay, "Robot dead time [control periods]")->capture_default_str();
+  sub->add_option("--seed", args->seed, "Seed of the sensor noise")->capture_default_str();
+  AddCommonOptions(sub);
+  sub->callback([args] { Run(*args); });
+}
+
+}  // namespace glide::cli
