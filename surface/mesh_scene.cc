@@ -126,6 +126,7 @@ struct MeshScene::Impl {
   Eigen::Matrix3Xd face_normals;    // 3 x F
   Eigen::Matrix3Xd vertex_normals;  // 3 x V, angle-weighted pseudo-normals
   Eigen::Matrix3Xd edge_normals;    // 3 x 3F, edge k of triangle f at column 3f + k
+  std::vector<double> packed;       // 12 x F: vertices a, b, c and the unit normal, contiguous per triangle
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
 
@@ -202,7 +203,7 @@ struct MeshScene::Impl {
 namespace {
 
 struct PointQueryState {
-  const TriangleMesh* mesh = nullptr;
+  const double* packed = nullptr;  // per triangle: a, b, c, unit normal (12 doubles)
   Eigen::Vector3d p = Eigen::Vector3d::Zero();
   double best_squared = kInfinity;
   int best_triangle = -1;
@@ -214,10 +215,12 @@ struct PointQueryState {
 bool ClosestTriangleCallback(RTCPointQueryFunctionArguments* args) {
   auto* state = static_cast<PointQueryState*>(args->userPtr);
   const int f = static_cast<int>(args->primID);
-  const TriangleMesh& mesh = *state->mesh;
-  const internal::TrianglePoint candidate = internal::ClosestPointOnTriangle(
-      state->p, mesh.vertices.col(mesh.triangles(0, f)), mesh.vertices.col(mesh.triangles(1, f)),
-      mesh.vertices.col(mesh.triangles(2, f)));
+  const double* t = state->packed + 12 * static_cast<std::size_t>(f);
+  const Eigen::Map<const Eigen::Vector3d> a(t), b(t + 3), c(t + 6), n(t + 9);
+  // Cheap reject: the distance to the triangle is at least the distance to its plane.
+  const double plane = n.dot(state->p - a);
+  if (plane * plane >= state->best_squared) return false;
+  const internal::TrianglePoint candidate = internal::ClosestPointOnTriangle(state->p, a, b, c);
   const double squared = (candidate.point - state->p).squaredNorm();
   if (squared < state->best_squared) {
     state->best_squared = squared;
@@ -255,6 +258,12 @@ MeshScene::MeshScene(const TriangleMesh& mesh, const std::string& what) : impl_(
   ValidateSceneMesh(mesh, what);
   impl_->mesh = mesh;
   impl_->ComputeNormals();
+  impl_->packed.resize(12 * static_cast<std::size_t>(mesh.triangles.cols()));
+  for (Eigen::Index f = 0; f < mesh.triangles.cols(); ++f) {
+    double* t = impl_->packed.data() + 12 * f;
+    for (int k = 0; k < 3; ++k) Eigen::Map<Eigen::Vector3d>(t + 3 * k) = mesh.vertices.col(mesh.triangles(k, f));
+    Eigen::Map<Eigen::Vector3d>(t + 9) = impl_->face_normals.col(f);
+  }
 
   impl_->device = rtcNewDevice(nullptr);
   if (impl_->device == nullptr) throw Error(fmt::format("{}: cannot create an Embree device", what));
@@ -383,7 +392,7 @@ ClosestPoint MeshScene::Closest(const Eigen::Vector3d& p, double max_radius) con
   ClosestPoint result;
   if (!p.allFinite()) return result;
   PointQueryState state;
-  state.mesh = &impl_->mesh;
+  state.packed = impl_->packed.data();
   state.p = p;
   alignas(16) RTCPointQuery query;
   query.x = static_cast<float>(p.x());
