@@ -128,12 +128,20 @@ BatchItemResult RunItem(const BatchItem& item, const fs::path& out, const BatchW
 }
 
 void WriteSummaries(const fs::path& out, const BatchResult& batch, const BatchOptions& options) {
-  // summary.csv: one row per item; the metric columns are the union of the items' top-level
-  // numeric metrics, flattened with '.' (field.support_vectors, ...).
+  // summary.csv: one row per item; the metric columns are the union of the items' scalar
+  // metrics under field, reference, vs_reference and vs_truth, flattened with '.'
+  // (field.support_vectors, ...). summary.json has everything.
+  static const std::set<std::string> kSummaryGroups = {"field", "reference", "vs_reference", "vs_truth", "all_pass"};
   std::set<std::string> columns;
   std::vector<nlohmann::json> flat;
   for (const auto& item : batch.items) {
-    nlohmann::json f = item.metrics.is_object() ? item.metrics.flatten() : nlohmann::json::object();
+    nlohmann::json chosen = nlohmann::json::object();
+    if (item.metrics.is_object()) {
+      for (const auto& group : kSummaryGroups) {
+        if (item.metrics.contains(group)) chosen[group] = item.metrics[group];
+      }
+    }
+    nlohmann::json f = chosen.flatten();
     nlohmann::json numbers = nlohmann::json::object();
     for (auto it = f.begin(); it != f.end(); ++it) {
       if (!it.value().is_number() && !it.value().is_boolean() && !it.value().is_string()) continue;

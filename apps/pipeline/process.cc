@@ -1,0 +1,67 @@
+#include "apps/pipeline/process.h"
+
+#include <fmt/format.h>
+
+#include "io/atomic_file.h"
+#include "io/capture.h"
+#include "io/error.h"
+#include "io/formats.h"
+#include "surface/field_model.h"
+
+namespace glide {
+
+namespace fs = std::filesystem;
+
+nlohmann::json ProcessItem(const BatchItem& item, const fs::path& item_out, const ProcessOptions& options,
+                           const report::HtmlOptions& html) {
+  PerceptionResult perceived;
+  std::optional<TriangleMesh> truth;
+  std::string what;
+  if (item.kind == BatchItemKind::kCapture) {
+    const Capture capture = ReadCapture(item.input);
+    perceived = PerceiveCapture(capture, options.perception);
+    truth = capture.truth;
+    what = (item.input / "depth.png").string();
+  } else {
+    perceived = PerceiveContacts(ReadContactsCsv(item.input), options.perception);
+    what = item.input.string();
+  }
+  WriteCloud(item_out / "cloud.ply", perceived.cloud);
+  const FieldFit fit = FitDistanceField(perceived.cloud, options.fit, what);
+  WriteFieldModel(item_out / "field.model", fit);
+
+  report::FieldReportInputs inputs;
+  inputs.field_metadata = FieldModelJson(fit);
+  inputs.field_metadata.erase("support_vectors_m");
+  inputs.field_metadata.erase("coefficients");
+  inputs.cloud = perceived.cloud;
+  inputs.truth = truth;
+  inputs.model_name = "field.model";
+  inputs.cloud_name = item.name;
+  inputs.options = options.batch.options;
+  inputs.seeds = {{"fit", options.fit.seed}};
+  inputs.html = html;
+  return report::WriteFieldReport(item_out, fit.field, inputs).metrics;
+}
+
+BatchResult ProcessDataset(const fs::path& dataset, const fs::path& out, const ProcessOptions& options) {
+  // Validate the dataset before anything is written.
+  (void)DiscoverBatchItems(dataset);
+  std::error_code error;
+  fs::create_directories(out, error);
+  if (error) throw InputError(fmt::format("{}: cannot create the output folder: {}", out.string(), error.message()));
+  // One plotly.js beside the reports (each would otherwise inline 4.7 MB).
+  const fs::path plotly = out / "plotly.min.js";
+  if (!fs::exists(plotly)) {
+    AtomicOutput copy(plotly);
+    fs::copy_file(report::FindPlotlyJs(), copy.temp_path(), fs::copy_options::overwrite_existing);
+    copy.Commit();
+  }
+  report::HtmlOptions html;
+  html.plotly_src = "../plotly.min.js";
+  return RunBatch(
+      dataset, out, [&](const BatchItem& item, const fs::path& item_out) { return ProcessItem(item, item_out, options, html); },
+      options.batch);
+}
+
+}  // namespace glide
