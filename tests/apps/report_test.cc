@@ -321,5 +321,24 @@ TEST(Report, ReconstructionOfASynthCaptureMatchesTruth) {
   EXPECT_EQ(r.flipped_faces, 0);
 }
 
+TEST(Report, CliReconstructWritesAMeshAndRejectsBadInput) {
+  const Fixture& f = Shared();
+  test::TempDir dir;
+  WriteCloud(dir / "cap.ply", f.cap);
+  const auto ok = test::RunGlide({"reconstruct", (dir / "cap.ply").string(), "--out", (dir / "mesh.ply").string()});
+  ASSERT_EQ(ok.exit_code, 0) << ok.err;
+  const TriangleMesh mesh = ReadMeshPly(dir / "mesh.ply");
+  EXPECT_GT(mesh.triangles.cols(), f.cap.size());
+  SurfaceCloud few = f.cap;
+  few.points = f.cap.points.leftCols(5);
+  few.normals = f.cap.normals.leftCols(5);
+  few.width = 5;
+  WriteCloud(dir / "few.ply", few);
+  const auto bad = test::RunGlide({"reconstruct", (dir / "few.ply").string(), "--out", (dir / "bad.ply").string()});
+  EXPECT_EQ(bad.exit_code, 2) << bad.err;
+  EXPECT_NE(bad.err.find("few.ply"), std::string::npos) << bad.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "bad.ply"));
+}
+
 }  // namespace
 }  // namespace glide
