@@ -1,11 +1,11 @@
 // camera.json and extrinsics.json (docs/formats.md), through nlohmann-json.
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <fstream>
-#include <string>
-
-#include <fmt/format.h>
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "io/atomic_file.h"
 #include "io/capture.h"
@@ -64,12 +64,13 @@ int PositiveInt(const json& doc, const char* key, const std::filesystem::path& p
 
 void ValidateCamera(const CameraIntrinsics& camera, const std::string& what) {
   if (camera.width <= 0 || camera.height <= 0) {
-    throw InputError(fmt::format("{}: image size {}x{}, expected positive width and height", what, camera.width,
-                                 camera.height));
+    throw InputError(
+        fmt::format("{}: image size {}x{}, expected positive width and height", what, camera.width, camera.height));
   }
   const auto check = [&](double value, const char* name, bool positive) {
     if (!std::isfinite(value) || (positive && value <= 0.0)) {
-      throw InputError(fmt::format("{}: {} is {}, expected a finite{} number", what, name, value, positive ? " positive" : ""));
+      throw InputError(
+          fmt::format("{}: {} is {}, expected a finite{} number", what, name, value, positive ? " positive" : ""));
     }
   };
   check(camera.fx, "fx", true);
@@ -102,8 +103,8 @@ CameraIntrinsics ReadCameraJson(const std::filesystem::path& path) {
     std::array<double, 5> k{};
     for (std::size_t i = 0; i < 5; ++i) {
       if (!d[i].is_number() || !std::isfinite(d[i].get<double>())) {
-        throw InputError(fmt::format("{}: 'distortion'[{}] is {}, expected a finite number", path.string(), i,
-                                     d[i].dump()));
+        throw InputError(
+            fmt::format("{}: 'distortion'[{}] is {}, expected a finite number", path.string(), i, d[i].dump()));
       }
       k[i] = d[i].get<double>();
     }
@@ -115,10 +116,14 @@ CameraIntrinsics ReadCameraJson(const std::filesystem::path& path) {
 void WriteCameraJson(const std::filesystem::path& path, const CameraIntrinsics& camera,
                      const nlohmann::json& provenance) {
   ValidateCamera(camera, path.string());
-  json doc = {{"width", camera.width},        {"height", camera.height},
-              {"fx", camera.fx},              {"fy", camera.fy},
-              {"cx", camera.cx},              {"cy", camera.cy},
-              {"depth_scale", camera.depth_scale}, {"depth_offset_m", camera.depth_offset_m}};
+  json doc = {{"width", camera.width},
+              {"height", camera.height},
+              {"fx", camera.fx},
+              {"fy", camera.fy},
+              {"cx", camera.cx},
+              {"cy", camera.cy},
+              {"depth_scale", camera.depth_scale},
+              {"depth_offset_m", camera.depth_offset_m}};
   if (camera.distortion) doc["distortion"] = *camera.distortion;
   if (!provenance.is_null()) doc["provenance"] = provenance;
   WriteFileAtomically(path, [&](std::ostream& out) { out << doc.dump(2) << '\n'; });
@@ -138,14 +143,15 @@ void ValidateRigid(const Eigen::Matrix4d& T, const std::string& what) {
   const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
   const double orthogonality = (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
   if (orthogonality > kRigidTolerance) {
-    throw InputError(fmt::format("{}: rotation part is not orthonormal (max |R^T R - I| = {:.3g}, tolerance {:g}): "
-                                 "not a rigid transform",
-                                 what, orthogonality, kRigidTolerance));
+    throw InputError(
+        fmt::format("{}: rotation part is not orthonormal (max |R^T R - I| = {:.3g}, tolerance {:g}): "
+                    "not a rigid transform",
+                    what, orthogonality, kRigidTolerance));
   }
   const double det = R.determinant();
   if (std::abs(det - 1.0) > kRigidTolerance) {
-    throw InputError(fmt::format("{}: rotation part has determinant {:.6g}, expected +1 (a reflection is not rigid)",
-                                 what, det));
+    throw InputError(
+        fmt::format("{}: rotation part has determinant {:.6g}, expected +1 (a reflection is not rigid)", what, det));
   }
 }
 
@@ -160,8 +166,8 @@ Eigen::Isometry3d ReadExtrinsicsJson(const std::filesystem::path& path) {
   for (int i = 0; i < 16; ++i) {
     const json& v = (*it)[static_cast<std::size_t>(i)];
     if (!v.is_number() || !std::isfinite(v.get<double>())) {
-      throw InputError(fmt::format("{}: 'T_base_camera'[{}] is {}, expected a finite number", path.string(), i,
-                                   v.dump()));
+      throw InputError(
+          fmt::format("{}: 'T_base_camera'[{}] is {}, expected a finite number", path.string(), i, v.dump()));
     }
     T(i / 4, i % 4) = v.get<double>();
   }

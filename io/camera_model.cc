@@ -1,13 +1,13 @@
 // Pinhole camera with OpenCV's 5-coefficient distortion model: pixel rays, depth
 // back-projection and projection (docs/formats.md, camera.json).
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <limits>
-#include <vector>
-
-#include <fmt/format.h>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
+#include <vector>
 
 #include "io/capture.h"
 #include "io/error.h"
@@ -46,8 +46,8 @@ Eigen::Matrix2Xd Undistort(const CameraIntrinsics& camera, const Eigen::Matrix2X
 }
 
 bool SameCamera(const CameraIntrinsics& a, const CameraIntrinsics& b) {
-  return a.width == b.width && a.height == b.height && a.fx == b.fx && a.fy == b.fy && a.cx == b.cx &&
-         a.cy == b.cy && a.distortion == b.distortion;
+  return a.width == b.width && a.height == b.height && a.fx == b.fx && a.fy == b.fy && a.cx == b.cx && a.cy == b.cy &&
+         a.distortion == b.distortion;
 }
 
 }  // namespace
@@ -90,8 +90,8 @@ Eigen::Matrix3Xd BackProjectDepth(const DepthImage& depth, const CameraIntrinsic
   ValidateDepthAgainstCamera(depth, camera, "BackProjectDepth");
   const Eigen::Index n = static_cast<Eigen::Index>(depth.data.size());
   if (rays.cols() != n) {
-    throw InputError(fmt::format("BackProjectDepth: {} rays for {} pixels (rays must be PixelRays(camera))",
-                                 rays.cols(), n));
+    throw InputError(
+        fmt::format("BackProjectDepth: {} rays for {} pixels (rays must be PixelRays(camera))", rays.cols(), n));
   }
   Eigen::Matrix3Xd points(3, n);
   for (Eigen::Index i = 0; i < n; ++i) {

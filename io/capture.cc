@@ -1,11 +1,12 @@
 // ReadCapture: a whole capture folder, every file validated (docs/formats.md).
 
-#include <fstream>
+#include "io/capture.h"
 
 #include <fmt/format.h>
+
+#include <fstream>
 #include <nlohmann/json.hpp>
 
-#include "io/capture.h"
 #include "io/error.h"
 #include "io/formats.h"
 
@@ -13,8 +14,8 @@ namespace glide {
 
 Capture ReadCapture(const std::filesystem::path& folder) {
   if (!std::filesystem::is_directory(folder)) {
-    throw InputError(fmt::format("{}: capture folder not found (expected depth.png and camera.json in it)",
-                                 folder.string()));
+    throw InputError(
+        fmt::format("{}: capture folder not found (expected depth.png and camera.json in it)", folder.string()));
   }
   Capture capture;
   capture.folder = folder;

@@ -1,12 +1,12 @@
 // ReadCloud / WriteCloud: the cloud format is chosen by the file's extension
 // (.pcd, .ply, .csv; docs/formats.md). The CSV format lives here.
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <string>
-
-#include <fmt/format.h>
 
 #include "io/atomic_file.h"
 #include "io/cloud_internal.h"

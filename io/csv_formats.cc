@@ -1,10 +1,10 @@
 // contacts.csv, query points CSV and trajectory CSV (docs/formats.md).
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <fstream>
 #include <string>
-
-#include <fmt/format.h>
 
 #include "io/atomic_file.h"
 #include "io/csv_table.h"

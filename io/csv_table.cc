@@ -1,10 +1,10 @@
 #include "io/csv_table.h"
 
+#include <fmt/format.h>
+
 #include <charconv>
 #include <cmath>
 #include <fstream>
-
-#include <fmt/format.h>
 
 #include "io/error.h"
 
@@ -70,16 +70,16 @@ CsvTable ReadNumericCsv(const std::filesystem::path& path, const std::vector<std
       }
       for (const auto& name : required) {
         if (table.Find(name) < 0) {
-          throw InputError(fmt::format("{}: line {}: header '{}' lacks column '{}' (expected columns {})", path.string(),
-                                       line_number, std::string(text), name, Join(required)));
+          throw InputError(fmt::format("{}: line {}: header '{}' lacks column '{}' (expected columns {})",
+                                       path.string(), line_number, std::string(text), name, Join(required)));
         }
       }
       continue;
     }
     const auto fields = SplitFields(text);
     if (fields.size() != table.columns.size()) {
-      throw InputError(fmt::format("{}: line {}: {} fields, expected {} ({})", path.string(), line_number, fields.size(),
-                                   table.columns.size(), Join(table.columns)));
+      throw InputError(fmt::format("{}: line {}: {} fields, expected {} ({})", path.string(), line_number,
+                                   fields.size(), table.columns.size(), Join(table.columns)));
     }
     for (std::size_t i = 0; i < fields.size(); ++i) {
       const std::string_view field = fields[i];

@@ -1,10 +1,10 @@
 // depth.png: 16-bit unsigned single-channel PNG (docs/formats.md), through OpenCV imgcodecs.
 
+#include <fmt/format.h>
+
 #include <array>
 #include <cstdint>
 #include <fstream>
-
-#include <fmt/format.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -26,12 +26,18 @@ std::uint32_t BigEndian32(const unsigned char* b) {
 
 const char* ColourTypeName(int colour_type) {
   switch (colour_type) {
-    case 0: return "grayscale";
-    case 2: return "RGB";
-    case 3: return "palette";
-    case 4: return "grayscale+alpha";
-    case 6: return "RGBA";
-    default: return "unknown";
+    case 0:
+      return "grayscale";
+    case 2:
+      return "RGB";
+    case 3:
+      return "palette";
+    case 4:
+      return "grayscale+alpha";
+    case 6:
+      return "RGBA";
+    default:
+      return "unknown";
   }
 }
 
@@ -57,8 +63,8 @@ void CheckPngHeader(const std::filesystem::path& path) {
                                  path.string(), ColourTypeName(colour_type), bit_depth));
   }
   if (bit_depth != 16) {
-    throw InputError(fmt::format("{}: PNG is {}-bit grayscale, expected 16-bit depth (millimetres)", path.string(),
-                                 bit_depth));
+    throw InputError(
+        fmt::format("{}: PNG is {}-bit grayscale, expected 16-bit depth (millimetres)", path.string(), bit_depth));
   }
   const std::uintmax_t pixels = std::uintmax_t{width} * height;
   const std::uintmax_t file_size = std::filesystem::file_size(path);

@@ -1,9 +1,9 @@
 #include "io/kinect2_calibration.h"
 
+#include <fmt/format.h>
+
 #include <array>
 #include <cmath>
-
-#include <fmt/format.h>
 #include <opencv2/core.hpp>
 
 #include "io/error.h"
@@ -79,9 +79,10 @@ CameraIntrinsics ReadIaiKinect2Calibration(const std::filesystem::path& calib_ir
       if (i < 5) {
         k[static_cast<std::size_t>(i)] = value;
       } else if (value != 0.0) {
-        throw InputError(fmt::format("{}: 'distortionCoefficients' has {} entries with non-zero ones past the fifth; "
-                                     "glide supports k1, k2, p1, p2, k3 only",
-                                     calib_ir.string(), D.total()));
+        throw InputError(
+            fmt::format("{}: 'distortionCoefficients' has {} entries with non-zero ones past the fifth; "
+                        "glide supports k1, k2, p1, p2, k3 only",
+                        calib_ir.string(), D.total()));
       }
     }
     camera.distortion = k;
@@ -96,7 +97,8 @@ CameraIntrinsics ReadIaiKinect2Calibration(const std::filesystem::path& calib_ir
       throw InputError(fmt::format("{}: 'depthShift' is not a number (millimetres)", calib_depth->string()));
     }
     const double shift_mm = static_cast<double>(node);
-    if (!std::isfinite(shift_mm)) throw InputError(fmt::format("{}: 'depthShift' is not finite", calib_depth->string()));
+    if (!std::isfinite(shift_mm))
+      throw InputError(fmt::format("{}: 'depthShift' is not finite", calib_depth->string()));
     camera.depth_offset_m = shift_mm / 1000.0;
   }
   ValidateCamera(camera, calib_ir.string());

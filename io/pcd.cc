@@ -6,6 +6,10 @@
 // looks at the data, so a hostile header would make it allocate gigabytes: the header
 // is parsed and its counts are checked against the file's size here first.
 
+#include <fmt/format.h>
+#include <pcl/PCLPointCloud2.h>
+#include <pcl/io/pcd_io.h>
+
 #include <charconv>
 #include <cmath>
 #include <cstring>
@@ -14,10 +18,6 @@
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include <fmt/format.h>
-#include <pcl/PCLPointCloud2.h>
-#include <pcl/io/pcd_io.h>
 
 #include "io/atomic_file.h"
 #include "io/cloud_internal.h"
@@ -63,7 +63,8 @@ PcdHeader ParsePcdHeader(const std::filesystem::path& path) {
   };
   while (std::getline(in, line)) {
     ++line_number;
-    if (static_cast<std::size_t>(in.tellg()) > kMaxHeaderBytes) throw fail("header too long (not a PCD file?)");
+    const std::streamoff offset = in.tellg();
+    if (offset > static_cast<std::streamoff>(kMaxHeaderBytes)) throw fail("header too long (not a PCD file?)");
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line.empty() || line[0] == '#') continue;
     std::istringstream words(line);
@@ -101,7 +102,9 @@ PcdHeader ParsePcdHeader(const std::filesystem::path& path) {
       if (h.data != "ascii" && h.data != "binary" && h.data != "binary_compressed") {
         throw fail(fmt::format("DATA '{}' is not ascii, binary or binary_compressed", h.data));
       }
-      h.body = static_cast<std::size_t>(in.tellg());
+      // At the end of the file (no newline after DATA) tellg() is -1: the body is empty.
+      h.body =
+          offset < 0 ? static_cast<std::size_t>(std::filesystem::file_size(path)) : static_cast<std::size_t>(offset);
       break;
     } else {
       throw fail(fmt::format("unknown keyword '{}' (not a PCD file?)", key));
@@ -111,14 +114,15 @@ PcdHeader ParsePcdHeader(const std::filesystem::path& path) {
   if (h.counts.empty()) h.counts.assign(h.fields.size(), 1);
   if (h.fields.empty() || h.sizes.size() != h.fields.size() || h.types.size() != h.fields.size() ||
       h.counts.size() != h.fields.size()) {
-    throw InputError(fmt::format("{}: PCD header has {} FIELDS, {} SIZE, {} TYPE and {} COUNT entries, expected equal "
-                                 "non-zero counts",
-                                 path.string(), h.fields.size(), h.sizes.size(), h.types.size(), h.counts.size()));
+    throw InputError(
+        fmt::format("{}: PCD header has {} FIELDS, {} SIZE, {} TYPE and {} COUNT entries, expected equal "
+                    "non-zero counts",
+                    path.string(), h.fields.size(), h.sizes.size(), h.types.size(), h.counts.size()));
   }
   for (std::size_t i = 0; i < h.fields.size(); ++i) {
     if (h.types[i] == 'F' && h.sizes[i] != 4 && h.sizes[i] != 8) {
-      throw InputError(fmt::format("{}: PCD field {} is F of size {}, expected 4 or 8", path.string(), h.fields[i],
-                                   h.sizes[i]));
+      throw InputError(
+          fmt::format("{}: PCD field {} is F of size {}, expected 4 or 8", path.string(), h.fields[i], h.sizes[i]));
     }
   }
   if (h.height == 0) h.height = 1;
@@ -127,8 +131,8 @@ PcdHeader ParsePcdHeader(const std::filesystem::path& path) {
     throw InputError(fmt::format("{}: PCD WIDTH {} x HEIGHT {} is out of range", path.string(), h.width, h.height));
   }
   if (h.have_points && h.points != h.width * h.height) {
-    throw InputError(fmt::format("{}: PCD POINTS {} is not WIDTH {} x HEIGHT {}", path.string(), h.points, h.width,
-                                 h.height));
+    throw InputError(
+        fmt::format("{}: PCD POINTS {} is not WIDTH {} x HEIGHT {}", path.string(), h.points, h.width, h.height));
   }
   h.points = h.width * h.height;
   return h;
@@ -144,12 +148,14 @@ void CheckBodySize(const PcdHeader& h, const std::filesystem::path& path) {
   }
   const long double needed = static_cast<long double>(h.points) * point_size;
   const auto too_small = [&](const std::string& detail) {
-    return InputError(fmt::format("{}: PCD header claims {} points ({} data), but the file holds only {} bytes of data "
-                                  "(truncated or corrupt)",
-                                  path.string(), h.points, detail, body));
+    return InputError(
+        fmt::format("{}: PCD header claims {} points ({} data), but the file holds only {} bytes of data "
+                    "(truncated or corrupt)",
+                    path.string(), h.points, detail, body));
   };
   if (h.data == "binary") {
-    if (needed > static_cast<long double>(body)) throw too_small(fmt::format("{:.0f} bytes", static_cast<double>(needed)));
+    if (needed > static_cast<long double>(body))
+      throw too_small(fmt::format("{:.0f} bytes", static_cast<double>(needed)));
   } else if (h.data == "ascii") {
     // At least one character and one separator per value.
     if (static_cast<long double>(h.points) * values * 2.0L > static_cast<long double>(body) + 1.0L) {
@@ -167,8 +173,9 @@ void CheckBodySize(const PcdHeader& h, const std::filesystem::path& path) {
                                    path.string(), compressed, body - sizeof(sizes)));
     }
     if (static_cast<long double>(uncompressed) != needed) {
-      throw InputError(fmt::format("{}: PCD compressed block unpacks to {} bytes, but {} points of {} bytes need {:.0f}",
-                                   path.string(), uncompressed, h.points, point_size, static_cast<double>(needed)));
+      throw InputError(
+          fmt::format("{}: PCD compressed block unpacks to {} bytes, but {} points of {} bytes need {:.0f}",
+                      path.string(), uncompressed, h.points, point_size, static_cast<double>(needed)));
     }
     if (needed > kMaxLzfExpansion * compressed + 64.0L) {
       throw InputError(fmt::format("{}: PCD compressed block of {} bytes cannot unpack to {} bytes", path.string(),
@@ -270,20 +277,20 @@ PcdValues ReadAsciiBody(const PcdHeader& h, const std::filesystem::path& path) {
       double value = 0.0;
       const auto r = std::from_chars(line.data() + pos, line.data() + end, value);
       if (r.ec != std::errc() || r.ptr != line.data() + end) {
-        throw InputError(fmt::format("{}: line {}: '{}' is not a number (corrupt PCD data)", path.string(),
-                                     line_number, line.substr(pos, std::min<std::size_t>(end - pos, 40))));
+        throw InputError(fmt::format("{}: line {}: '{}' is not a number (corrupt PCD data)", path.string(), line_number,
+                                     line.substr(pos, std::min<std::size_t>(end - pos, 40))));
       }
       row[count++] = value;
       pos = end;
     }
     if (count == 0) continue;
     if (count != values) {
-      throw InputError(fmt::format("{}: line {}: {} values, expected {} (corrupt PCD data)", path.string(),
-                                   line_number, count, values));
+      throw InputError(fmt::format("{}: line {}: {} values, expected {} (corrupt PCD data)", path.string(), line_number,
+                                   count, values));
     }
     if (++rows > h.points) {
-      throw InputError(fmt::format("{}: line {}: more points than the header's {}", path.string(), line_number,
-                                   h.points));
+      throw InputError(
+          fmt::format("{}: line {}: more points than the header's {}", path.string(), line_number, h.points));
     }
     for (int k = 0; k < 3; ++k) out.xyz.push_back(row[wanted[k]]);
     if (normals) {
@@ -325,7 +332,8 @@ PcdValues ReadBinaryBody(const std::filesystem::path& path) {
   if (normals) out.normals.reserve(3 * n);
   for (std::size_t i = 0; i < n; ++i) {
     out.xyz.insert(out.xyz.end(), {ReadField(raw, i, *x), ReadField(raw, i, *y), ReadField(raw, i, *z)});
-    if (normals) out.normals.insert(out.normals.end(), {ReadField(raw, i, *nx), ReadField(raw, i, *ny), ReadField(raw, i, *nz)});
+    if (normals)
+      out.normals.insert(out.normals.end(), {ReadField(raw, i, *nx), ReadField(raw, i, *ny), ReadField(raw, i, *nz)});
   }
   return out;
 }
@@ -367,8 +375,8 @@ void WriteCloudPcd(const std::filesystem::path& path, const SurfaceCloud& cloud)
   const Eigen::Index n = cloud.points.cols();
   const bool organized = cloud.height > 1;
   if (organized && static_cast<Eigen::Index>(cloud.width) * cloud.height != n) {
-    throw InputError(fmt::format("{}: organized cloud is {}x{} but holds {} points", path.string(), cloud.width,
-                                 cloud.height, n));
+    throw InputError(
+        fmt::format("{}: organized cloud is {}x{} but holds {} points", path.string(), cloud.width, cloud.height, n));
   }
   pcl::PCLPointCloud2 raw;
   raw.width = organized ? static_cast<std::uint32_t>(cloud.width) : static_cast<std::uint32_t>(n);

@@ -5,6 +5,8 @@
 // allocate gigabytes). Here every count is checked against the bytes the file holds
 // before anything is allocated.
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <bit>
 #include <cctype>
@@ -16,8 +18,6 @@
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include <fmt/format.h>
 
 #include "io/atomic_file.h"
 #include "io/cloud_internal.h"
@@ -52,31 +52,35 @@ struct PlyElement {
 struct PlyFile {
   PlyFormat format = PlyFormat::kAscii;
   std::vector<PlyElement> elements;
-  std::string bytes;        // the whole file
-  std::size_t body = 0;     // offset of the first byte after end_header
+  std::string bytes;     // the whole file
+  std::size_t body = 0;  // offset of the first byte after end_header
 };
 
 std::size_t TypeSize(PlyType type) {
   switch (type) {
     case PlyType::kInt8:
-    case PlyType::kUInt8: return 1;
+    case PlyType::kUInt8:
+      return 1;
     case PlyType::kInt16:
-    case PlyType::kUInt16: return 2;
+    case PlyType::kUInt16:
+      return 2;
     case PlyType::kInt32:
     case PlyType::kUInt32:
-    case PlyType::kFloat32: return 4;
-    case PlyType::kFloat64: return 8;
+    case PlyType::kFloat32:
+      return 4;
+    case PlyType::kFloat64:
+      return 8;
   }
   return 1;
 }
 
 bool ParseType(const std::string& name, PlyType* type) {
   static const std::pair<const char*, PlyType> kNames[] = {
-      {"char", PlyType::kInt8},     {"int8", PlyType::kInt8},      {"uchar", PlyType::kUInt8},
-      {"uint8", PlyType::kUInt8},   {"short", PlyType::kInt16},    {"int16", PlyType::kInt16},
-      {"ushort", PlyType::kUInt16}, {"uint16", PlyType::kUInt16},  {"int", PlyType::kInt32},
-      {"int32", PlyType::kInt32},   {"uint", PlyType::kUInt32},    {"uint32", PlyType::kUInt32},
-      {"float", PlyType::kFloat32}, {"float32", PlyType::kFloat32}, {"double", PlyType::kFloat64},
+      {"char", PlyType::kInt8},      {"int8", PlyType::kInt8},       {"uchar", PlyType::kUInt8},
+      {"uint8", PlyType::kUInt8},    {"short", PlyType::kInt16},     {"int16", PlyType::kInt16},
+      {"ushort", PlyType::kUInt16},  {"uint16", PlyType::kUInt16},   {"int", PlyType::kInt32},
+      {"int32", PlyType::kInt32},    {"uint", PlyType::kUInt32},     {"uint32", PlyType::kUInt32},
+      {"float", PlyType::kFloat32},  {"float32", PlyType::kFloat32}, {"double", PlyType::kFloat64},
       {"float64", PlyType::kFloat64}};
   for (const auto& [text, value] : kNames) {
     if (name == text) {
@@ -123,17 +127,22 @@ PlyFile ParseHeader(const std::filesystem::path& path) {
     std::string keyword;
     words >> keyword;
     if (line_number == 1) {
-      if (keyword != "ply") throw InputError(fmt::format("{}: not a PLY file (first line is not 'ply')", path.string()));
+      if (keyword != "ply")
+        throw InputError(fmt::format("{}: not a PLY file (first line is not 'ply')", path.string()));
       continue;
     }
     if (keyword.empty() || keyword == "comment" || keyword == "obj_info") continue;
     if (keyword == "format") {
       std::string format, version;
       words >> format >> version;
-      if (format == "ascii") ply.format = PlyFormat::kAscii;
-      else if (format == "binary_little_endian") ply.format = PlyFormat::kBinaryLittle;
-      else if (format == "binary_big_endian") ply.format = PlyFormat::kBinaryBig;
-      else throw fail(line_number, fmt::format("unknown format '{}'", format));
+      if (format == "ascii")
+        ply.format = PlyFormat::kAscii;
+      else if (format == "binary_little_endian")
+        ply.format = PlyFormat::kBinaryLittle;
+      else if (format == "binary_big_endian")
+        ply.format = PlyFormat::kBinaryBig;
+      else
+        throw fail(line_number, fmt::format("unknown format '{}'", format));
       have_format = true;
     } else if (keyword == "element") {
       PlyElement element;
@@ -190,9 +199,10 @@ PlyFile ParseHeader(const std::filesystem::path& path) {
   if (needed > static_cast<long double>(available) + 1.0L) {
     std::string counts;
     for (const auto& element : ply.elements) counts += fmt::format(" {} {}", element.count, element.name);
-    throw InputError(fmt::format("{}: PLY header claims{}, which needs at least {:.0f} bytes of data, but the file has "
-                                 "only {} (truncated or corrupt)",
-                                 path.string(), counts, static_cast<double>(needed), available));
+    throw InputError(
+        fmt::format("{}: PLY header claims{}, which needs at least {:.0f} bytes of data, but the file has "
+                    "only {} (truncated or corrupt)",
+                    path.string(), counts, static_cast<double>(needed), available));
   }
   return ply;
 }
@@ -212,14 +222,22 @@ class PlyCursor {
     const bool big = ply_.format == PlyFormat::kBinaryBig;
     if (big != (std::endian::native == std::endian::big)) std::reverse(raw, raw + size);
     switch (type) {
-      case PlyType::kInt8: return static_cast<double>(static_cast<std::int8_t>(raw[0]));
-      case PlyType::kUInt8: return static_cast<double>(raw[0]);
-      case PlyType::kInt16: return Bits<std::int16_t>(raw);
-      case PlyType::kUInt16: return Bits<std::uint16_t>(raw);
-      case PlyType::kInt32: return Bits<std::int32_t>(raw);
-      case PlyType::kUInt32: return Bits<std::uint32_t>(raw);
-      case PlyType::kFloat32: return Bits<float>(raw);
-      case PlyType::kFloat64: return Bits<double>(raw);
+      case PlyType::kInt8:
+        return static_cast<double>(static_cast<std::int8_t>(raw[0]));
+      case PlyType::kUInt8:
+        return static_cast<double>(raw[0]);
+      case PlyType::kInt16:
+        return Bits<std::int16_t>(raw);
+      case PlyType::kUInt16:
+        return Bits<std::uint16_t>(raw);
+      case PlyType::kInt32:
+        return Bits<std::int32_t>(raw);
+      case PlyType::kUInt32:
+        return Bits<std::uint32_t>(raw);
+      case PlyType::kFloat32:
+        return Bits<float>(raw);
+      case PlyType::kFloat64:
+        return Bits<double>(raw);
     }
     return 0.0;
   }
@@ -290,8 +308,8 @@ PlyContent ReadPly(const std::filesystem::path& path, bool want_faces) {
       if (inx < 0) inx = element.Find("normal_x"), iny = element.Find("normal_y"), inz = element.Find("normal_z");
       if (inx < 0 || iny < 0 || inz < 0) inx = iny = inz = -1;
       if (element.count > static_cast<std::uint64_t>(std::numeric_limits<int>::max())) {
-        throw InputError(fmt::format("{}: PLY claims {} vertices, more than glide handles", path.string(),
-                                     element.count));
+        throw InputError(
+            fmt::format("{}: PLY claims {} vertices, more than glide handles", path.string(), element.count));
       }
       content.vertices.resize(3, static_cast<Eigen::Index>(element.count));
       if (inx >= 0) content.normals.resize(3, static_cast<Eigen::Index>(element.count));
@@ -319,8 +337,8 @@ PlyContent ReadPly(const std::filesystem::path& path, bool want_faces) {
         }
         const double count_value = cursor.Read(p.count_type);
         if (count_value < 0 || count_value != std::floor(count_value)) {
-          throw InputError(fmt::format("{}: PLY {} {}: list length {} is not a count", path.string(), element.name, r,
-                                       count_value));
+          throw InputError(
+              fmt::format("{}: PLY {} {}: list length {} is not a count", path.string(), element.name, r, count_value));
         }
         const auto count = static_cast<std::uint64_t>(count_value);
         const std::size_t min_item = ply.format == PlyFormat::kAscii ? 2 : TypeSize(p.type);
@@ -338,8 +356,8 @@ PlyContent ReadPly(const std::filesystem::path& path, bool want_faces) {
         }
         if (keep) {
           if (polygon.size() < 3) {
-            throw InputError(fmt::format("{}: PLY face {} has {} vertices, expected 3 or more", path.string(), r,
-                                         polygon.size()));
+            throw InputError(
+                fmt::format("{}: PLY face {} has {} vertices, expected 3 or more", path.string(), r, polygon.size()));
           }
           // Polygons are split as a fan from their first vertex (exact for triangles and
           // convex quads, the polygons scanners and MeshLab write).
@@ -348,8 +366,8 @@ PlyContent ReadPly(const std::filesystem::path& path, bool want_faces) {
             for (int j = 0; j < 3; ++j) {
               const long long index = j == 0 ? polygon[0] : polygon[k + static_cast<std::size_t>(j) - 1];
               if (index < 0 || index >= content.vertices.cols()) {
-                throw InputError(fmt::format("{}: PLY face {} uses vertex {}, but there are {} vertices",
-                                             path.string(), r, index, content.vertices.cols()));
+                throw InputError(fmt::format("{}: PLY face {} uses vertex {}, but there are {} vertices", path.string(),
+                                             r, index, content.vertices.cols()));
               }
               t[j] = static_cast<int>(index);
             }
@@ -361,8 +379,8 @@ PlyContent ReadPly(const std::filesystem::path& path, bool want_faces) {
         const auto c = static_cast<Eigen::Index>(r);
         content.vertices.col(c) << row[ix], row[iy], row[iz];
         if (!content.vertices.col(c).allFinite()) {
-          throw InputError(fmt::format("{}: PLY vertex {} is not finite ({}, {}, {})", path.string(), r, row[ix],
-                                       row[iy], row[iz]));
+          throw InputError(
+              fmt::format("{}: PLY vertex {} is not finite ({}, {}, {})", path.string(), r, row[ix], row[iy], row[iz]));
         }
         if (inx >= 0) {
           content.normals.col(c) << row[inx], row[iny], row[inz];
@@ -428,8 +446,8 @@ void ValidateMesh(const TriangleMesh& mesh, const std::string& what) {
 TriangleMesh ReadMeshPly(const std::filesystem::path& path) {
   PlyContent content = ReadPly(path, /*want_faces=*/true);
   if (!content.has_faces || content.triangles.empty()) {
-    throw InputError(fmt::format("{}: PLY has no faces, expected a triangle mesh (read it as a cloud instead)",
-                                 path.string()));
+    throw InputError(
+        fmt::format("{}: PLY has no faces, expected a triangle mesh (read it as a cloud instead)", path.string()));
   }
   TriangleMesh mesh;
   mesh.vertices = std::move(content.vertices);

@@ -1,7 +1,7 @@
-#include <cmath>
-
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 #include "io/capture.h"
 #include "tests/io/io_test_util.h"

@@ -1,9 +1,9 @@
+#include <gtest/gtest.h>
+
 #include <cmath>
+#include <opencv2/calib3d.hpp>
 #include <random>
 #include <vector>
-
-#include <gtest/gtest.h>
-#include <opencv2/calib3d.hpp>
 
 #include "io/capture.h"
 #include "io/error.h"

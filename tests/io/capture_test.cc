@@ -1,6 +1,7 @@
+#include "io/capture.h"
+
 #include <gtest/gtest.h>
 
-#include "io/capture.h"
 #include "io/formats.h"
 #include "tests/io/io_test_util.h"
 #include "tests/support/test_support.h"

@@ -1,10 +1,10 @@
-#include <chrono>
-#include <cmath>
-#include <limits>
-
 #include <gtest/gtest.h>
 #include <pcl/io/pcd_io.h>
 #include <pcl/point_types.h>
+
+#include <chrono>
+#include <cmath>
+#include <limits>
 
 #include "io/formats.h"
 #include "tests/io/io_test_util.h"

@@ -1,7 +1,7 @@
+#include <gtest/gtest.h>
+
 #include <bit>
 #include <cstring>
-
-#include <gtest/gtest.h>
 
 #include "io/formats.h"
 #include "tests/io/io_test_util.h"
@@ -52,8 +52,9 @@ TEST(CloudPly, ReadsAsciiWithExtraPropertiesAndBigEndian) {
   EXPECT_EQ(a.points.col(1), Eigen::Vector3d(-1, -2, -3));
   EXPECT_EQ(a.normals.col(0), Eigen::Vector3d(0, 0, 1));
 
-  std::string big = "ply\nformat binary_big_endian 1.0\nelement vertex 1\nproperty double x\nproperty double y\n"
-                    "property double z\nproperty short tag\nend_header\n";
+  std::string big =
+      "ply\nformat binary_big_endian 1.0\nelement vertex 1\nproperty double x\nproperty double y\n"
+      "property double z\nproperty short tag\nend_header\n";
   for (double v : {0.25, -1.5, 3.0}) {
     auto bits = std::bit_cast<std::uint64_t>(v);
     for (int b = 7; b >= 0; --b) big.push_back(static_cast<char>((bits >> (8 * b)) & 0xFF));
@@ -68,11 +69,14 @@ TEST(CloudPly, ReadsAsciiWithExtraPropertiesAndBigEndian) {
 TEST(CloudPly, RejectsNonFiniteAndTruncated) {
   test::TempDir dir;
   const auto path = dir / "bad.ply";
-  test::WriteText(path, "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
-                        "property float z\nend_header\n1 2 3\nnan 1 1\n");
+  test::WriteText(path,
+                  "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+                  "property float z\nend_header\n1 2 3\nnan 1 1\n");
   test::ExpectInputError([&] { ReadCloud(path); }, path, "vertex 1 is not finite");
-  test::WriteText(path, "ply\nformat binary_little_endian 1.0\nelement vertex 20\nproperty float x\n"
-                        "property float y\nproperty float z\nend_header\n" + std::string(100, '\0'));
+  test::WriteText(path,
+                  "ply\nformat binary_little_endian 1.0\nelement vertex 20\nproperty float x\n"
+                  "property float y\nproperty float z\nend_header\n" +
+                      std::string(100, '\0'));
   test::ExpectInputError([&] { ReadCloud(path); }, path, "truncated or corrupt");
   test::ExpectInputError([&] { ReadCloud(dir / "cloud.xyz"); }, dir / "cloud.xyz", "unknown cloud extension");
 }

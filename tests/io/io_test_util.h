@@ -1,12 +1,12 @@
 #pragma once
 // Small helpers shared by the io tests.
 
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
 #include <filesystem>
 #include <fstream>
 #include <string>
-
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
 
 #include "io/error.h"
 

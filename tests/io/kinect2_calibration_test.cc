@@ -1,7 +1,8 @@
+#include "io/kinect2_calibration.h"
+
 #include <gtest/gtest.h>
 
 #include "io/capture.h"
-#include "io/kinect2_calibration.h"
 #include "tests/io/io_test_util.h"
 #include "tests/support/test_support.h"
 
@@ -75,8 +76,8 @@ TEST(Kinect2Calibration, CommandWritesCameraJson) {
   EXPECT_EQ(camera.fx, 360.0);
   EXPECT_NE(test::ReadText(out).find("\"provenance\""), std::string::npos);
 
-  const auto missing = test::RunGlide({"camera", "import", "--ir", (dir / "nope.yaml").string(), "--out",
-                                       (dir / "x.json").string()});
+  const auto missing =
+      test::RunGlide({"camera", "import", "--ir", (dir / "nope.yaml").string(), "--out", (dir / "x.json").string()});
   EXPECT_EQ(missing.exit_code, 2);
   EXPECT_NE(missing.err.find("nope.yaml: file not found"), std::string::npos) << missing.err;
   EXPECT_FALSE(std::filesystem::exists(dir / "x.json"));

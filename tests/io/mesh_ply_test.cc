@@ -1,7 +1,7 @@
+#include <gtest/gtest.h>
+
 #include <chrono>
 #include <cstring>
-
-#include <gtest/gtest.h>
 
 #include "io/formats.h"
 #include "tests/io/io_test_util.h"
@@ -56,8 +56,9 @@ void PutBig(std::string& out, const void* value, std::size_t size) {
 
 TEST(MeshPly, ReadsBinaryBigEndian) {
   test::TempDir dir;
-  std::string ply = "ply\nformat binary_big_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
-                    "property float z\nelement face 1\nproperty list uchar uint vertex_index\nend_header\n";
+  std::string ply =
+      "ply\nformat binary_big_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+      "property float z\nelement face 1\nproperty list uchar uint vertex_index\nend_header\n";
   const float v[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0.5f};
   for (float f : v) PutBig(ply, &f, 4);
   ply.push_back(3);
@@ -98,18 +99,22 @@ TEST(MeshPly, HugeHeaderIsRejectedBeforeAllocating) {
     test::WriteText(path, "ply\nformat " + format +
                               " 1.0\nelement vertex 1000000000\nproperty float x\nproperty float y\n"
                               "property float z\nelement face 1000000000\nproperty list uchar int vertex_indices\n"
-                              "end_header\n" + std::string(512, '\0'));
+                              "end_header\n" +
+                              std::string(512, '\0'));
     test::ExpectInputError([&] { ReadMeshPly(path); }, path, "1000000000 vertex");
   }
   // An element without properties claims no bytes: its count must not make the reader spin.
-  test::WriteText(path, "ply\nformat ascii 1.0\nelement nothing 1000000000000000000\nelement vertex 3\n"
-                        "property float x\nproperty float y\nproperty float z\nelement face 1\n"
-                        "property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  test::WriteText(path,
+                  "ply\nformat ascii 1.0\nelement nothing 1000000000000000000\nelement vertex 3\n"
+                  "property float x\nproperty float y\nproperty float z\nelement face 1\n"
+                  "property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
   EXPECT_EQ(ReadMeshPly(path).triangles.cols(), 1);
   // A face whose list claims 2^31 entries in a file that holds fewer bytes.
-  test::WriteText(path, "ply\nformat binary_little_endian 1.0\nelement vertex 0\nproperty float x\n"
-                        "property float y\nproperty float z\nelement face 1\nproperty list uint int vertex_indices\n"
-                        "end_header\n" + std::string("\xff\xff\xff\x7f", 4) + std::string(16, '\0'));
+  test::WriteText(path,
+                  "ply\nformat binary_little_endian 1.0\nelement vertex 0\nproperty float x\n"
+                  "property float y\nproperty float z\nelement face 1\nproperty list uint int vertex_indices\n"
+                  "end_header\n" +
+                      std::string("\xff\xff\xff\x7f", 4) + std::string(16, '\0'));
   test::ExpectInputError([&] { ReadMeshPly(path); }, path, "truncated");
   EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(2));
 }

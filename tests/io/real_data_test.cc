@@ -1,8 +1,8 @@
 // Real captured data that nobody on the team made (GLIDE_REAL_DATA; see its SOURCES.md).
 
-#include <fstream>
-
 #include <gtest/gtest.h>
+
+#include <fstream>
 
 #include "io/capture.h"
 #include "io/error.h"
@@ -16,10 +16,9 @@ TEST(RealData, CameraImportOfIaiKinect2Calibration) {
   GLIDE_REQUIRE_REAL_DATA();
   test::TempDir dir;
   const auto out = dir / "camera.json";
-  const auto result = test::RunGlide({"camera", "import", "--ir",
-                                      test::RealDataFile("kinect2_iai_196605135147_calib_ir.yaml").string(), "--depth",
-                                      test::RealDataFile("kinect2_iai_196605135147_calib_depth.yaml").string(),
-                                      "--out", out.string()});
+  const auto result = test::RunGlide(
+      {"camera", "import", "--ir", test::RealDataFile("kinect2_iai_196605135147_calib_ir.yaml").string(), "--depth",
+       test::RealDataFile("kinect2_iai_196605135147_calib_depth.yaml").string(), "--out", out.string()});
   ASSERT_EQ(result.exit_code, 0) << result.err;
   const CameraIntrinsics camera = ReadCameraJson(out);
   EXPECT_EQ(camera.width, 512);

@@ -1,0 +1,64 @@
+// io hot paths: back-projecting a Kinect V2 depth frame (with the cached per-pixel rays and
+// with the rays recomputed, i.e. OpenCV undistortion of every pixel), and the PCD/PLY readers.
+
+#include <benchmark/benchmark.h>
+
+#include <cstdint>
+#include <filesystem>
+
+#include "io/capture.h"
+#include "io/formats.h"
+
+namespace {
+
+glide::CameraIntrinsics KinectV2() {
+  glide::CameraIntrinsics camera;
+  camera.width = 512;
+  camera.height = 424;
+  camera.fx = 366.947;
+  camera.fy = 364.791;
+  camera.cx = 242.986;
+  camera.cy = 207.699;
+  camera.distortion = std::array<double, 5>{0.0966, -0.283, 0.000159, -0.000508, 0.105};
+  camera.depth_offset_m = -0.0134;
+  return camera;
+}
+
+glide::DepthImage Frame(const glide::CameraIntrinsics& camera) {
+  glide::DepthImage depth;
+  depth.width = camera.width;
+  depth.height = camera.height;
+  for (int i = 0; i < camera.width * camera.height; ++i)
+    depth.data.push_back(static_cast<std::uint16_t>(800 + i % 700));
+  return depth;
+}
+
+void BM_BackProjectCachedRays(benchmark::State& state) {
+  const auto camera = KinectV2();
+  const auto depth = Frame(camera);
+  for (auto _ : state) benchmark::DoNotOptimize(glide::BackProjectDepth(depth, camera));
+}
+BENCHMARK(BM_BackProjectCachedRays)->Unit(benchmark::kMillisecond);
+
+void BM_PixelRaysUndistortWholeFrame(benchmark::State& state) {
+  const auto camera = KinectV2();
+  for (auto _ : state) benchmark::DoNotOptimize(glide::PixelRays(camera));
+}
+BENCHMARK(BM_PixelRaysUndistortWholeFrame)->Unit(benchmark::kMillisecond);
+
+void BM_WriteReadOrganizedPcd(benchmark::State& state) {
+  const auto camera = KinectV2();
+  glide::SurfaceCloud cloud;
+  cloud.points = glide::BackProjectDepth(Frame(camera), camera);
+  cloud.width = camera.width;
+  cloud.height = camera.height;
+  const auto path = std::filesystem::temp_directory_path() / "glide_io_bench.pcd";
+  for (auto _ : state) {
+    glide::WriteCloud(path, cloud);
+    benchmark::DoNotOptimize(glide::ReadCloud(path));
+  }
+  std::filesystem::remove(path);
+}
+BENCHMARK(BM_WriteReadOrganizedPcd)->Unit(benchmark::kMillisecond);
+
+}  // namespace
