@@ -2,9 +2,10 @@
 //
 // Organized chain (depth frame, organized cloud), all in the sensor frame until the end:
 //   valid pixels -> depth-edge removal (OpenCV 3x3 min/max of the range image) -> ROI mask
-//   -> fill isolated dropouts (normals only) -> IntegralImageNormalEstimation
 //   -> table RANSAC on a strided sample -> OrganizedConnectedComponentSegmentation
-//   -> workpiece selection -> VoxelGrid (averages positions, normals, reliability)
+//   -> workpiece selection -> fill isolated dropouts (normals only)
+//   -> IntegralImageNormalEstimation on the workpiece's pixels (the rest NaN, grid kept)
+//   -> VoxelGrid (averages positions, normals, reliability)
 //   -> StatisticalOutlierRemoval on the voxels -> base frame.
 // Unorganized chain: ROI -> table RANSAC -> kd-tree EuclideanClusterExtraction -> selection
 //   -> StatisticalOutlierRemoval -> VoxelGrid -> k-NN PCA normals (NormalEstimation).
@@ -299,8 +300,8 @@ bool InsideRoi(const Eigen::Vector3d& p_out, const PerceptionOptions& o) {
 
 // `cloud`: organized, sensor frame (sensor at the origin), NaN where there is no reading.
 // `T_out_sensor`: maps sensor-frame points into the output frame (base frame for captures).
-PerceptionResult PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, const PerceptionOptions& o,
-                                   const std::string& what, PerceptionResult result, internal::StageRecorder& rec) {
+void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, const PerceptionOptions& o,
+                       const std::string& what, PerceptionResult& result, internal::StageRecorder& rec) {
   const int w = static_cast<int>(cloud.width);
   const int h = static_cast<int>(cloud.height);
   const std::size_t n = cloud.size();
@@ -350,55 +351,6 @@ PerceptionResult PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_ou
     rec("roi", std::count(keep.begin(), keep.end(), 1));
   }
 
-  // Fill isolated single-pixel dropouts (all four 4-neighbours valid and within the edge
-  // ratio of each other) with their mean, so the integral-image window is not cut there.
-  // Filled pixels serve the normals only; they are never output. (By hand: a 4-neighbour
-  // test on the grid, nothing PCL or OpenCV offers directly.)
-  auto filled = std::make_shared<CloudXYZ>(cloud);
-  long long filled_count = 0;
-  const float fill_ratio = o.edge_jump_ratio > 0.0 ? static_cast<float>(o.edge_jump_ratio) : 0.02f;
-  for (int v = 1; v + 1 < h; ++v) {
-    for (int u = 1; u + 1 < w; ++u) {
-      const std::size_t i = static_cast<std::size_t>(v) * w + u;
-      if (Finite(cloud[i])) continue;
-      const std::size_t nb[4] = {i - 1, i + 1, i - static_cast<std::size_t>(w), i + static_cast<std::size_t>(w)};
-      float lo = std::numeric_limits<float>::max();
-      float hi = 0.0f;
-      Eigen::Vector3f sum = Eigen::Vector3f::Zero();
-      bool ok = true;
-      for (std::size_t j : nb) {
-        if (!Finite(cloud[j])) {
-          ok = false;
-          break;
-        }
-        const float r = cloud[j].getVector3fMap().norm();
-        lo = std::min(lo, r);
-        hi = std::max(hi, r);
-        sum += cloud[j].getVector3fMap();
-      }
-      if (!ok || hi - lo > fill_ratio * lo) continue;
-      (*filled)[i].getVector3fMap() = sum / 4.0f;
-      ++filled_count;
-    }
-  }
-  spdlog::debug("perceive: filled {} isolated dropouts for the normals", filled_count);
-
-  // Normals on the organized cloud, before anything breaks its organisation.
-  pcl::PointCloud<pcl::Normal> normals;
-  {
-    pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal> estimator;
-    estimator.setNormalEstimationMethod(estimator.AVERAGE_3D_GRADIENT);
-    estimator.setMaxDepthChangeFactor(static_cast<float>(o.normal_max_depth_change));
-    estimator.setNormalSmoothingSize(static_cast<float>(o.normal_smoothing_px));
-    estimator.setViewPoint(0.0f, 0.0f, 0.0f);
-    estimator.setInputCloud(filled);
-    estimator.compute(normals);
-  }
-  {
-    long long with_normal = 0;
-    for (std::size_t i = 0; i < n; ++i) with_normal += keep[i] && std::isfinite(normals[i].normal_x);
-    rec("normals", with_normal);
-  }
   const double cos_view = std::cos(o.max_view_angle_deg * M_PI / 180.0);
 
   // Table plane.
@@ -472,6 +424,60 @@ PerceptionResult PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_ou
   spdlog::info("perceive: {} clusters, workpiece = cluster {}", clusters.size(), selected);
   rec("workpiece_cluster", static_cast<long long>(chosen.size()));
 
+  CloudXYZ workpiece(cloud.width, cloud.height, pcl::PointXYZ(kNaN, kNaN, kNaN));
+  workpiece.is_dense = false;
+  for (int i : chosen) workpiece[static_cast<std::size_t>(i)] = cloud[static_cast<std::size_t>(i)];
+  // Fill isolated single-pixel dropouts (all four 4-neighbours valid and within the edge
+  // ratio of each other) with their mean, so the integral-image window is not cut there.
+  // Filled pixels serve the normals only; they are never output. (By hand: a 4-neighbour
+  // test on the grid, nothing PCL or OpenCV offers directly.)
+  auto filled = std::make_shared<CloudXYZ>(workpiece);
+  long long filled_count = 0;
+  const float fill_ratio = o.edge_jump_ratio > 0.0 ? static_cast<float>(o.edge_jump_ratio) : 0.02f;
+  for (int v = 1; v + 1 < h; ++v) {
+    for (int u = 1; u + 1 < w; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * w + u;
+      if (Finite(workpiece[i])) continue;
+      const std::size_t nb[4] = {i - 1, i + 1, i - static_cast<std::size_t>(w), i + static_cast<std::size_t>(w)};
+      float lo = std::numeric_limits<float>::max();
+      float hi = 0.0f;
+      Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+      bool ok = true;
+      for (std::size_t j : nb) {
+        if (!Finite(workpiece[j])) {
+          ok = false;
+          break;
+        }
+        const float r = workpiece[j].getVector3fMap().norm();
+        lo = std::min(lo, r);
+        hi = std::max(hi, r);
+        sum += workpiece[j].getVector3fMap();
+      }
+      if (!ok || hi - lo > fill_ratio * lo) continue;
+      (*filled)[i].getVector3fMap() = sum / 4.0f;
+      ++filled_count;
+    }
+  }
+  spdlog::debug("perceive: filled {} isolated dropouts for the normals", filled_count);
+
+  // Normals on the organized cloud, before anything breaks its organisation. Only the
+  // workpiece's pixels are finite, so windows at its rim use its own pixels alone (PCL's
+  // integral images count finite points only) instead of blending in the table.
+  pcl::PointCloud<pcl::Normal> normals;
+  {
+    pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal> estimator;
+    estimator.setNormalEstimationMethod(estimator.AVERAGE_3D_GRADIENT);
+    estimator.setMaxDepthChangeFactor(static_cast<float>(o.normal_max_depth_change));
+    estimator.setNormalSmoothingSize(static_cast<float>(o.normal_smoothing_px));
+    estimator.setViewPoint(0.0f, 0.0f, 0.0f);
+    estimator.setInputCloud(filled);
+    estimator.compute(normals);
+  }
+  {
+    long long with_normal = 0;
+    for (int i : chosen) with_normal += std::isfinite(normals[static_cast<std::size_t>(i)].normal_x);
+    rec("normals", with_normal);
+  }
   // Points with normals and reliability (curvature field) for the voxel grid.
   auto points = std::make_shared<CloudPN>();
   points->reserve(chosen.size());
@@ -507,7 +513,6 @@ PerceptionResult PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_ou
                              });
   rec("output", result.cloud.size());
   if (result.cloud.size() == 0) throw InputError(fmt::format("{}: every point of the workpiece was filtered out", what));
-  return result;
 }
 
 // ---------------------------------------------------------------- unorganized chain
@@ -677,7 +682,8 @@ PerceptionResult PerceiveCapture(const Capture& capture, const PerceptionOptions
   }
   rec("depth_valid", valid);
   if (valid == 0) throw InputError(fmt::format("{}: depth.png has no valid reading (every pixel is 0)", what));
-  return PerceiveOrganized(std::move(cloud), T_base_camera, options, what, std::move(result), rec);
+  PerceiveOrganized(std::move(cloud), T_base_camera, options, what, result, rec);
+  return result;
 }
 
 PerceptionResult PerceiveCloud(const SurfaceCloud& input, const PerceptionOptions& options) {
@@ -708,7 +714,8 @@ PerceptionResult PerceiveCloud(const SurfaceCloud& input, const PerceptionOption
   if (valid == 0) throw InputError("cloud: organized cloud has no finite point");
   Eigen::Isometry3d T_out_sensor = Eigen::Isometry3d::Identity();
   T_out_sensor.translation() = viewpoint;
-  return PerceiveOrganized(std::move(cloud), T_out_sensor, options, "organized cloud", std::move(result), rec);
+  PerceiveOrganized(std::move(cloud), T_out_sensor, options, "organized cloud", result, rec);
+  return result;
 }
 
 }  // namespace glide

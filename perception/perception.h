@@ -44,7 +44,7 @@ struct PerceptionOptions {
 
   // --- normals
   double normal_smoothing_px = 10.0;        // organized: integral-image window [px]
-  double normal_max_depth_change = 0.02;    // organized: depth change [m] that stops the window
+  double normal_max_depth_change = 0.02;    // organized: PCL depth-change factor (relative) that stops the window
   int normal_neighbours = 20;               // unorganized: k of the k-NN PCA
   double max_surface_variation = 0.05;      // unorganized: PCA lambda0 / sum(lambda) above this is unreliable
   double max_view_angle_deg = 80.0;         // normals more oblique to the view ray are flagged unreliable

@@ -1,1 +1,1 @@
-glide_add_test_suite(NAME perception DEPS glide::perception)
+glide_add_test_suite(NAME perception DEPS glide::perception glide::synth glide::surface)
