@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <cstdio>
 #include <numeric>
 
 #include <gtest/gtest.h>
@@ -74,6 +75,8 @@ TEST_P(SynthScenes, BackProjectedDepthLandsOnTruthAndTable) {
   const Distances all = MeasureBackProjection(capture, /*skip_flying=*/false);
   EXPECT_GT(all.workpiece.size(), 3000U) << "the workpiece should fill a good part of the frame";
   EXPECT_GT(all.table.size(), 10000U);
+  std::printf("[ synth    ] %s: %zu workpiece pixels, median %.3f mm to truth; table median %.3f mm\n", GetParam(),
+              all.workpiece.size(), 1e3 * Median(all.workpiece), 1e3 * Median(all.table));
   EXPECT_LT(Median(all.workpiece), 0.002) << "median distance of workpiece pixels to truth.ply";
   EXPECT_LT(Median(all.table), 0.002) << "median distance of table pixels to the table plane";
   // Away from depth edges, nearly every pixel is within 4 sigma_max of the surface.
@@ -139,6 +142,8 @@ TEST(Synth, PlaneNoiseMatchesTheConfiguredModel) {
   const double mean = sum / n;
   const double std_measured = std::sqrt(sum_squares / n - mean * mean);
   const double std_expected = std::sqrt(expected_variance / n);
+  std::printf("[ synth    ] plane depth error: mean %.3f mm, std %.3f mm, model %.3f mm (%d pixels)\n", 1e3 * mean,
+              1e3 * std_measured, 1e3 * std_expected, n);
   EXPECT_LT(std::abs(mean), 0.0002);
   EXPECT_GT(std_measured, 0.9 * std_expected);
   EXPECT_LT(std_measured, 1.1 * std_expected);
@@ -305,6 +310,8 @@ TEST(SynthRealData, ScannedPartRenderedWithMeshLandsOnItsTruth) {
     if (!points.col(i).allFinite() || points(2, i) < table_z + 0.01) continue;  // off the table: the part
     distances.push_back(truth.Closest(points.col(i)).distance);
   }
+  std::printf("[ synth    ] scanned part: %zu pixels on it, median %.3f mm, p90 %.3f mm to its truth\n", distances.size(),
+              1e3 * Median(distances), 1e3 * Quantile(distances, 0.9));
   EXPECT_GT(distances.size(), 5000U) << "the part should be well visible";
   EXPECT_LT(Median(distances), 0.002);
   EXPECT_LT(Quantile(distances, 0.9), 0.006);
