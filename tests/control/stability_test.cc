@@ -68,6 +68,31 @@ TEST(Stability, DiscreteBoundTendsToTheRouthBoundAsThePeriodShrinks) {
   EXPECT_LT(previous_gap, 0.02 * routh);
 }
 
+TEST(Stability, DiscreteBoundsHaveTheirClosedFormsWithPerfectTracking) {
+  // Found by this analysis and checked here over seeded random gains: the loop of Eq. 20-21
+  // is stable up to k_i = Routh / (1 - bT/m); the pos-adaptive form (integral one tick late)
+  // exactly up to the Routh bound.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int checked = 0;
+  for (int i = 0; i < 100; ++i) {
+    const double m = 8.0 * std::pow(10.0, 0.5 * u(rng)), b = 320.0 * std::pow(10.0, 0.5 * u(rng));
+    const double k = 250.0 * std::pow(10.0, u(rng)), ke = 5000.0 * std::pow(10.0, 0.5 * u(rng));
+    const double period = 0.004 * std::pow(10.0, 0.3 * u(rng));
+    if (b * period / m >= 0.9) continue;
+    const internal::AxisGains gains{m, b, k, 0.0};
+    PlantModel plant;
+    plant.environment_stiffness = ke;
+    const double iaac = DiscreteKiBound(ControllerKind::kIntegralAdaptiveAdmittance, gains, period, plant);
+    if (iaac == 0.0) continue;  // inner loop unstable at this period
+    const double routh = ContinuousKiBound(ControllerKind::kIntegralAdaptiveAdmittance, m, b, k, ke);
+    EXPECT_NEAR(iaac, routh / (1.0 - b * period / m), 1e-6 * iaac) << i;
+    EXPECT_NEAR(DiscreteKiBound(ControllerKind::kPositionAdaptive, gains, period, plant), routh, 1e-6 * routh) << i;
+    ++checked;
+  }
+  EXPECT_GT(checked, 30);
+}
+
 TEST(Stability, DelayAndLagTightenTheDiscreteBound) {
   const internal::AxisGains gains{8.0, 320.0, 250.0, 0.0};
   const double perfect = DiscreteKiBound(ControllerKind::kIntegralAdaptiveAdmittance, gains, 0.008, PlantModel{});
