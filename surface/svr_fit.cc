@@ -5,7 +5,7 @@
 #include <libsvm/svm.h>
 
 #include <algorithm>
-#include <chrono>
+#include <ctime>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -20,9 +20,18 @@
 namespace glide {
 namespace {
 
-using Clock = std::chrono::steady_clock;
+// The time budget counts this thread's CPU time, not wall time: on a shared machine the
+// wall time of a fit varies several-fold with the load, and the chosen model must not.
+struct Clock {
+  using time_point = double;
+  static double now() {
+    timespec ts{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+  }
+};
 
-double Seconds(Clock::time_point since) { return std::chrono::duration<double>(Clock::now() - since).count(); }
+double Seconds(double since) { return Clock::now() - since; }
 
 void SilentPrint(const char*) {}
 
@@ -326,6 +335,23 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
   }
 
   training.offsets = best_offsets;
+  if (search && !fit.stats.candidates.empty()) {
+    // Bound the final fit by what is left of the budget: shrink its surface subsample when
+    // the search fits predict (time ~ samples^1.7) that the full one would overrun.
+    const FitCandidate& last = fit.stats.candidates.back();
+    double slowest = 0.0;
+    for (const FitCandidate& c : fit.stats.candidates) {
+      if (c.params.sigma == best.sigma && c.params.C == best.C && c.params.epsilon == best.epsilon) slowest = c.fit_time_s;
+    }
+    if (slowest <= 0.0) slowest = last.fit_time_s;
+    const double remaining = std::max(0.05 * options.time_budget_s, options.time_budget_s - Seconds(start));
+    const double ratio = std::pow(remaining / std::max(1e-6, slowest), 1.0 / 1.7);
+    const auto affordable = static_cast<int>(static_cast<double>(last.surface_points) * ratio);
+    if (affordable < training.max_surface_points) {
+      training.max_surface_points = std::max(static_cast<int>(last.surface_points), affordable);
+      spdlog::debug("final fit limited to {} surface points by the time budget", training.max_surface_points);
+    }
+  }
   const TrainingSet set = BuildTrainingSet(surface, training);
   const auto t0 = Clock::now();
   fit.field = TrainField(set, best, options.solver_tolerance);
