@@ -321,28 +321,35 @@ TEST(ContactSimulation, BundledMirrorCaptureIfPresent) {
   // true surface (found by a downward ray), pressing 10 N.
   const Eigen::Vector3d lo = mesh.vertices.rowwise().minCoeff(), hi = mesh.vertices.rowwise().maxCoeff();
   const Eigen::Vector3d mid = 0.5 * (lo + hi);
-  ControllerOptions controller;
-  SimulationOptions options;
-  ContactSimulation simulation(surface, controller, options);
-  std::vector<SimulationTick> log;
-  const double length = 0.6 * (hi.x() - lo.x());
-  const double duration = 1.0 + length / 0.05;
-  for (double t = 0.0; t < duration; t += controller.period) {
-    const double x = mid.x() - 0.5 * length + std::max(0.0, t - 1.0) * 0.05;
-    const Eigen::Vector3d above(x, mid.y(), hi.z() + 0.05);
-    const SurfaceQuery q = surface.Query(Eigen::Vector3d(x, mid.y(), mid.z()));
-    ToolReference reference;
-    const double depth = q.found ? q.signed_distance : 0.0;
-    reference.normal = q.found ? q.normal : Eigen::Vector3d::UnitZ();
-    reference.position = Eigen::Vector3d(x, mid.y(), mid.z()) - depth * reference.normal + 0.001 * reference.normal;
-    (void)above;
-    log.push_back(simulation.Step(reference));
+  std::map<ControllerKind, ForceMetrics> results;
+  for (ControllerKind kind : {ControllerKind::kIntegralAdaptiveAdmittance, ControllerKind::kAdmittance,
+                              ControllerKind::kPositionAdaptive, ControllerKind::kVelocityAdaptive}) {
+    ControllerOptions controller;
+    controller.kind = kind;
+    SimulationOptions options;  // T = 8 ms, noise 0.3 N, k_e = 5000 N/m
+    ContactSimulation simulation(surface, controller, options);
+    std::vector<SimulationTick> log;
+    const double length = 0.6 * (hi.x() - lo.x());
+    const double duration = 1.0 + length / 0.05;
+    for (double t = 0.0; t < duration; t += controller.period) {
+      const double x = mid.x() - 0.5 * length + std::max(0.0, t - 1.0) * 0.05;
+      const Eigen::Vector3d probe(x, mid.y(), mid.z());
+      const SurfaceQuery q = surface.Query(probe);
+      ToolReference reference;
+      reference.normal = q.found ? q.normal : Eigen::Vector3d::UnitZ();
+      const double depth = q.found ? q.signed_distance : 0.0;
+      reference.position = probe - depth * reference.normal + 0.001 * reference.normal;  // 1 mm high
+      log.push_back(simulation.Step(reference));
+    }
+    const ForceMetrics m = ComputeForceMetrics(log);
+    results[kind] = m;
+    std::printf("[mirror] %-12s mean %.3f N  rms %.3f N  max %.3f N  overshoot %.3f N\n",
+                std::string(ControllerName(kind)).c_str(), m.force_mean_N, m.force_rms_error_N,
+                m.force_max_abs_error_N, m.contact_overshoot_N);
+    if (kind == ControllerKind::kIntegralAdaptiveAdmittance) ExpectPaperBand(log, m, "iaac on the mirror");
   }
-  const ForceMetrics m = ComputeForceMetrics(log);
-  std::printf("[mirror] iaac mean %.3f N  rms %.3f N  max %.3f N  overshoot %.3f N\n", m.force_mean_N,
-              m.force_rms_error_N, m.force_max_abs_error_N, m.contact_overshoot_N);
-  EXPECT_LE(m.force_rms_error_N, 0.5);
-  EXPECT_LT(m.contact_overshoot_N, 2.0);
+  EXPECT_LT(results[ControllerKind::kIntegralAdaptiveAdmittance].force_rms_error_N,
+            results[ControllerKind::kAdmittance].force_rms_error_N);
 }
 
 TEST(ContactSimulation, ReplayRejectsBadTrajectories) {
