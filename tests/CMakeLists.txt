@@ -1,5 +1,5 @@
 # Helpers every test suite links: temp folders, the real-data folder, running the CLI.
-add_library(glide_test_support STATIC support/test_support.cc)
+add_library(glide_test_support STATIC support/test_support.cc support/browser.cc)
 target_include_directories(glide_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(glide_test_support PUBLIC glide::io GTest::gtest fmt::fmt PRIVATE glide_warnings)
 target_compile_definitions(glide_test_support PRIVATE

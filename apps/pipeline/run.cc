@@ -1,6 +1,8 @@
 #include "apps/pipeline/run.h"
 
+#include <algorithm>
 #include <chrono>
+#include <limits>
 #include <cmath>
 #include <functional>
 #include <memory>
@@ -9,6 +11,9 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include "apps/pipeline/run_report.h"
+#include "apps/report/field_report.h"
+#include "apps/report/html_report.h"
 #include "control/contact_surface.h"
 #include "control/force_metrics.h"
 #include "io/atomic_file.h"
@@ -31,19 +36,6 @@ void WriteJson(const fs::path& path, const json& document) {
   WriteFileAtomically(path, [&](std::ostream& s) { s << document.dump(2) << "\n"; });
 }
 
-// The `vs_reference` / `vs_truth` object of glide report's metrics.json.
-json CompareJson(const FieldMetrics& m) {
-  return {{"gamma_at_vertices_p95_m", m.gamma_at_vertices.p95_abs},
-          {"band_rms_m", m.band.rms},
-          {"band_mean_m", m.band.mean},
-          {"band_p95_m", m.band.p95_abs},
-          {"band_max_m", m.band.max_abs},
-          {"normal_p95_deg", m.normal_deg.p95_abs},
-          {"hausdorff_m", m.hausdorff_m},
-          {"mean_distance_m", m.mean_distance_m},
-          {"coverage_1mm", m.coverage}};
-}
-
 json OptionsJson(const RunOptions& o) {
   return {{"from", Vec(o.from)},
           {"to", Vec(o.to)},
@@ -58,6 +50,41 @@ json OptionsJson(const RunOptions& o) {
                           {"noise_N", o.simulation.sensor.noise_std},
                           {"seed", o.simulation.sensor.seed}}},
           {"loop", {{"desired_force_N", o.loop.desired_force}, {"max_duration_s", o.loop.max_duration}}}};
+}
+
+// Every metric of the run with its pass/fail threshold (docs/metrics.md).
+std::vector<report::MetricRow> RunMetricRows(const json& run, const RunOptions& options,
+                                             const FieldMetrics* vs_reference, const FieldMetrics* vs_truth) {
+  std::vector<report::MetricRow> rows;
+  auto add = [&](const std::string& key, const char* description, std::optional<double> threshold, bool upper) {
+    const json pointer_value = run.contains(json::json_pointer("/" + key))
+                                   ? run.at(json::json_pointer("/" + key))
+                                   : json(nullptr);
+    report::MetricRow row;
+    row.key = key;
+    std::replace(row.key.begin(), row.key.end(), '/', '.');
+    row.value = pointer_value.is_number() ? pointer_value.get<double>()
+                : pointer_value.is_boolean() ? (pointer_value.get<bool>() ? 1.0 : 0.0)
+                                             : std::numeric_limits<double>::quiet_NaN();
+    row.description = description;
+    row.threshold = threshold;
+    row.upper_bound = upper;
+    rows.push_back(row);
+  };
+  const report::Thresholds t;
+  add("field/support_vectors", "support vectors of the field", std::nullopt, true);
+  add("field/validation_rms_m", "RMS error on held-out surface probes [m]", t.validation_rms_m, true);
+  if (vs_reference != nullptr) report::AddComparisonRows(rows, "vs_reference", *vs_reference, t);
+  if (vs_truth != nullptr) report::AddComparisonRows(rows, "vs_truth", *vs_truth, t);
+  add("plan/reached", "the plan reached the target (1 = yes)", 1.0, false);
+  add("plan/final_error_m", "distance of the plan's end to the projected target [m]", 1e-3, true);
+  add("plan/min_clearance_m", "minimum clearance of the plan to the reference [m]", -options.gate.tolerance, false);
+  add("plan/penetration_free", "the non-penetration gate passed (1 = yes)", 1.0, false);
+  add("control/force_rms_error_N", "RMS of true - desired force after the transient [N]", 0.5, true);
+  add("control/force_max_abs_error_N", "max |true - desired| after the transient [N]", 1.5, true);
+  add("control/contact_overshoot_N", "overshoot of the true force at contact [N]", 2.0, true);
+  add("control/settle_time_s", "time from contact into the +/-1.5 N band [s]", std::nullopt, true);
+  return rows;
 }
 
 int ExitCodeOf(const std::exception_ptr& error) {
@@ -113,8 +140,12 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
   std::unique_ptr<MeshScene> reference_scene;
   std::unique_ptr<MeshScene> truth_scene;
   std::unique_ptr<Lmds<DistanceField>> lmds;
+  std::optional<FieldMetrics> vs_reference;
+  std::optional<FieldMetrics> vs_truth;
+  Eigen::AlignedBox3d box;
   PlannedTrajectory plan;
   GateReport gate;
+  ClosedLoopResult loop;
 
   const std::vector<std::pair<std::string, std::function<void()>>> stages = {
       {"perceive",
@@ -147,13 +178,13 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
        }},
       {"validate",
        [&] {
-         const Eigen::AlignedBox3d box = MetricsBox(perceived.cloud, fit->field, 0.01);
-         const FieldMetrics vs_reference = ComputeFieldMetrics(fit->field, *reference_scene, box, options.metrics);
-         run["vs_reference"] = CompareJson(vs_reference);
+         box = MetricsBox(perceived.cloud, fit->field, 0.01);
+         vs_reference = ComputeFieldMetrics(fit->field, *reference_scene, box, options.metrics);
+         run["vs_reference"] = report::ComparisonJson(*vs_reference);
          if (capture.truth) {
            truth_scene = std::make_unique<MeshScene>(*capture.truth);
-           const FieldMetrics vs_truth = ComputeFieldMetrics(fit->field, *truth_scene, box, options.metrics);
-           run["vs_truth"] = CompareJson(vs_truth);
+           vs_truth = ComputeFieldMetrics(fit->field, *truth_scene, box, options.metrics);
+           run["vs_truth"] = report::ComparisonJson(*vs_truth);
          }
          json metrics = {{"field", run["field"]}, {"reference", run["reference"]}, {"vs_reference", run["vs_reference"]}};
          if (run.contains("vs_truth")) metrics["vs_truth"] = run["vs_truth"];
@@ -197,7 +228,7 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          control::SimulationOptions simulation = options.simulation;
          simulation.environment.tool_radius = options.lmds.tool_radius;
          control::ContactSimulation sim(surface, options.controller, simulation);
-         const ClosedLoopResult loop = RunClosedLoop(*lmds, sim, options.from, options.loop);
+         loop = RunClosedLoop(*lmds, sim, options.from, options.loop);
          control::WriteForceLogCsv(out / "force.csv", loop.ticks);
          const control::ForceMetrics metrics = control::ComputeForceMetrics(loop.ticks);
          json control_json = control::MetricsJson(metrics);
@@ -214,6 +245,25 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          WriteJson(out / "force.json", file);
          if (loop.retracted) throw SafetyError("the force controller retracted during the closed loop (see force.csv)");
          if (!loop.reached) throw Error("the closed loop did not reach the target in time");
+       }},
+      {"report",
+       [&] {
+         report::HtmlReport page;
+         page.title = fmt::format("glide run: {}", capture_dir.filename().string());
+         page.notes.push_back(fmt::format("From x0 = ({:.3f}, {:.3f}, {:.3f}) to x* = ({:.3f}, {:.3f}, {:.3f}) m.",
+                                          options.from.x(), options.from.y(), options.from.z(), options.to.x(),
+                                          options.to.y(), options.to.z()));
+         page.metrics = RunMetricRows(run, options, vs_reference ? &*vs_reference : nullptr, vs_truth ? &*vs_truth : nullptr);
+         page.plots.push_back(DepthFramePlot(capture.depth));
+         const TriangleMesh* truth = capture.truth ? &*capture.truth : nullptr;
+         for (auto& plot : report::FieldPlots(fit->field, perceived.cloud, &reconstruction->mesh, truth,
+                                              vs_reference ? &*vs_reference : nullptr, vs_truth ? &*vs_truth : nullptr, box)) {
+           page.plots.push_back(std::move(plot));
+         }
+         page.plots.push_back(FieldSlicePlot(*lmds, plan.samples, options.from));
+         page.plots.push_back(TrajectoryPlot(truth != nullptr ? *truth : reconstruction->mesh, plan.samples, loop.ticks));
+         page.plots.push_back(ForcePlot(loop.ticks, 1.5));
+         report::WriteHtmlReport(out / "report.html", page);
        }},
   };
 

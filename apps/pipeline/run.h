@@ -27,6 +27,14 @@ namespace glide {
 inline const Eigen::Vector3d kPaperStart{0.356, -0.100, 0.37};
 inline const Eigen::Vector3d kPaperTarget{0.356, 0.040, 0.315};
 
+/// The planner's options for a learned field: the fast path evaluates Gamma in float, so
+/// the target projection accepts 10 um instead of LmdsOptions' 0.1 um.
+inline LmdsOptions RunLmdsDefaults() {
+  LmdsOptions options;
+  options.projection_tolerance = 1e-5;
+  return options;
+}
+
 struct RunOptions {
   Eigen::Vector3d from = kPaperStart;  // x0 [m]
   Eigen::Vector3d to = kPaperTarget;   // x* [m]
@@ -35,7 +43,7 @@ struct RunOptions {
   FitOptions fit;
   ReconstructionOptions reconstruction;
   FieldMetricsOptions metrics;
-  LmdsOptions lmds;
+  LmdsOptions lmds = RunLmdsDefaults();
   IntegrationOptions integration;
   GateOptions gate;
   control::ControllerOptions controller;

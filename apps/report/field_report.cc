@@ -46,7 +46,18 @@ nlohmann::json Histogram(const std::vector<double>& values, double scale, const 
   return {{"type", "histogram"}, {"name", name}, {"x", scaled}, {"opacity", 0.6}, {"nbinsx", 60}};
 }
 
-nlohmann::json VsJson(const FieldMetrics& m) {
+double MetaNumber(const nlohmann::json& meta, std::initializer_list<const char*> path) {
+  const nlohmann::json* node = &meta;
+  for (const char* key : path) {
+    if (!node->is_object() || !node->contains(key)) return kNaN;
+    node = &node->at(key);
+  }
+  return node->is_number() ? node->get<double>() : kNaN;
+}
+
+}  // namespace
+
+nlohmann::json ComparisonJson(const FieldMetrics& m) {
   return {{"gamma_at_vertices_p95_m", m.gamma_at_vertices.p95_abs},
           {"gamma_at_vertices_mean_m", m.gamma_at_vertices.mean},
           {"gamma_at_vertices_count", m.gamma_at_vertices.count},
@@ -66,7 +77,7 @@ nlohmann::json VsJson(const FieldMetrics& m) {
           {"grid_step_m", m.grid_step_m}};
 }
 
-void AddVsRows(std::vector<MetricRow>& rows, const std::string& prefix, const FieldMetrics& m, const Thresholds& t) {
+void AddComparisonRows(std::vector<MetricRow>& rows, const std::string& prefix, const FieldMetrics& m, const Thresholds& t) {
   rows.push_back({prefix + ".gamma_at_vertices_p95_m", m.gamma_at_vertices.p95_abs,
                   "95th percentile of |Gamma| at the reference's vertices", t.gamma_at_vertices_p95_m, true});
   rows.push_back({prefix + ".band_mean_m", m.band.mean, "signed mean of Gamma - signed distance within the band",
@@ -85,17 +96,6 @@ void AddVsRows(std::vector<MetricRow>& rows, const std::string& prefix, const Fi
   rows.push_back({prefix + ".coverage_1mm", m.coverage, "fraction of the reference within 1 mm of the zero set",
                   t.coverage_1mm, false});
 }
-
-double MetaNumber(const nlohmann::json& meta, std::initializer_list<const char*> path) {
-  const nlohmann::json* node = &meta;
-  for (const char* key : path) {
-    if (!node->is_object() || !node->contains(key)) return kNaN;
-    node = &node->at(key);
-  }
-  return node->is_number() ? node->get<double>() : kNaN;
-}
-
-}  // namespace
 
 std::vector<PlotSpec> FieldPlots(const DistanceField& field, const SurfaceCloud& cloud,
                                  const TriangleMesh* reconstruction, const TriangleMesh* truth,
@@ -278,8 +278,8 @@ FieldReportResult WriteFieldReport(const std::filesystem::path& dir, const Dista
                                    {"folded_faces_removed", r.folded_faces_removed}};
   }
   metrics["reference"] = reference;
-  metrics["vs_reference"] = vs_reference ? VsJson(*vs_reference) : nlohmann::json(nullptr);
-  if (vs_truth) metrics["vs_truth"] = VsJson(*vs_truth);
+  metrics["vs_reference"] = vs_reference ? ComparisonJson(*vs_reference) : nlohmann::json(nullptr);
+  if (vs_truth) metrics["vs_truth"] = ComparisonJson(*vs_truth);
   metrics["box_m"] = {{"min", {box.min().x(), box.min().y(), box.min().z()}},
                       {"max", {box.max().x(), box.max().y(), box.max().z()}}};
   const Thresholds& t = in.thresholds;
@@ -301,8 +301,8 @@ FieldReportResult WriteFieldReport(const std::filesystem::path& dir, const Dista
                   "the fit's held-out RMS error", t.validation_rms_m, true});
   rows.push_back({"reference.triangles", static_cast<double>(reference["triangles"].get<long long>()),
                   "triangles of the reference (" + kind + ")", std::nullopt, true});
-  if (vs_reference) AddVsRows(rows, "vs_reference", *vs_reference, t);
-  if (vs_truth) AddVsRows(rows, "vs_truth", *vs_truth, t);
+  if (vs_reference) AddComparisonRows(rows, "vs_reference", *vs_reference, t);
+  if (vs_truth) AddComparisonRows(rows, "vs_truth", *vs_truth, t);
   nlohmann::json pass = nlohmann::json::object();
   bool all_pass = true;
   int passed = 0, thresholded = 0;

@@ -58,6 +58,13 @@ struct FieldReportResult {
 FieldReportResult WriteFieldReport(const std::filesystem::path& dir, const DistanceField& field,
                                    const FieldReportInputs& inputs);
 
+/// The `vs_reference` / `vs_truth` object of metrics.json for one comparison.
+nlohmann::json ComparisonJson(const FieldMetrics& metrics);
+
+/// The metric-table rows of one comparison, keys prefixed by `prefix` ("vs_reference").
+void AddComparisonRows(std::vector<MetricRow>& rows, const std::string& prefix, const FieldMetrics& metrics,
+                       const Thresholds& thresholds);
+
 /// The report's own plots, for reuse: 3D view, Gamma slice, histograms.
 std::vector<PlotSpec> FieldPlots(const DistanceField& field, const SurfaceCloud& cloud,
                                  const TriangleMesh* reconstruction, const TriangleMesh* truth,

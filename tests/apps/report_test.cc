@@ -18,6 +18,7 @@
 #include "surface/reconstruction.h"
 #include "io/formats.h"
 #include "surface/field_model.h"
+#include "tests/support/browser.h"
 #include "tests/support/test_support.h"
 
 namespace glide {
@@ -99,36 +100,6 @@ struct Fixture {
 const Fixture& Shared() {
   static const Fixture fixture;
   return fixture;
-}
-
-bool ChromiumInstalled() { return std::system("command -v chromium >/dev/null 2>&1") == 0; }
-
-// Headless Chromium's DOM of a page after 8 s of virtual time (flags as DESIGN.md lists them).
-std::string DumpDom(const std::filesystem::path& html, const test::TempDir& scratch) {
-  const auto profile = scratch / "chromium-profile";
-  const auto out = scratch / "dom.html";
-  const std::string command = fmt::format(
-      "timeout 120 chromium --headless --no-sandbox --disable-gpu --enable-unsafe-swiftshader "
-      "--disable-background-networking --disable-component-update --disable-sync --no-first-run "
-      "--user-data-dir='{}' --virtual-time-budget=8000 --dump-dom 'file://{}' > '{}' 2>/dev/null",
-      profile.string(), std::filesystem::absolute(html).string(), out.string());
-  EXPECT_EQ(std::system(command.c_str()), 0) << command;
-  return test::ReadText(out);
-}
-
-// The DOM without the text of its <script> elements (plotly's source holds "no-webgl").
-std::string StripScripts(const std::string& dom) {
-  std::string out;
-  std::size_t at = 0;
-  while (true) {
-    const auto open = dom.find("<script", at);
-    out += dom.substr(at, open == std::string::npos ? std::string::npos : open - at);
-    if (open == std::string::npos) break;
-    const auto close = dom.find("</script>", open);
-    if (close == std::string::npos) break;
-    at = close + 9;
-  }
-  return out;
 }
 
 void ExpectVsKeys(const nlohmann::json& vs) {
@@ -216,7 +187,7 @@ TEST(Report, MissingPlotlyIsAClearErrorAndWritesNothing) {
 }
 
 TEST(Report, RendersInHeadlessChromiumWithoutErrors) {
-  if (!ChromiumInstalled()) GTEST_SKIP() << "chromium is not installed (scripts/test installs it)";
+  if (!test::ChromiumInstalled()) GTEST_SKIP() << "chromium is not installed (scripts/test installs it)";
   const Fixture& f = Shared();
   test::TempDir dir;
   report::FieldReportInputs in = f.Inputs();
@@ -231,24 +202,8 @@ TEST(Report, RendersInHeadlessChromiumWithoutErrors) {
   EXPECT_GT(html.size(), 4'000'000u);  // plotly.js is inlined
   EXPECT_EQ(html.find("<script src="), std::string::npos);
 
-  const std::string dom = StripScripts(DumpDom(html_path, dir));
-  ASSERT_FALSE(dom.empty());
-  EXPECT_NE(dom.find("<div id=\"js-errors\"></div>"), std::string::npos)
-      << dom.substr(dom.find("js-errors"), 400);
-  const std::vector<std::string> plots = {"view3d", "slice", "hist_band", "hist_vertices", "hist_normals", "extra"};
-  EXPECT_NE(dom.find(fmt::format("rendered {0} of {0}", plots.size())), std::string::npos)
-      << dom.substr(dom.find("render-status"), 200);
-  for (const auto& id : plots) {
-    const auto start = dom.find(fmt::format("id=\"plot-{}\"", id));
-    ASSERT_NE(start, std::string::npos) << id;
-    const auto end = dom.find("<h2>", start);
-    const std::string block = dom.substr(start, end == std::string::npos ? std::string::npos : end - start);
-    EXPECT_NE(block.find("plot-container"), std::string::npos) << id;  // plotly drew into it
-    if (id == "view3d") {
-      EXPECT_NE(block.find("<canvas"), std::string::npos) << "no WebGL canvas in the 3D view";
-    }
-  }
-  EXPECT_EQ(dom.find("no-webgl"), std::string::npos) << "plotly says WebGL is unavailable";
+  const std::string dom = test::StripScripts(test::DumpDom(html_path, dir));
+  test::ExpectReportRendered(dom, {"view3d", "slice", "hist_band", "hist_vertices", "hist_normals", "extra"}, {"view3d"});
   // The metric table lists every thresholded metric with its verdict.
   EXPECT_NE(dom.find("vs_truth.hausdorff_m"), std::string::npos);
   EXPECT_NE(dom.find("class=\"pass\""), std::string::npos);

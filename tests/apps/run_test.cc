@@ -1,0 +1,136 @@
+// End-to-end: `glide run` on the bundled mirror and on another synthetic scene, and
+// `glide process` on a small dataset. Named *Slow*: the sanitizer suite leaves them out.
+#include "apps/pipeline/run.h"
+
+#include <fstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "apps/synth/synth.h"
+#include "io/capture.h"
+#include "surface/mesh_scene.h"
+#include "tests/support/browser.h"
+#include "tests/support/test_support.h"
+
+namespace glide {
+namespace {
+
+namespace fs = std::filesystem;
+
+nlohmann::json ReadJson(const fs::path& path) { return nlohmann::json::parse(test::ReadText(path)); }
+
+void WriteSynthetic(const fs::path& folder, const std::string& scene, std::uint64_t seed) {
+  synth::SynthOptions options;
+  options.scene = scene;
+  options.seed = seed;
+  synth::WriteCapture(folder, synth::Synthesize(options), false);
+}
+
+// The point of `mesh` straight below (x, y) (a ray from 1 m above).
+Eigen::Vector3d SurfacePointBelow(const MeshScene& mesh, double x, double y) {
+  const auto hit = mesh.Intersect({x, y, 1.0}, {0, 0, -1});
+  EXPECT_TRUE(hit.has_value()) << x << ", " << y;
+  return hit ? hit->point : Eigen::Vector3d(x, y, 0.0);
+}
+
+// The paper's band and the figures: reach, gate, force within 10 +/- 1.5 N.
+void ExpectSuccessfulRun(const nlohmann::json& run) {
+  ASSERT_TRUE(run["ok"].get<bool>()) << run.dump(2);
+  EXPECT_TRUE(run["failed_stage"].is_null());
+  EXPECT_TRUE(run["plan"]["reached"].get<bool>());
+  EXPECT_LE(run["plan"]["final_error_m"].get<double>(), 1e-3);
+  EXPECT_TRUE(run["plan"]["penetration_free"].get<bool>());
+  EXPECT_TRUE(run["control"]["reached"].get<bool>());
+  EXPECT_FALSE(run["control"]["retracted"].get<bool>());
+  EXPECT_LE(run["control"]["force_max_abs_error_N"].get<double>(), 1.5);
+  EXPECT_LE(run["control"]["force_rms_error_N"].get<double>(), 0.5);
+  for (const char* stage : {"perceive", "fit", "reconstruct", "validate", "plan", "gate", "control", "report"}) {
+    EXPECT_TRUE(run["timings_s"].contains(stage)) << stage;
+  }
+  EXPECT_TRUE(run["provenance"].contains("commit"));
+}
+
+TEST(SlowEndToEnd, GlideRunOnTheBundledMirrorDoesThePapersExperiment) {
+  test::TempDir dir;
+  const fs::path out = dir / "run";
+  const auto result = test::RunGlide({"run", (test::SourceDir() / "datasets/mirror").string(), "--out", out.string()});
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  EXPECT_NE(result.out.find(out.string()), std::string::npos) << result.out;
+  const auto run = ReadJson(out / "run.json");
+  ExpectSuccessfulRun(run);
+  EXPECT_TRUE(run.contains("vs_truth"));
+  for (const auto& name : RunOutputFiles()) EXPECT_TRUE(fs::exists(out / name)) << name;
+
+  if (!test::ChromiumInstalled()) GTEST_SKIP() << "chromium is not installed (scripts/test installs it)";
+  const std::string dom = test::StripScripts(test::DumpDom(out / "report.html", dir));
+  test::ExpectReportRendered(dom,
+                             {"depth", "view3d", "slice", "hist_band", "hist_vertices", "hist_normals", "lmds_slice",
+                              "trajectory3d", "force"},
+                             {"view3d", "trajectory3d"});
+
+  // A second run into the same, now non-empty, folder is refused without --overwrite.
+  const auto again = test::RunGlide({"run", (test::SourceDir() / "datasets/mirror").string(), "--out", out.string()});
+  EXPECT_EQ(again.exit_code, 2);
+  EXPECT_NE(again.err.find("--overwrite"), std::string::npos) << again.err;
+}
+
+TEST(SlowEndToEnd, GlideRunOnAnotherSceneNeedsNoOptionChanges) {
+  test::TempDir dir;
+  WriteSynthetic(dir / "wave", "wave", 31);
+  const Capture capture = ReadCapture(dir / "wave");
+  ASSERT_TRUE(capture.truth);
+  // A start 6 cm above one side of the patch and a target on its other side, both from
+  // the truth mesh (the test knows the scene; the run does not).
+  const MeshScene truth(*capture.truth);
+  const Eigen::Vector3d lo = capture.truth->vertices.rowwise().minCoeff();
+  const Eigen::Vector3d hi = capture.truth->vertices.rowwise().maxCoeff();
+  const Eigen::Vector3d c = 0.5 * (lo + hi);
+  const double dx = 0.25 * (hi.x() - lo.x()), dy = 0.2 * (hi.y() - lo.y());
+  RunOptions run_options;
+  run_options.to = SurfacePointBelow(truth, c.x() + dx, c.y() + dy);
+  run_options.from = SurfacePointBelow(truth, c.x() - dx, c.y() - dy) + Eigen::Vector3d(0, 0, 0.06);
+  const RunResult result = RunEndToEnd(dir / "wave", dir / "run", run_options);
+  EXPECT_TRUE(result.ok) << result.failed_stage << ": " << result.error;
+  ExpectSuccessfulRun(ReadJson(dir / "run" / "run.json"));
+}
+
+TEST(SlowEndToEnd, GlideProcessIsolatesAFailureAndSkipsFinishedItems) {
+  test::TempDir dir;
+  const fs::path data = dir / "data";
+  int seed = 40;
+  for (const char* scene : {"mirror", "plane", "wave"}) WriteSynthetic(data / scene, scene, seed++);
+  fs::copy_file(data / "mirror" / "contacts.csv", data / "taught.csv");
+  fs::create_directories(data / "corrupt");
+  fs::copy_file(data / "plane" / "camera.json", data / "corrupt" / "camera.json");
+  {
+    const std::string png = test::ReadText(data / "plane" / "depth.png");
+    std::ofstream(data / "corrupt" / "depth.png", std::ios::binary) << png.substr(0, png.size() / 3);
+  }
+  const fs::path out = dir / "out";
+  const std::vector<std::string> args = {"process", data.string(), "--out", out.string(), "--time-budget", "3",
+                                         "--tool-radius", "0.005", "--quiet"};
+  const auto first = test::RunGlide(args);
+  EXPECT_NE(first.exit_code, 0);
+  const auto summary = ReadJson(out / "summary.json");
+  ASSERT_EQ(summary["items"].size(), 5u) << summary.dump(2);
+  int ok = 0;
+  for (const auto& item : summary["items"]) {
+    if (item["ok"].get<bool>()) {
+      ++ok;
+      EXPECT_TRUE(fs::exists(out / item["name"].get<std::string>() / "report.html"));
+    } else {
+      EXPECT_EQ(item["name"], "corrupt");
+      EXPECT_NE(item["error"].get<std::string>().find("depth.png"), std::string::npos) << item["error"];
+    }
+  }
+  EXPECT_EQ(ok, 4);
+  EXPECT_TRUE(fs::exists(out / "summary.csv"));
+
+  const auto second = test::RunGlide(args);
+  EXPECT_NE(second.exit_code, 0);
+  EXPECT_EQ(ReadJson(out / "summary.json")["skipped"], 4);
+}
+
+}  // namespace
+}  // namespace glide
