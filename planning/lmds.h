@@ -61,7 +61,8 @@ struct LmdsOptions {
   double singular_radius = 0.001;   // [m]    |p| scale of the blend at the singular line p = 0
   double max_target_offset = 0.01;  // [m]    |Gamma(x*) - tool_radius| above which x* is refused
   int projection_iterations = 30;   //        Newton steps when projecting x* onto the level set
-  double projection_tolerance = 1e-7;  // [m] |Gamma - tool_radius| accepted after projection
+  double projection_tolerance = 1e-5;  // [m] |Gamma - tool_radius| accepted after projection (above the
+                                       //     float fast path's rounding of Gamma)
 };
 
 enum class LmdsStatus : std::uint8_t {
@@ -139,27 +140,34 @@ inline Eigen::Matrix3d DesiredToolRotation(const Eigen::Vector3d& n, const Eigen
 void ValidateLmdsOptions(const LmdsOptions& options);
 
 /// Projects x onto the level set Gamma = level by Newton steps along the gradient,
-/// x <- x - (Gamma(x) - level) grad / |grad|^2. @throws InputError (naming `what`) if the
-/// field is untrusted along the way or the iteration does not reach `tolerance` [m].
+/// x <- x - (Gamma(x) - level) grad / |grad|^2, for as long as the residual shrinks (down
+/// to the field's rounding) and at most `iterations` steps. @throws InputError (naming
+/// `what`) if the field is untrusted along the way or the best residual exceeds
+/// `tolerance` [m].
 template <DistanceFieldLike Field>
 Eigen::Vector3d ProjectOntoLevelSet(const Field& field, const Eigen::Vector3d& x, double level, int iterations,
                                     double tolerance, const std::string& what) {
   Eigen::Vector3d y = x;
+  Eigen::Vector3d best = x;
+  double best_residual = std::numeric_limits<double>::infinity();
   for (int i = 0; i <= iterations; ++i) {
     const FieldSample s = field.Evaluate(y);
     if (s.status != FieldStatus::kOk) {
       throw InputError(fmt::format("{} {}: projecting onto the surface left the field's trusted region at {}", what,
                                    internal::FormatPoint(x), internal::FormatPoint(y)));
     }
-    const double residual = s.gamma - level;
-    if (std::abs(residual) <= tolerance) return y;
-    if (i == iterations) break;
+    const double residual = std::abs(s.gamma - level);
+    if (!(residual < best_residual)) break;  // no progress: the field's rounding is reached
+    best_residual = residual;
+    best = y;
+    if (residual <= 1e-6 * tolerance) break;
     const double g2 = s.gradient.squaredNorm();
     if (!(g2 > 0.0) || !std::isfinite(g2)) break;
-    y -= residual / g2 * s.gradient;
+    y -= (s.gamma - level) / g2 * s.gradient;
   }
-  throw InputError(fmt::format("{} {}: Newton projection onto the level set Gamma = {} m did not converge", what,
-                               internal::FormatPoint(x), level));
+  if (best_residual <= tolerance) return best;
+  throw InputError(fmt::format("{} {}: Newton projection onto the level set Gamma = {} m did not converge (residual {:.2e} m)",
+                               what, internal::FormatPoint(x), level, best_residual));
 }
 
 /// The LMDS around one target. Holds a pointer to the field: the field must outlive it.

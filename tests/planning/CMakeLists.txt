@@ -1,1 +1,1 @@
-glide_add_test_suite(NAME planning DEPS glide::planning)
+glide_add_test_suite(NAME planning DEPS glide::planning glide::perception)
