@@ -3,6 +3,9 @@
 # Sourced, not run.
 
 GLIDE_ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+# ccache hits across clones in other folders (CI builds a fresh clone).
+export CCACHE_BASEDIR="$GLIDE_ROOT"
+export CCACHE_NOHASHDIR=true
 
 # Debian 12 packages glide builds and tests with (docs/install.md explains each).
 GLIDE_PACKAGES=(
