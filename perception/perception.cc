@@ -463,15 +463,48 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
   // Normals on the organized cloud, before anything breaks its organisation. Only the
   // workpiece's pixels are finite, so windows at its rim use its own pixels alone (PCL's
   // integral images count finite points only) instead of blending in the table.
-  pcl::PointCloud<pcl::Normal> normals;
+  // The estimator runs on the workpiece's bounding box in the image (plus a margin wider
+  // than the window), an organized sub-cloud: everything outside is NaN anyway, so the
+  // normals are the same as on the whole frame, at a fraction of the cost.
+  pcl::PointCloud<pcl::Normal> normals(cloud.width, cloud.height,
+                                       pcl::Normal(kNaN, kNaN, kNaN));
   {
+    int u0 = w, u1 = -1, v0 = h, v1 = -1;
+    for (int i : chosen) {
+      const int u = i % w;
+      const int v = i / w;
+      u0 = std::min(u0, u);
+      u1 = std::max(u1, u);
+      v0 = std::min(v0, v);
+      v1 = std::max(v1, v);
+    }
+    const int margin = static_cast<int>(std::ceil(o.normal_smoothing_px)) + 2;
+    u0 = std::max(0, u0 - margin);
+    v0 = std::max(0, v0 - margin);
+    u1 = std::min(w - 1, u1 + margin);
+    v1 = std::min(h - 1, v1 + margin);
+    const int bw = u1 - u0 + 1;
+    const int bh = v1 - v0 + 1;
+    auto window = std::make_shared<CloudXYZ>(static_cast<std::uint32_t>(bw), static_cast<std::uint32_t>(bh));
+    window->is_dense = false;
+    for (int v = 0; v < bh; ++v) {
+      for (int u = 0; u < bw; ++u) {
+        (*window)[static_cast<std::size_t>(v) * bw + u] = (*filled)[static_cast<std::size_t>(v + v0) * w + (u + u0)];
+      }
+    }
     pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal> estimator;
     estimator.setNormalEstimationMethod(estimator.AVERAGE_3D_GRADIENT);
     estimator.setMaxDepthChangeFactor(static_cast<float>(o.normal_max_depth_change));
     estimator.setNormalSmoothingSize(static_cast<float>(o.normal_smoothing_px));
     estimator.setViewPoint(0.0f, 0.0f, 0.0f);
-    estimator.setInputCloud(filled);
-    estimator.compute(normals);
+    estimator.setInputCloud(window);
+    pcl::PointCloud<pcl::Normal> window_normals;
+    estimator.compute(window_normals);
+    for (int v = 0; v < bh; ++v) {
+      for (int u = 0; u < bw; ++u) {
+        normals[static_cast<std::size_t>(v + v0) * w + (u + u0)] = window_normals[static_cast<std::size_t>(v) * bw + u];
+      }
+    }
   }
   {
     long long with_normal = 0;
