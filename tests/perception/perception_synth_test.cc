@@ -87,6 +87,7 @@ TEST_P(PerceiveSynth, DISABLED_NormalsAndCoverageMatchTheTruth) {
   long long within = 0;
   long long table_points = 0;
   std::vector<double> angles;
+  std::vector<double> reliable_angles;
   for (Eigen::Index i = 0; i < r.cloud.size(); ++i) {
     const Eigen::Vector3d p = r.cloud.points.col(i);
     const ClosestPoint c = truth.Closest(p, 0.05);
@@ -96,6 +97,7 @@ TEST_P(PerceiveSynth, DISABLED_NormalsAndCoverageMatchTheTruth) {
     if (c.found) {
       angles.push_back(std::acos(std::clamp(Eigen::Vector3d(r.cloud.normals.col(i)).dot(c.normal), -1.0, 1.0)) * 180.0 /
                        M_PI);
+      if (r.cloud.reliable[static_cast<std::size_t>(i)]) reliable_angles.push_back(angles.back());
     }
   }
   const double share = static_cast<double>(within) / static_cast<double>(r.cloud.size());
@@ -103,6 +105,11 @@ TEST_P(PerceiveSynth, DISABLED_NormalsAndCoverageMatchTheTruth) {
   std::sort(angles.begin(), angles.end());
   const double p95 = angles[angles.size() * 95 / 100];
   EXPECT_LT(p95, 5.0);
+  std::sort(reliable_angles.begin(), reliable_angles.end());
+  if (!reliable_angles.empty()) {
+    std::cout << "  median " << angles[angles.size() / 2] << " deg; reliable " << reliable_angles.size() << "/"
+              << angles.size() << ", their p95 " << reliable_angles[reliable_angles.size() * 95 / 100] << " deg\n";
+  }
 
   // Coverage of the visible face: every workpiece pixel the camera saw (truth label), away
   // from the face's border by 2 voxels, lies within 1.5 voxels of an output point; a hole
