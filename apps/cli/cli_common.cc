@@ -1,5 +1,6 @@
 #include "apps/cli/cli_common.h"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -14,57 +15,12 @@
 namespace glide::cli {
 namespace {
 
-// CLI11 reads INI/TOML config files; glide's config files are YAML or JSON (JSON is
-// read as YAML's flow style). Keys are long option names, with or without dashes.
-class YamlConfig : public CLI::Config {
- public:
-  std::string to_config(const CLI::App* app, bool default_also, bool /*write_description*/,
-                        std::string /*prefix*/) const override {
-    YAML::Emitter out;
-    out << YAML::BeginMap;
-    for (const CLI::Option* opt : app->get_options()) {
-      if (opt->get_lnames().empty() || !opt->get_configurable()) continue;
-      const std::string value = opt->as<std::string>();
-      if (value.empty() && !default_also) continue;
-      out << YAML::Key << opt->get_lnames().front() << YAML::Value << value;
-    }
-    out << YAML::EndMap;
-    return out.c_str();
-  }
-
-  std::vector<CLI::ConfigItem> from_config(std::istream& input) const override {
-    YAML::Node root;
-    try {
-      root = YAML::Load(input);
-    } catch (const YAML::Exception& e) {
-      throw CLI::ConversionError(fmt::format("config file is not valid YAML or JSON: {}", e.what()));
-    }
-    std::vector<CLI::ConfigItem> items;
-    if (root.IsNull()) return items;
-    if (!root.IsMap()) throw CLI::ConversionError("config file must be a map of option names to values");
-    for (const auto& entry : root) {
-      CLI::ConfigItem item;
-      item.name = entry.first.as<std::string>();
-      while (!item.name.empty() && item.name.front() == '-') item.name.erase(0, 1);
-      const YAML::Node& value = entry.second;
-      if (value.IsSequence()) {
-        for (const auto& element : value) item.inputs.push_back(element.as<std::string>());
-      } else if (value.IsScalar()) {
-        item.inputs.push_back(value.as<std::string>());
-      } else {
-        throw CLI::ConversionError(fmt::format("config key '{}' must be a value or a list", item.name));
-      }
-      items.push_back(std::move(item));
-    }
-    return items;
-  }
-};
-
 }  // namespace
 
 void AddCommonOptions(CLI::App* command) {
-  command->config_formatter(std::make_shared<YamlConfig>());
-  command->set_config("--config", "", "YAML or JSON file setting any option by its long name");
+  // Consumed by ExpandConfigFile before parsing; declared here so --help lists it.
+  command->add_option("--config", "YAML or JSON file setting any option by its long name (flags on the command line "
+                                  "win)");
   command->add_flag_callback("-v,--verbose", [] { spdlog::set_level(spdlog::level::debug); }, "Log every stage in detail");
   command->add_flag_callback("-q,--quiet", [] { spdlog::set_level(spdlog::level::warn); }, "Log warnings and errors only");
 }
@@ -104,6 +60,74 @@ const CLI::Validator& Vector3Validator() {
       },
       "X,Y,Z");
   return validator;
+}
+
+}  // namespace glide::cli
+
+namespace glide::cli {
+
+std::vector<std::string> ExpandConfigFile(std::vector<std::string> args) {
+  std::string path;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    if (args[i] == "--config") {
+      if (i + 1 >= args.size()) throw InputError("--config: expected a YAML or JSON file after it");
+      path = args[i + 1];
+      args.erase(args.begin() + static_cast<std::ptrdiff_t>(i), args.begin() + static_cast<std::ptrdiff_t>(i) + 2);
+      break;
+    }
+    if (args[i].rfind("--config=", 0) == 0) {
+      path = args[i].substr(9);
+      args.erase(args.begin() + static_cast<std::ptrdiff_t>(i));
+      break;
+    }
+  }
+  if (path.empty()) return args;
+  std::ifstream in(path);
+  if (!in) throw InputError(fmt::format("{}: cannot read the config file", path));
+  YAML::Node root;
+  try {
+    root = YAML::Load(in);
+  } catch (const YAML::Exception& e) {
+    throw InputError(fmt::format("{}: not valid YAML or JSON: {}", path, e.what()));
+  }
+  if (root.IsNull()) return args;
+  if (!root.IsMap()) throw InputError(fmt::format("{}: expected a map of option names to values", path));
+  // Options given on the command line win over the file's.
+  auto given = [&](const std::string& flag) {
+    for (const auto& a : args) {
+      if (a == flag || a.rfind(flag + "=", 0) == 0) return true;
+    }
+    return false;
+  };
+  for (const auto& entry : root) {
+    std::string name = entry.first.as<std::string>();
+    while (!name.empty() && name.front() == '-') name.erase(0, 1);
+    std::replace(name.begin(), name.end(), '_', '-');
+    if (name.empty() || name == "config") {
+      throw InputError(fmt::format("{}: key '{}' is not an option name", path, entry.first.as<std::string>()));
+    }
+    const std::string flag = "--" + name;
+    if (given(flag)) continue;
+    const YAML::Node& value = entry.second;
+    if (value.IsScalar()) {
+      const std::string text = value.as<std::string>();
+      if (text == "true") {
+        args.push_back(flag);
+      } else if (text != "false") {
+        args.push_back(flag);
+        args.push_back(text);
+      }
+    } else if (value.IsSequence()) {
+      for (const auto& element : value) {
+        if (!element.IsScalar()) throw InputError(fmt::format("{}: key '{}' must hold plain values", path, name));
+        args.push_back(flag);
+        args.push_back(element.as<std::string>());
+      }
+    } else {
+      throw InputError(fmt::format("{}: key '{}' must be a value or a list of values", path, name));
+    }
+  }
+  return args;
 }
 
 }  // namespace glide::cli

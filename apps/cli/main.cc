@@ -1,7 +1,9 @@
 // The `glide` command. Thin: each subcommand (cmd_<name>.cc) parses its options and calls
 // library code; this file maps every failure to one line on stderr and an exit code.
 
+#include <algorithm>
 #include <cstdio>
+#include <vector>
 #include <exception>
 #include <string>
 
@@ -52,7 +54,9 @@ int main(int argc, char** argv) {
 #undef GLIDE_COMMAND
 
   try {
-    app.parse(argc, argv);
+    std::vector<std::string> args = glide::cli::ExpandConfigFile(std::vector<std::string>(argv + 1, argv + argc));
+    std::reverse(args.begin(), args.end());  // CLI11 takes the arguments last first
+    app.parse(args);
   } catch (const CLI::CallForHelp& e) {
     return app.exit(e);
   } catch (const CLI::CallForAllHelp& e) {

@@ -27,11 +27,13 @@ namespace glide {
 inline const Eigen::Vector3d kPaperStart{0.356, -0.100, 0.37};
 inline const Eigen::Vector3d kPaperTarget{0.356, 0.040, 0.315};
 
-/// The planner's options for a learned field: the fast path evaluates Gamma in float, so
-/// the target projection accepts 10 um instead of LmdsOptions' 0.1 um.
+/// The planner's options for a learned field: the fast path evaluates Gamma in float
+/// (error up to 1e-5 of sum |a_i|, tens of micrometres with thousands of support vectors),
+/// so the target projection accepts 0.1 mm, the integration's convergence tolerance,
+/// instead of LmdsOptions' 0.1 um.
 inline LmdsOptions RunLmdsDefaults() {
   LmdsOptions options;
-  options.projection_tolerance = 1e-5;
+  options.projection_tolerance = 1e-4;
   return options;
 }
 
