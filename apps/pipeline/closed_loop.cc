@@ -8,8 +8,9 @@
 
 namespace glide {
 
-ClosedLoopResult RunClosedLoop(const Lmds<DistanceField>& lmds, control::ContactSimulation& simulation,
-                               const Eigen::Vector3d& start, const ClosedLoopOptions& options) {
+ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d& target, const LmdsOptions& planner,
+                               control::ContactSimulation& simulation, const Eigen::Vector3d& start,
+                               const ClosedLoopOptions& options) {
   if (!(options.desired_force > 0.0) || !std::isfinite(options.desired_force)) {
     throw InputError(fmt::format("closed loop: desired force {} N must be positive", options.desired_force));
   }
@@ -17,6 +18,13 @@ ClosedLoopResult RunClosedLoop(const Lmds<DistanceField>& lmds, control::Contact
     throw InputError("closed loop: max_duration and arrival_tolerance must be positive, hold_time non-negative");
   }
   if (!start.allFinite()) throw InputError("closed loop: start has a non-finite coordinate");
+  if (!(options.standoff >= 0.0) || !std::isfinite(options.standoff)) {
+    throw InputError(fmt::format("closed loop: standoff {} m must be non-negative", options.standoff));
+  }
+  LmdsOptions lifted = planner;
+  lifted.tool_radius += options.standoff;
+  lifted.max_target_offset += options.standoff;
+  const Lmds<DistanceField> lmds(field, target, lifted);
 
   const double period = simulation.period();
   const auto max_ticks = static_cast<std::size_t>(std::ceil(options.max_duration / period));

@@ -10,6 +10,12 @@
 // loop. The planner is evaluated at the tool's position moved along the normal back to
 // the reference's level: x_eval = X_d + (I - n n^T)(x_tool - X_d). Tangentially that is
 // the real tool (friction, lag and delay show up in the path), normally it is the plan.
+//
+// The reference runs `standoff` above the planned level set (an LMDS on Gamma =
+// tool_radius + standoff): the force loop owns the normal direction and makes contact at
+// its own approach speed, instead of the reference arriving at the surface at the
+// planner's speed and whatever error the learned field has there (measured on the bundled
+// mirror: 5 N of contact overshoot without a standoff, against the 2 N allowed).
 
 #include <vector>
 
@@ -26,6 +32,7 @@ struct ClosedLoopOptions {
   double max_duration = 30.0;       // [s] the loop stops here even if the target is not reached
   double arrival_tolerance = 1e-3;  // [m] |X_d - x*| at which the target counts as reached
   double hold_time = 1.0;           // [s] kept pressing at the target after arrival
+  double standoff = 0.002;          // [m] the reference's height above the planned level set
 };
 
 struct ClosedLoopResult {
@@ -37,10 +44,13 @@ struct ClosedLoopResult {
   int stopped_at_tick = -1;                    // tick of the first retract, or -1
 };
 
-/// Runs the loop from `start` (the tool is put there at rest). Stops after the hold at the
-/// target, at max_duration, on a retract (which then plays out for retract_distance), or
-/// when the planner reports the field untrusted. @throws InputError on bad options.
-ClosedLoopResult RunClosedLoop(const Lmds<DistanceField>& lmds, control::ContactSimulation& simulation,
-                               const Eigen::Vector3d& start, const ClosedLoopOptions& options = {});
+/// Runs the loop from `start` (the tool is put there at rest) toward `target` on `field`
+/// with the planner's options `lmds` (its level set lifted by options.standoff). Stops
+/// after the hold at the target, at max_duration, on a retract (which then plays out for
+/// retract_distance), or when the planner reports the field untrusted.
+/// @throws InputError on bad options or a target the planner refuses.
+ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d& target, const LmdsOptions& lmds,
+                               control::ContactSimulation& simulation, const Eigen::Vector3d& start,
+                               const ClosedLoopOptions& options = {});
 
 }  // namespace glide

@@ -228,7 +228,7 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          control::SimulationOptions simulation = options.simulation;
          simulation.environment.tool_radius = options.lmds.tool_radius;
          control::ContactSimulation sim(surface, options.controller, simulation);
-         loop = RunClosedLoop(*lmds, sim, options.from, options.loop);
+         loop = RunClosedLoop(fit->field, options.to, options.lmds, sim, options.from, options.loop);
          control::WriteForceLogCsv(out / "force.csv", loop.ticks);
          const control::ForceMetrics metrics = control::ComputeForceMetrics(loop.ticks);
          json control_json = control::MetricsJson(metrics);

@@ -45,6 +45,7 @@ void ExpectSuccessfulRun(const nlohmann::json& run) {
   EXPECT_FALSE(run["control"]["retracted"].get<bool>());
   EXPECT_LE(run["control"]["force_max_abs_error_N"].get<double>(), 1.5);
   EXPECT_LE(run["control"]["force_rms_error_N"].get<double>(), 0.5);
+  EXPECT_LT(run["control"]["contact_overshoot_N"].get<double>(), 2.0);
   for (const char* stage : {"perceive", "fit", "reconstruct", "validate", "plan", "gate", "control", "report"}) {
     EXPECT_TRUE(run["timings_s"].contains(stage)) << stage;
   }
