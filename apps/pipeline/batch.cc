@@ -102,28 +102,29 @@ BatchItemResult RunItem(const BatchItem& item, const fs::path& out, const BatchW
     }
   }
   const auto start = Clock::now();
+  // The item is built in a staging folder beside its output (a glide temporary, swept if
+  // this process dies) and renamed into place once item.json is written: a killed or
+  // failed attempt leaves nothing under the item's name.
+  const fs::path staging = out / fmt::format(".{}.glide-tmp-{}-item", item.name, ::getpid());
+  std::error_code ignored;
   try {
-    // A fresh folder for every attempt: nothing of a failed or killed earlier attempt stays.
-    std::error_code ignored;
+    fs::remove_all(staging, ignored);
+    fs::create_directories(staging);
+    result.metrics = work(item, staging);
+    result.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+    const nlohmann::json marker = {
+        {"name", item.name}, {"ok", true}, {"seconds", result.seconds}, {"metrics", result.metrics}};
+    WriteFileAtomically(staging / "item.json", [&](std::ostream& s) { s << marker.dump(2) << "\n"; });
     fs::remove_all(item_out, ignored);
-    fs::create_directories(item_out);
-    result.metrics = work(item, item_out);
+    fs::rename(staging, item_out);
     result.ok = true;
   } catch (const std::exception& e) {
     result.error = e.what();
   } catch (...) {
     result.error = "unknown error";
   }
+  if (!result.ok) fs::remove_all(staging, ignored);
   result.seconds = std::chrono::duration<double>(Clock::now() - start).count();
-  if (result.ok) {
-    const nlohmann::json marker = {{"name", item.name}, {"ok", true}, {"seconds", result.seconds}, {"metrics", result.metrics}};
-    try {
-      WriteFileAtomically(item_out / "item.json", [&](std::ostream& s) { s << marker.dump(2) << "\n"; });
-    } catch (const std::exception& e) {
-      result.ok = false;
-      result.error = e.what();
-    }
-  }
   return result;
 }
 

@@ -24,8 +24,9 @@ struct BatchItem {
 /// @throws InputError if `dataset` is not a folder or holds no item.
 std::vector<BatchItem> DiscoverBatchItems(const std::filesystem::path& dataset);
 
-/// The work of one item: writes its outputs into `item_out` (an existing, empty folder)
-/// and returns its metrics; throws (any exception) to fail the item with its message.
+/// The work of one item: writes its outputs into `item_out` (an existing, empty staging
+/// folder, renamed to `out/<name>` when the item succeeds) and returns its metrics; throws
+/// (any exception) to fail the item with its message.
 using BatchWork = std::function<nlohmann::json(const BatchItem& item, const std::filesystem::path& item_out)>;
 
 struct BatchOptions {
@@ -52,8 +53,9 @@ struct BatchResult {
 };
 
 /// Runs `work` on every item of `dataset` into `out/<name>/`, `jobs` at a time. One item's
-/// failure never stops the others. A finished item leaves `out/<name>/item.json` (written
-/// last); such items are skipped unless options.overwrite. Writes `out/summary.csv` and
+/// failure never stops the others. A finished item is `out/<name>/` with its item.json
+/// (nothing of a failed or killed attempt is left under that name); finished items are
+/// skipped unless options.overwrite. Writes `out/summary.csv` and
 /// `out/summary.json` (`items`: name, kind, ok, error, skipped, seconds, metrics).
 /// @throws InputError for a bad dataset or an output path that is not a folder.
 BatchResult RunBatch(const std::filesystem::path& dataset, const std::filesystem::path& out, const BatchWork& work,

@@ -61,7 +61,8 @@ TEST(Batch, OneFailureDoesNotStopTheOthersAndFinishedItemsAreSkipped) {
   EXPECT_FALSE(first.items[2].ok);
   EXPECT_NE(first.items[2].error.find("not a PNG"), std::string::npos);
   EXPECT_TRUE(fs::exists(out / "alpha" / "item.json"));
-  EXPECT_FALSE(fs::exists(out / "broken" / "item.json"));
+  EXPECT_FALSE(fs::exists(out / "broken"));  // nothing of a failed item under its name
+  EXPECT_EQ(test::ReadText(out / "alpha" / "result.txt"), "alpha");
 
   const auto summary = nlohmann::json::parse(test::ReadText(out / "summary.json"));
   ASSERT_EQ(summary["items"].size(), 4u);

@@ -50,6 +50,8 @@ std::filesystem::path RealDataFile(const std::string& name) {
   return path;
 }
 
+std::string GlideBinary() { return GLIDE_BINARY_PATH; }
+
 CommandResult RunGlide(const std::vector<std::string>& args) {
   // stdout and stderr go to temp files (no pipe deadlock on large output).
   TempDir scratch;

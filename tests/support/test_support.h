@@ -38,6 +38,9 @@ struct CommandResult {
   std::string err;  // stderr
 };
 
+/// Path of the built `glide` binary.
+std::string GlideBinary();
+
 /// Runs the built `glide` binary with `args` (no shell), capturing stdout and stderr.
 CommandResult RunGlide(const std::vector<std::string>& args);
 
