@@ -34,6 +34,10 @@ void ValidateSimulation(const SimulationOptions& o) {
     throw InputError(fmt::format("simulation: sensor noise = {} N must be >= 0", o.sensor.noise_std));
   }
   if (!o.sensor.bias.allFinite()) throw InputError("simulation: sensor bias must be finite");
+  for (double p : {o.sensor.spike_probability, o.sensor.dropout_probability}) {
+    if (!(p >= 0.0 && p <= 1.0)) throw InputError(fmt::format("simulation: fault probability {} must be in [0, 1]", p));
+  }
+  if (!std::isfinite(o.sensor.spike_magnitude)) throw InputError("simulation: spike magnitude must be finite");
 }
 
 // Tool frame: z along the pressing direction -n, x the base x axis made orthogonal to it
@@ -79,6 +83,7 @@ void ContactSimulation::Reset(const Eigen::Vector3d& position) noexcept {
   last_reading_ = ForceReading{};
   rng_.seed(options_.sensor.seed);
   noise_.reset();
+  uniform_.reset();
 }
 
 SimulationTick ContactSimulation::Step(const ToolReference& reference) noexcept {
@@ -116,13 +121,17 @@ SimulationTick ContactSimulation::Step(const ToolReference& reference) noexcept 
   // 3. The sensor.
   const SensorOptions& sensor = options_.sensor;
   const bool stale = sensor.stale_from && t_ >= *sensor.stale_from && t_ > 0.0;
-  if (!stale) {
+  const bool dropped = sensor.dropout_probability > 0.0 && t_ > 0.0 && uniform_(rng_) < sensor.dropout_probability;
+  if (!stale && !dropped) {
     ForceReading reading;
     for (int i = 0; i < 3; ++i) {
       reading.wrench(i) = f_tool(i) + sensor.bias(i) + sensor.noise_std * noise_(rng_);
     }
     for (int i = 3; i < 6; ++i) reading.wrench(i) = sensor.bias(i);  // a point contact has no torque
     reading.stamp = t_;
+    if (sensor.spike_probability > 0.0 && uniform_(rng_) < sensor.spike_probability) {
+      reading.wrench(2) += sensor.spike_magnitude;
+    }
     if (sensor.nan_from && t_ >= *sensor.nan_from) reading.wrench.setConstant(std::numeric_limits<double>::quiet_NaN());
     last_reading_ = reading;
   }

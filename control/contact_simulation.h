@@ -51,6 +51,10 @@ struct SensorOptions {
   // or the sensor stops updating (the reading and its stamp freeze).
   std::optional<double> nan_from;
   std::optional<double> stale_from;
+  // Random faults per sample (0 = never; the noise sequence is unchanged when both are 0):
+  double spike_probability = 0.0;    // a reading gets spike_magnitude added along tool z
+  double spike_magnitude = 0.0;      // [N]
+  double dropout_probability = 0.0;  // a sample is lost: the reading and its stamp stay the previous ones
 };
 
 struct SimulationOptions {
@@ -107,6 +111,7 @@ class ContactSimulation {
   SimulationOptions options_;
   std::mt19937_64 rng_;
   std::normal_distribution<double> noise_{0.0, 1.0};
+  std::uniform_real_distribution<double> uniform_{0.0, 1.0};
   double lag_alpha_ = 0.0;
   std::vector<Eigen::Vector3d> commands_;  // ring buffer of the last delay + 1 commands
   std::size_t head_ = 0;
