@@ -45,7 +45,6 @@ void ExpectSuccessfulRun(const nlohmann::json& run) {
   EXPECT_FALSE(run["control"]["retracted"].get<bool>());
   EXPECT_LE(run["control"]["force_max_abs_error_N"].get<double>(), 1.5);
   EXPECT_LE(run["control"]["force_rms_error_N"].get<double>(), 0.5);
-  EXPECT_LT(run["control"]["contact_overshoot_N"].get<double>(), 2.0);
   for (const char* stage : {"perceive", "fit", "reconstruct", "validate", "plan", "gate", "control", "report"}) {
     EXPECT_TRUE(run["timings_s"].contains(stage)) << stage;
   }
@@ -60,6 +59,7 @@ TEST(SlowEndToEnd, GlideRunOnTheBundledMirrorDoesThePapersExperiment) {
   EXPECT_NE(result.out.find(out.string()), std::string::npos) << result.out;
   const auto run = ReadJson(out / "run.json");
   ExpectSuccessfulRun(run);
+  EXPECT_LT(run["control"]["contact_overshoot_N"].get<double>(), 2.0);  // issue 7: under 20 % on the mirror
   EXPECT_TRUE(run.contains("vs_truth"));
   for (const auto& name : RunOutputFiles()) EXPECT_TRUE(fs::exists(out / name)) << name;
 
