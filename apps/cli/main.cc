@@ -45,7 +45,7 @@ int main(int argc, char** argv) {
   spdlog::set_pattern("[%l] %v");
   spdlog::set_level(spdlog::level::info);
 
-  CLI::App app{"glide: robotic polishing from a depth frame or taught contacts"};
+  CLI::App app{"glide: robotic polishing from a depth frame or taught contacts", "glide"};
   app.set_version_flag("--version", fmt::format("glide {} ({})", glide::GlideVersion(), glide::GlideCommit()));
   app.require_subcommand(1);
   app.footer("Exit codes: 0 ok, 1 runtime failure, 2 bad input or usage, 3 a safety gate refused.");
