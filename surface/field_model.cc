@@ -23,6 +23,7 @@ nlohmann::json ValidationJson(const ValidationError& v) {
   return {{"rms_m", v.rms_m},
           {"max_abs_m", v.max_abs_m},
           {"normal_p95_deg", v.normal_p95_deg},
+          {"normal_rms_deg", v.normal_rms_deg},
           {"trusted_fraction", v.trusted_fraction},
           {"probes", v.probes}};
 }
@@ -71,6 +72,9 @@ nlohmann::json FieldModelJson(const FieldFit& fit) {
                           {"training_samples", c.training_samples},
                           {"support_vectors", c.support_vectors},
                           {"fit_time_s", c.fit_time_s},
+                          {"iterations", c.iterations},
+                          {"work", c.work},
+                          {"score", c.score},
                           {"validation", ValidationJson(c.validation)}});
   }
   nlohmann::json doc;
@@ -91,6 +95,10 @@ nlohmann::json FieldModelJson(const FieldFit& fit) {
   doc["training"] = fit.options;
   doc["fit"] = {{"fit_time_s", fit.stats.fit_time_s},
                 {"total_time_s", fit.stats.total_time_s},
+                {"work_budget", fit.stats.work_budget},
+                {"search_work", fit.stats.search_work},
+                {"final_work", fit.stats.final_work},
+                {"final_iterations", fit.stats.final_iterations},
                 {"input_points", fit.stats.input_points},
                 {"surface_points", fit.stats.surface_points},
                 {"shell_points", fit.stats.shell_points},
@@ -189,7 +197,8 @@ FieldModel ReadFieldModel(const std::filesystem::path& path) {
   nlohmann::json doc;
   try {
     doc = nlohmann::json::parse(buffer.str());
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {
+    // parse_error, and out_of_range for a number too large for a double (1e400).
     throw InputError(fmt::format("{}: not a glide distance-field model (not valid JSON: {})", what, e.what()));
   }
   return ParseFieldModel(doc, what);

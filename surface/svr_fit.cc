@@ -5,9 +5,13 @@
 #include <libsvm/svm.h>
 
 #include <algorithm>
-#include <ctime>
+#include <chrono>
+#include <cstdlib>
+#include <cstring>
 #include <cmath>
 #include <limits>
+#include <map>
+#include <tuple>
 #include <memory>
 #include <mutex>
 #include <numbers>
@@ -20,24 +24,30 @@
 namespace glide {
 namespace {
 
-// The time budget counts this thread's CPU time, not wall time: on a shared machine the
-// wall time of a fit varies several-fold with the load, and the chosen model must not.
-struct Clock {
-  using time_point = double;
-  static double now() {
-    timespec ts{};
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-    return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-  }
-};
+// Times are reported (wall clock) but decide nothing: the budget counts libsvm's solver
+// iterations, which are the same on every run for the same input.
+double Seconds(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+}
 
-double Seconds(double since) { return Clock::now() - since; }
+// libsvm reports through one global print function; glide parses the solver's iteration
+// count out of it ("optimization finished, #iter = N"), per thread.
+thread_local std::string libsvm_output;
 
-void SilentPrint(const char*) {}
+void CapturePrint(const char* text) {
+  if (libsvm_output.size() < 4096) libsvm_output += text;
+}
 
 void SilenceLibsvm() {
   static std::once_flag once;
-  std::call_once(once, [] { svm_set_print_string_function(&SilentPrint); });
+  std::call_once(once, [] { svm_set_print_string_function(&CapturePrint); });
+}
+
+long long ParseIterations(const std::string& text) {
+  static constexpr const char* kKey = "#iter = ";
+  const auto at = text.rfind(kKey);
+  if (at == std::string::npos) return 0;
+  return std::strtoll(text.c_str() + at + std::strlen(kKey), nullptr, 10);
 }
 
 // The paper gives no offsets; with its epsilon = 1 cm every label of an offset below
@@ -45,6 +55,14 @@ void SilenceLibsvm() {
 // uses +/-2 cm and +/-5 cm (docs/method.md section 1).
 const std::vector<double> kPaperOffsets = {0.02, 0.05};
 const std::vector<double> kDefaultShell = {0.03, 0.06, 0.10};
+constexpr double kSigmaStep = 1.6;       // ratio between neighbours of auto's sigma ladder
+// A candidate must beat the best so far by this fraction of its score: the candidates are
+// scored on the same held-out points, and smaller differences would pick costlier models
+// (higher C, narrower tube) for nothing.
+constexpr double kScoreMargin = 0.02;
+constexpr int kSearchPoints = 600;        // surface points of the search subsample, at most
+constexpr int kValidationPoints = 1000;   // held-out surface points, at most
+constexpr double kMinEpsilon = 1e-4;      // [m] auto's tube never narrower (fit time, no gain)
 
 void CheckParameters(const SvrParameters& p) {
   if (!(std::isfinite(p.sigma) && p.sigma > 0.0 && p.sigma < 10.0)) {
@@ -138,7 +156,8 @@ double LibsvmModel::Predict(const Eigen::Vector3d& x) const {
 
 }  // namespace internal
 
-DistanceField TrainField(const TrainingSet& set, const SvrParameters& params, double solver_tolerance) {
+DistanceField TrainField(const TrainingSet& set, const SvrParameters& params, double solver_tolerance,
+                         TrainCost* cost) {
   CheckParameters(params);
   if (!(std::isfinite(solver_tolerance) && solver_tolerance > 0.0)) {
     throw InputError(fmt::format("SVR: solver tolerance {}; expected > 0", solver_tolerance));
@@ -178,8 +197,13 @@ DistanceField TrainField(const TrainingSet& set, const SvrParameters& params, do
   if (const char* error = svm_check_parameter(&problem, &param)) {
     throw InputError(fmt::format("SVR: libsvm rejected the parameters: {}", error));
   }
+  libsvm_output.clear();
   svm_model* model = svm_train(&problem, &param);
   if (model == nullptr) throw Error("SVR: libsvm's svm_train returned no model");
+  if (cost != nullptr) {
+    cost->iterations = ParseIterations(libsvm_output);
+    cost->work = static_cast<double>(cost->iterations) * static_cast<double>(n);
+  }
   std::unique_ptr<svm_model, void (*)(svm_model*)> owner(model, [](svm_model* m) { svm_free_and_destroy_model(&m); });
   return internal::FieldFromLibsvmModel(*model, params.sigma, set.region);
 }
@@ -211,154 +235,230 @@ ValidationError Validate(const DistanceField& field, const TrainingSet& set) {
     v.trusted_fraction = static_cast<double>(ok) / static_cast<double>(v.probes);
   }
   v.normal_p95_deg = Percentile(angles, 0.95);
+  double a2 = 0.0;
+  for (double a : angles) a2 += a * a;
+  if (!angles.empty()) v.normal_rms_deg = std::sqrt(a2 / static_cast<double>(angles.size()));
   return v;
 }
 
+double ValidationScore(const ValidationError& v) {
+  constexpr double kDistanceTarget = 0.001;  // [m] issue 4: RMS within 1 cm of the surface
+  constexpr double kAngleTarget = 5.0;       // [deg] issue 4: normal p95
+  return (v.rms_m / kDistanceTarget) * (v.rms_m / kDistanceTarget) +
+         (v.normal_rms_deg / kAngleTarget) * (v.normal_rms_deg / kAngleTarget);
+}
+
+namespace {
+
+// Cherkassky & Ma, "Practical selection of SVM parameters and noise estimation for SVM
+// regression" (Neural Networks 17, 2004): C from the spread of the labels,
+// C = max(|mean + 3 std|, |mean - 3 std|), and epsilon from the noise and the sample count,
+// epsilon = 3 noise sqrt(ln n / n). auto searches multiples of both.
+double LabelScaleC(const Eigen::VectorXd& y) {
+  const double mean = y.mean();
+  const double sd = std::sqrt(std::max(0.0, (y.array() - mean).square().mean()));
+  return std::max(std::abs(mean + 3.0 * sd), std::abs(mean - 3.0 * sd));
+}
+
+double NoiseEpsilon(double noise, Eigen::Index samples) {
+  const auto n = static_cast<double>(std::max<Eigen::Index>(samples, 3));
+  return 3.0 * noise * std::sqrt(std::log(n) / n);
+}
+
+// One point of the auto grid: absolute sigma, multipliers of the data's C and epsilon.
+struct GridPoint {
+  double sigma = 0.1;
+  double c_factor = 1.0;
+  double epsilon_factor = 1.0;
+  std::vector<double> offsets;
+};
+
+}  // namespace
+
 FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, const std::string& what) {
-  const auto start = Clock::now();
+  const auto start = std::chrono::steady_clock::now();
   if (!(std::isfinite(options.time_budget_s) && options.time_budget_s > 0.0)) {
     throw InputError(fmt::format("--time-budget {} s; expected a positive number", options.time_budget_s));
   }
   if (options.max_points < 20) {
     throw InputError(fmt::format("--max-points {}; expected at least 20", options.max_points));
   }
+  if (options.sigma) CheckParameters({*options.sigma, 1.0, 0.0});
+  if (options.C) CheckParameters({1.0, *options.C, 0.0});
+  if (options.epsilon) CheckParameters({1.0, 1.0, *options.epsilon});
   const SurfaceCloud surface = ValidatedSurface(cloud, what);
   const CloudScale scale = EstimateScale(surface, options.seed);
 
   TrainingOptions training;
   training.shell_heights = options.shell_heights.value_or(kDefaultShell);
   training.max_surface_points = options.max_points;
+  training.max_validation_points = kValidationPoints;
   training.seed = options.seed;
   training.min_gradient_norm = options.min_gradient_norm;
-
-  // Candidate grids (each overridable by a single value).
-  std::vector<double> sigmas, cs, epsilons;
-  std::vector<std::vector<double>> offset_sets;
-  if (options.preset == FieldPreset::kPaper) {
-    sigmas = {0.2};
-    cs = {100.0};
-    epsilons = {0.01};
-    offset_sets = {kPaperOffsets};
-  } else {
-    // Guidance measured in docs/method.md: epsilon about the noise (never below 1 mm: the
-    // fit gets slow and no better), sigma 0.05-0.2 m, C 10-100, offsets about 1 cm.
-    // The tube epsilon is free deviation: the flattest function inside it cuts curved
-    // surfaces short by up to epsilon, so it stays near the noise; C = 10 first (C = 100
-    // costs 3-10x the fit time for a small gain, measured on the analytic test shapes).
-    const double noise = scale.noise;
-    epsilons = {std::clamp(2.0 * noise, 0.001, 0.005), std::clamp(noise, 0.001, 0.005)};
-    if (epsilons[1] == epsilons[0]) epsilons.pop_back();
-    offset_sets = {{std::clamp(5.0 * noise, 0.01, 0.03)}};
-    for (double s : {0.1, 0.05, 0.2}) {
-      if (s <= 2.0 * scale.extent) sigmas.push_back(s);
-    }
-    if (sigmas.empty()) sigmas = {std::max(0.01, 0.5 * scale.extent)};
-    cs = {10.0, 100.0};
-  }
-  if (options.sigma) sigmas = {*options.sigma};
-  if (options.C) cs = {*options.C};
-  if (options.epsilon) epsilons = {*options.epsilon};
-  if (!options.offsets.empty()) offset_sets = {options.offsets};
-  for (double s : sigmas) CheckParameters({s, cs.front(), epsilons.front()});
-  for (double c : cs) CheckParameters({sigmas.front(), c, epsilons.front()});
-  for (double e : epsilons) CheckParameters({sigmas.front(), cs.front(), e});
 
   FieldFit fit;
   fit.stats.scale = scale;
   fit.stats.input_points = cloud.size();
   fit.shell_heights = training.shell_heights;
+  fit.stats.work_budget = options.time_budget_s * kReferenceWorkPerSecond;
 
-  const bool search = sigmas.size() * cs.size() * epsilons.size() * offset_sets.size() > 1;
-  SvrParameters best{sigmas.front(), cs.front(), epsilons.front()};
-  std::vector<double> best_offsets = offset_sets.front();
+  // The grid. paper: one point. auto (docs/method.md section 1): offsets from the noise;
+  // sigma on a ladder between the sampling resolution and the data's extent; C and epsilon
+  // as multiples of the label-scale C and the noise epsilon above (multiples, so that the
+  // search subsample and the final fit, which differ in size, use the same rule).
+  const std::vector<double> auto_offsets = {std::clamp(5.0 * scale.noise, 0.01, 0.03)};
+  std::vector<double> sigmas;
+  std::vector<double> c_factors = {3.0, 1.0, 10.0};
+  std::vector<double> epsilon_factors = {3.0, 1.0};
+  std::vector<std::vector<double>> offset_sets;
+  if (options.preset == FieldPreset::kPaper) {
+    sigmas = {0.2};
+    offset_sets = {kPaperOffsets};
+  } else {
+    offset_sets = {auto_offsets};
+    // The kernel must span several samples (4 spacings of the subsample at most points) and
+    // no more than twice the data: 0.2 m / 1.6^k, k = 0..4 (0.2 down to 3 cm).
+    const double area = std::pow(0.5 * scale.extent, 2.0) * 2.0;  // footprint, from the diagonal
+    const double subsample_spacing =
+        std::max(scale.spacing, std::sqrt(area / static_cast<double>(std::max(1, options.max_points))));
+    for (double s = 0.2; s > 0.025; s /= kSigmaStep) {
+      if (s >= 4.0 * subsample_spacing && s <= 2.0 * scale.extent) sigmas.push_back(s);
+    }
+    if (sigmas.empty()) sigmas = {std::clamp(0.5 * scale.extent, 0.01, 0.2)};
+  }
+  if (options.sigma) sigmas = {*options.sigma};
+  if (!options.offsets.empty()) offset_sets = {options.offsets};
+  // Fixed values (paper preset or flags) replace the factors.
+  const bool fixed_c = options.C.has_value() || options.preset == FieldPreset::kPaper;
+  const bool fixed_epsilon = options.epsilon.has_value() || options.preset == FieldPreset::kPaper;
+  if (fixed_c) c_factors = {1.0};
+  if (fixed_epsilon) epsilon_factors = {1.0};
+  const double paper_c = 100.0, paper_epsilon = 0.01;
+  auto resolve = [&](const GridPoint& g, const TrainingSet& set) {
+    SvrParameters p;
+    p.sigma = g.sigma;
+    p.C = options.C ? *options.C : fixed_c ? paper_c : g.c_factor * LabelScaleC(set.y);
+    p.epsilon = options.epsilon ? *options.epsilon
+                : fixed_epsilon ? paper_epsilon
+                                : std::clamp(g.epsilon_factor * NoiseEpsilon(scale.noise, set.x.cols()), kMinEpsilon,
+                                             std::max(kMinEpsilon, scale.noise));
+    return p;
+  };
+
+  const bool search = sigmas.size() * c_factors.size() * epsilon_factors.size() * offset_sets.size() > 1;
+  GridPoint best{sigmas.front(), c_factors.front(), epsilon_factors.front(), offset_sets.front()};
+  double spent = 0.0;        // work so far
+  double best_work = 0.0;    // work of the best candidate's search fit
+  Eigen::Index search_points = 0;
   if (search) {
-    // Search on a smaller subsample, then fit the winner on the full one. libsvm's time
-    // grows faster than linearly in the sample count, so the final fit is predicted from
-    // the search fits (exponent 1.7, measured between 1.3 and 2) and the search stops
-    // early when it would not leave room for it.
+    // Search on a smaller subsample, then fit the winner on the full one. The budget is
+    // deterministic work (solver iterations x samples): before each candidate the search
+    // checks that the work spent, a candidate as costly as the costliest so far and the
+    // final fit predicted from it (work ~ samples^2: iterations and the cost of each grow
+    // with the sample count) still fit in it.
     TrainingOptions small = training;
-    small.max_surface_points = std::min(options.max_points, 400);
-    const TrainingSet probe_set = [&] {
-      TrainingOptions o = small;
-      o.offsets = offset_sets.front();
-      return BuildTrainingSet(surface, o);
-    }();
-    const TrainingSet full_probe = [&] {
-      TrainingOptions o = training;
-      o.offsets = offset_sets.front();
-      return BuildTrainingSet(surface, o);
-    }();
-    const double growth = std::pow(static_cast<double>(full_probe.x.cols()) / static_cast<double>(probe_set.x.cols()), 1.7);
+    small.max_surface_points = std::min(options.max_points, kSearchPoints);
+    double worst = 0.0;
+    double growth = 1.0;
     double best_score = std::numeric_limits<double>::infinity();
-    double worst_fit = 0.0;
-    auto try_candidate = [&](const SvrParameters& p, const std::vector<double>& offsets) {
-      if (!fit.stats.candidates.empty() && Seconds(start) + worst_fit * (1.0 + growth) > options.time_budget_s) {
-        return false;
-      }
+    std::map<std::tuple<double, double, double, std::vector<double>>, bool> tried;
+    auto try_candidate = [&](const GridPoint& g) {
+      if (!tried.emplace(std::make_tuple(g.sigma, g.c_factor, g.epsilon_factor, g.offsets), true).second) return true;
+      if (!fit.stats.candidates.empty() && spent + worst + worst * growth > fit.stats.work_budget) return false;
       TrainingOptions o = small;
-      o.offsets = offsets;
+      o.offsets = g.offsets;
       const TrainingSet set = BuildTrainingSet(surface, o);
-      const auto t0 = Clock::now();
-      const DistanceField field = TrainField(set, p, options.solver_tolerance);
+      const SvrParameters p = resolve(g, set);
+      const auto t0 = std::chrono::steady_clock::now();
+      TrainCost cost;
+      const DistanceField field = TrainField(set, p, options.solver_tolerance, &cost);
       FitCandidate c;
       c.fit_time_s = Seconds(t0);
-      worst_fit = std::max(worst_fit, c.fit_time_s);
+      c.iterations = cost.iterations;
+      c.work = cost.work;
+      spent += cost.work;
+      worst = std::max(worst, cost.work);
       c.params = p;
-      c.offsets = offsets;
+      c.offsets = g.offsets;
       c.surface_points = set.surface_points;
       c.training_samples = set.x.cols();
       c.support_vectors = field.size();
       c.validation = Validate(field, set);
-      const double score = c.validation.rms_m;
-      if (score < best_score) {
-        best_score = score;
-        best = p;
-        best_offsets = offsets;
+      c.score = ValidationScore(c.validation);
+      search_points = set.surface_points;
+      {
+        // Predicted size of the final set: surface points scale with max_points, the set with them.
+        const double ratio = static_cast<double>(std::min<Eigen::Index>(options.max_points, surface.size())) /
+                             static_cast<double>(std::max<Eigen::Index>(1, set.surface_points));
+        growth = std::max(1.0, ratio * ratio);
       }
-      spdlog::debug("fit candidate sigma {} C {} epsilon {} offset {}: {} samples, {} SV, {:.2f} s, validation RMS {:.3f} mm",
-                    p.sigma, p.C, p.epsilon, offsets.front(), c.training_samples, c.support_vectors, c.fit_time_s,
-                    c.validation.rms_m * 1e3);
+      if (c.score < best_score * (1.0 - kScoreMargin) || fit.stats.candidates.empty()) {
+        best_score = c.score;
+        best = g;
+        best_work = cost.work;
+      }
+      spdlog::debug("fit candidate sigma {} C {:.3g} epsilon {:.3g} offset {}: {} samples, {} SV, {} iterations, "
+                    "{:.2f} s, validation RMS {:.3f} mm, normal RMS {:.2f} deg, score {:.3f}",
+                    p.sigma, p.C, p.epsilon, g.offsets.front(), c.training_samples, c.support_vectors, c.iterations,
+                    c.fit_time_s, c.validation.rms_m * 1e3, c.validation.normal_rms_deg, c.score);
       fit.stats.candidates.push_back(std::move(c));
       return true;
     };
-    // Coordinate search: sigma first (with the first C, epsilon, offsets), then C, epsilon, offsets.
+    // Coordinate search: sigma (with the first C and epsilon factors), then C, epsilon, offsets.
     bool more = true;
     for (double s : sigmas) {
-      if (more) more = try_candidate({s, cs.front(), epsilons.front()}, offset_sets.front());
+      if (more) more = try_candidate({s, c_factors.front(), epsilon_factors.front(), offset_sets.front()});
     }
-    const SvrParameters after_sigma = best;
-    for (std::size_t i = 1; i < epsilons.size() && more; ++i) more = try_candidate({after_sigma.sigma, after_sigma.C, epsilons[i]}, best_offsets);
-    const SvrParameters after_eps_step = best;
-    for (std::size_t i = 1; i < cs.size() && more; ++i) more = try_candidate({after_eps_step.sigma, cs[i], after_eps_step.epsilon}, best_offsets);
-    const SvrParameters after_eps = best;
-    for (std::size_t i = 1; i < offset_sets.size() && more; ++i) more = try_candidate(after_eps, offset_sets[i]);
+    // Refine sigma between the ladder's neighbours of the best (half a ladder step each way).
+    if (sigmas.size() > 1) {
+      const double lo = *std::min_element(sigmas.begin(), sigmas.end());
+      const double hi = *std::max_element(sigmas.begin(), sigmas.end());
+      const double centre = best.sigma;
+      for (double f : {1.0 / std::sqrt(kSigmaStep), std::sqrt(kSigmaStep)}) {
+        const double s = centre * f;
+        if (more && s >= lo && s <= hi) more = try_candidate({s, c_factors.front(), epsilon_factors.front(), offset_sets.front()});
+      }
+    }
+    for (std::size_t i = 1; i < c_factors.size() && more; ++i) {
+      GridPoint g = best;
+      g.c_factor = c_factors[i];
+      more = try_candidate(g);
+    }
+    for (std::size_t i = 1; i < epsilon_factors.size() && more; ++i) {
+      GridPoint g = best;
+      g.epsilon_factor = epsilon_factors[i];
+      more = try_candidate(g);
+    }
+    for (std::size_t i = 1; i < offset_sets.size() && more; ++i) {
+      GridPoint g = best;
+      g.offsets = offset_sets[i];
+      more = try_candidate(g);
+    }
+    fit.stats.search_work = spent;
+    // The final fit gets what the budget has left: its subsample shrinks (work ~ samples^2)
+    // when the best candidate's search fit predicts an overrun; never below the search size.
+    const double remaining = fit.stats.work_budget - spent;
+    const double ratio = remaining > 0.0 && best_work > 0.0 ? std::sqrt(remaining / best_work) : 1.0;
+    const auto affordable = static_cast<int>(static_cast<double>(search_points) * ratio);
+    if (affordable < training.max_surface_points) {
+      training.max_surface_points = std::max(static_cast<int>(search_points), affordable);
+      spdlog::debug("final fit limited to {} surface points by the work budget", training.max_surface_points);
+    }
   }
 
-  training.offsets = best_offsets;
-  if (search && !fit.stats.candidates.empty()) {
-    // Bound the final fit by what is left of the budget: shrink its surface subsample when
-    // the search fits predict (time ~ samples^1.7) that the full one would overrun.
-    const FitCandidate& last = fit.stats.candidates.back();
-    double slowest = 0.0;
-    for (const FitCandidate& c : fit.stats.candidates) {
-      if (c.params.sigma == best.sigma && c.params.C == best.C && c.params.epsilon == best.epsilon) slowest = c.fit_time_s;
-    }
-    if (slowest <= 0.0) slowest = last.fit_time_s;
-    const double remaining = std::max(0.05 * options.time_budget_s, options.time_budget_s - Seconds(start));
-    const double ratio = std::pow(remaining / std::max(1e-6, slowest), 1.0 / 1.7);
-    const auto affordable = static_cast<int>(static_cast<double>(last.surface_points) * ratio);
-    if (affordable < training.max_surface_points) {
-      training.max_surface_points = std::max(static_cast<int>(last.surface_points), affordable);
-      spdlog::debug("final fit limited to {} surface points by the time budget", training.max_surface_points);
-    }
-  }
+  training.offsets = best.offsets;
   const TrainingSet set = BuildTrainingSet(surface, training);
-  const auto t0 = Clock::now();
-  fit.field = TrainField(set, best, options.solver_tolerance);
+  const SvrParameters params = resolve(best, set);
+  const auto t0 = std::chrono::steady_clock::now();
+  TrainCost cost;
+  fit.field = TrainField(set, params, options.solver_tolerance, &cost);
   fit.stats.fit_time_s = Seconds(t0);
-  spdlog::debug("final fit: {} samples, {} SV, {:.2f} s", set.x.cols(), fit.field.size(), fit.stats.fit_time_s);
-  fit.params = best;
-  fit.offsets = best_offsets;
+  fit.stats.final_work = cost.work;
+  fit.stats.final_iterations = cost.iterations;
+  spdlog::debug("final fit: sigma {} C {:.3g} epsilon {:.3g}: {} samples, {} SV, {} iterations, {:.2f} s", params.sigma,
+                params.C, params.epsilon, set.x.cols(), fit.field.size(), cost.iterations, fit.stats.fit_time_s);
+  fit.params = params;
+  fit.offsets = best.offsets;
   fit.stats.surface_points = set.surface_points;
   fit.stats.shell_points = set.shell_points;
   fit.stats.training_samples = set.x.cols();
@@ -367,12 +467,13 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
   fit.stats.total_time_s = Seconds(start);
 
   fit.options = {{"preset", ToString(options.preset)},
-                 {"sigma_m", best.sigma},
-                 {"C", best.C},
-                 {"epsilon_m", best.epsilon},
-                 {"offsets_m", ToJson(best_offsets)},
+                 {"sigma_m", params.sigma},
+                 {"C", params.C},
+                 {"epsilon_m", params.epsilon},
+                 {"offsets_m", ToJson(best.offsets)},
                  {"shell_heights_m", ToJson(fit.shell_heights)},
                  {"time_budget_s", options.time_budget_s},
+                 {"work_budget", fit.stats.work_budget},
                  {"max_points", options.max_points},
                  {"seed", options.seed},
                  {"min_gradient_norm", options.min_gradient_norm},

@@ -41,7 +41,10 @@ struct FitOptions {
   std::optional<double> epsilon;           // [m]
   std::vector<double> offsets;             // [m] empty: the preset's
   std::optional<std::vector<double>> shell_heights;  // [m] unset: {0.03, 0.06, 0.10}
-  double time_budget_s = 10.0;             // [s] auto: wall time for search + final fit (best effort)
+  // [s] auto: nominal time for search + final fit, converted into a deterministic work
+  // budget (libsvm solver iterations x training samples) at kReferenceWorkPerSecond; the
+  // clock never decides anything, so the same input and options give the same model.
+  double time_budget_s = 10.0;
   int max_points = 1500;                   // surface points trained on at most (voxel subsample)
   std::uint64_t seed = 1;
   double min_gradient_norm = 0.05;         // [m/m] below: kWeakGradient
@@ -54,9 +57,14 @@ struct ValidationError {
   double rms_m = 0.0;
   double max_abs_m = 0.0;
   double normal_p95_deg = 0.0;
+  double normal_rms_deg = 0.0;    // root mean square of the normal angle
   double trusted_fraction = 0.0;  // of the probes, status kOk
   Eigen::Index probes = 0;
 };
+
+/// Work units per nominal second of --time-budget: libsvm solver iterations x training
+/// samples per second, measured on the reference machine (2-core AMD EPYC VM, one core).
+inline constexpr double kReferenceWorkPerSecond = 5.0e7;
 
 struct FitCandidate {
   SvrParameters params;
@@ -65,12 +73,19 @@ struct FitCandidate {
   Eigen::Index training_samples = 0;
   Eigen::Index support_vectors = 0;
   double fit_time_s = 0.0;
+  long long iterations = 0;  // libsvm solver iterations
+  double work = 0.0;         // iterations x training samples (the budget's unit)
+  double score = 0.0;        // validation score (lower is better; see Validate)
   ValidationError validation;
 };
 
 struct FitStatistics {
   double fit_time_s = 0.0;     // final libsvm fit
   double total_time_s = 0.0;   // including the auto search
+  double work_budget = 0.0;    // auto: time_budget_s x kReferenceWorkPerSecond
+  double search_work = 0.0;    // work of the search fits
+  double final_work = 0.0;     // work of the final fit
+  long long final_iterations = 0;
   Eigen::Index input_points = 0;
   Eigen::Index surface_points = 0;
   Eigen::Index shell_points = 0;
@@ -94,8 +109,22 @@ struct FieldFit {
 /// in error messages. @throws InputError (too few points, identical points, NaN, bad options).
 FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, const std::string& what = "cloud");
 
+/// What one libsvm fit cost: solver iterations (parsed from libsvm's own report) and
+/// work = iterations x training samples, a machine-independent measure of its time.
+struct TrainCost {
+  long long iterations = 0;
+  double work = 0.0;
+};
+
 /// One libsvm epsilon-SVR fit on a training set. @throws InputError on bad parameters.
-DistanceField TrainField(const TrainingSet& set, const SvrParameters& params, double solver_tolerance = 1e-3);
+DistanceField TrainField(const TrainingSet& set, const SvrParameters& params, double solver_tolerance = 1e-3,
+                         TrainCost* cost = nullptr);
+
+/// The validation score auto minimises: mean squared distance error over (1 mm)^2 plus mean
+/// squared normal angle over (5 deg)^2, each error in units of issue 4's target. Mean squares,
+/// not percentiles: noise in the held-out points and normals adds the same constant to every
+/// candidate's mean square, so it does not change their order.
+double ValidationScore(const ValidationError& v);
 
 /// Validation errors of `field` on the held-out points of `set`.
 ValidationError Validate(const DistanceField& field, const TrainingSet& set);

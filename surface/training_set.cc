@@ -277,14 +277,18 @@ TrainingSet BuildTrainingSet(const SurfaceCloud& surface, const TrainingOptions&
       set.y[k++] = -d;
     }
   }
-  // Lateral extent of the trusted box: the surface samples and their offsets.
+  // Lateral extent of the trusted box: every input point (the subsample covers the data's
+  // footprint only to within a voxel, and the field is learned over all of it) and the
+  // training samples' offsets.
   SurfaceCloud near_samples;
-  near_samples.points = set.x.leftCols(k);
-  near_samples.normals.resize(3, k);
+  near_samples.points.resize(3, k + n);
+  near_samples.points << set.x.leftCols(k), surface.points;
+  near_samples.normals.resize(3, k + n);
   for (Eigen::Index j = 0; j < m; ++j) {
     near_samples.normals.middleCols(j * (1 + 2 * offsets), 1 + 2 * offsets).colwise() =
         Eigen::Vector3d(surface.normals.col(train[static_cast<std::size_t>(j)]));
   }
+  near_samples.normals.rightCols(n) = surface.normals;
   // Far-field shell: label = distance to the nearest training surface point (<= h; less
   // where the surface curves toward the sample).
   for (Eigen::Index j = 0; j < m; j += options.shell_stride) {
@@ -307,7 +311,7 @@ TrainingSet BuildTrainingSet(const SurfaceCloud& surface, const TrainingOptions&
   // Box axes and lateral extent from the surface and its offsets; height from the shell.
   TrustedRegion lateral = FootprintRegion(near_samples, 0.0, 0.0, 0.0, options.min_gradient_norm);
   const Eigen::Vector3d z = lateral.R_base_box.col(2);
-  const Eigen::RowVectorXd heights_along = z.transpose() * train_points;
+  const Eigen::RowVectorXd heights_along = z.transpose() * surface.points;
   const double z_lo = heights_along.minCoeff() - max_offset;
   const double z_hi = heights_along.maxCoeff() + top;
   const double c_z = z.dot(lateral.center);

@@ -59,7 +59,7 @@ TEST_P(FieldAccuracy, AutoPresetMeetsIssueTargetsPaperPresetReportedBeside) {
   spdlog::set_level(spdlog::level::debug);
   FitOptions options;
   options.preset = FieldPreset::kAuto;
-  options.time_budget_s = 10.0;  // CPU seconds: the same choice however loaded the machine is
+  options.time_budget_s = 10.0;  // nominal seconds: a deterministic work budget
   options.max_points = 800;  // keeps the fits near a second or two each (on a quiet machine)
   const FieldFit fit = FitDistanceField(cloud, options, shape.name);
   const Accuracy a = Measure(fit.field, probes);
@@ -70,7 +70,7 @@ TEST_P(FieldAccuracy, AutoPresetMeetsIssueTargetsPaperPresetReportedBeside) {
   const FieldFit paper = FitDistanceField(cloud, paper_options, shape.name);
   const Accuracy p = Measure(paper.field, probes);
 
-  std::printf("[ %s ] auto: sigma %.3f C %.0f eps %.4f off %.3f | %ld SV, fit %.2f s (total %.2f s, %zu cand.) | "
+  std::printf("[ %s ] auto: sigma %.3f C %.3g eps %.4f off %.3f | %ld SV, fit %.2f s (total %.2f s, %zu cand.) | "
               "RMS %.3f mm, trusted %.1f %%, normal p95 %.2f deg | noise est %.2f mm\n",
               shape.name.c_str(), fit.params.sigma, fit.params.C, fit.params.epsilon, fit.offsets.front(),
               static_cast<long>(fit.field.size()), fit.stats.fit_time_s, fit.stats.total_time_s,
@@ -82,11 +82,7 @@ TEST_P(FieldAccuracy, AutoPresetMeetsIssueTargetsPaperPresetReportedBeside) {
 
   EXPECT_LE(a.rms_m, 0.001) << shape.name;
   EXPECT_GE(a.trusted, 0.99) << shape.name;
-  // Known weak: on the wave (1 cm amplitude, 12 cm wavelength) from 1.5 mm noise the
-  // epsilon tube flattens the crests and the normal p95 lands near 10 deg (measured 10.4),
-  // above the issue's 5 deg, which the plane and the cap meet. This bound only guards
-  // against regressions; the gap is reported in the closing note of issue 4, not hidden.
-  EXPECT_LE(a.normal_p95_deg, shape.name == "wave" ? 12.0 : 5.0) << shape.name;
+  EXPECT_LE(a.normal_p95_deg, 5.0) << shape.name;
   // The gap is the point of auto: the paper preset's 1 cm tube is far coarser.
   EXPECT_GT(p.rms_m, a.rms_m) << shape.name;
 }

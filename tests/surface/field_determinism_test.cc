@@ -1,0 +1,76 @@
+// The fit is deterministic: its budget counts libsvm's solver work (iterations x samples),
+// not the clock, so the same input, options and seed give a bit-identical model however
+// loaded the machine is; a smaller budget tries fewer candidates, the same ones each run.
+
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "surface/field_model.h"
+#include "surface/svr_fit.h"
+#include "tests/surface/field_test_shapes.h"
+
+namespace glide {
+namespace {
+
+// The model file without its (wall-clock, informational) times.
+nlohmann::json WithoutTimes(nlohmann::json doc) {
+  doc["fit"].erase("fit_time_s");
+  doc["fit"].erase("total_time_s");
+  for (auto& c : doc["fit"]["candidates"]) c.erase("fit_time_s");
+  doc.erase("provenance");  // version, commit and host: not the model
+  return doc;
+}
+
+void ExpectIdentical(const FieldFit& a, const FieldFit& b) {
+  ASSERT_EQ(a.field.size(), b.field.size());
+  EXPECT_TRUE((a.field.support_vectors().array() == b.field.support_vectors().array()).all());
+  EXPECT_TRUE((a.field.coefficients().array() == b.field.coefficients().array()).all());
+  EXPECT_EQ(a.field.b(), b.field.b());
+  EXPECT_EQ(a.field.sigma(), b.field.sigma());
+  EXPECT_EQ(a.stats.candidates.size(), b.stats.candidates.size());
+  EXPECT_EQ(a.stats.final_iterations, b.stats.final_iterations);
+  EXPECT_EQ(WithoutTimes(FieldModelJson(a)).dump(), WithoutTimes(FieldModelJson(b)).dump());
+}
+
+TEST(FieldFitDeterminism, SameInputTwiceGivesABitIdenticalModel) {
+  const SurfaceCloud cloud = test::SampleShape(test::WaveShape(), 0.006, 0.0015, 21u);
+  FitOptions options;  // auto
+  options.max_points = 300;
+  const FieldFit first = FitDistanceField(cloud, options, "wave");
+  const FieldFit second = FitDistanceField(cloud, options, "wave");
+  ASSERT_GT(first.stats.candidates.size(), 3u);
+  EXPECT_GT(first.stats.final_iterations, 0);
+  EXPECT_GT(first.stats.final_work, 0.0);
+  EXPECT_LE(first.stats.search_work + first.stats.final_work,
+            1.5 * first.stats.work_budget);  // the budget holds (its prediction is conservative)
+  ExpectIdentical(first, second);
+}
+
+TEST(FieldFitDeterminism, ASmallBudgetStopsTheSearchAtTheSamePointEveryRun) {
+  const SurfaceCloud cloud = test::SampleShape(test::WaveShape(), 0.006, 0.0015, 21u);
+  FitOptions options;
+  options.max_points = 300;
+  const FieldFit full = FitDistanceField(cloud, options, "wave");
+  options.time_budget_s = 0.05;  // nominal seconds: a work budget of 0.05 x kReferenceWorkPerSecond
+  const FieldFit first = FitDistanceField(cloud, options, "wave");
+  const FieldFit second = FitDistanceField(cloud, options, "wave");
+  EXPECT_LT(first.stats.candidates.size(), full.stats.candidates.size());
+  EXPECT_GE(first.stats.candidates.size(), 1u);
+  ExpectIdentical(first, second);
+}
+
+TEST(FieldFitDeterminism, TrainFieldReportsTheSolverWork) {
+  const SurfaceCloud cloud = test::SampleShape(test::PlaneShape(), 0.01, 0.001, 5u);
+  TrainingOptions o;
+  o.max_surface_points = 300;
+  const TrainingSet set = BuildTrainingSet(ValidatedSurface(cloud, "plane"), o);
+  TrainCost cost;
+  (void)TrainField(set, {0.1, 0.3, 0.0005}, 1e-3, &cost);
+  EXPECT_GT(cost.iterations, 10);
+  EXPECT_DOUBLE_EQ(cost.work, static_cast<double>(cost.iterations) * static_cast<double>(set.x.cols()));
+}
+
+}  // namespace
+}  // namespace glide
