@@ -364,7 +364,16 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
     std::map<std::tuple<double, double, double, std::vector<double>>, bool> tried;
     auto try_candidate = [&](const GridPoint& g) {
       if (!tried.emplace(std::make_tuple(g.sigma, g.c_factor, g.epsilon_factor, g.offsets), true).second) return true;
-      if (!fit.stats.candidates.empty() && spent + worst + worst * growth > fit.stats.work_budget) return false;
+      // libsvm's iterations grow about linearly with C (measured 6.7k, 17k and 49k at C = 0.1,
+      // 0.3 and 1 on the analytic wave): a candidate with a larger C factor is predicted to cost
+      // proportionally more than the costliest so far. The final fit is reserved as the best
+      // candidate's work times the growth to the full subsample.
+      const double predicted = worst * std::max(1.0, g.c_factor / c_factors.front());
+      if (!fit.stats.candidates.empty() && spent + predicted + best_work * growth > fit.stats.work_budget) {
+        spdlog::debug("fit candidate sigma {} C x{} epsilon x{} skipped: over the work budget", g.sigma, g.c_factor,
+                      g.epsilon_factor);
+        return true;  // skipped; a cheaper one later may still fit
+      }
       TrainingOptions o = small;
       o.offsets = g.offsets;
       const TrainingSet set = BuildTrainingSet(surface, o);

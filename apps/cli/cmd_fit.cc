@@ -111,7 +111,8 @@ void RegisterFit(CLI::App& app) {
   sub->add_option("--offset", args->offsets, "Offset d [m] for samples at x +/- d n; repeat for several");
   sub->add_option("--shell", args->shell, "Far-field shell heights [m]; repeat for several (default 0.03 0.06 0.10)");
   sub->add_flag("--no-shell", args->no_shell, "No far-field shell");
-  sub->add_option("--time-budget", o.time_budget_s, "auto: wall time for search and fit [s]")->capture_default_str();
+  sub->add_option("--time-budget", o.time_budget_s,
+                  "auto: budget for search and fit, nominal seconds of a deterministic work budget (docs/cli.md)")->capture_default_str();
   sub->add_option("--max-points", o.max_points, "Train on at most this many surface points (voxel subsample)")
       ->capture_default_str();
   sub->add_option("--seed", o.seed, "Random seed (held-out split)")->capture_default_str();
