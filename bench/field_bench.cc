@@ -95,7 +95,9 @@ void EigenLoop(benchmark::State& state) {
 }
 
 // Fit time against the number of training samples (surface points x (1 + 2 offsets) + shell),
-// auto-like parameters: sigma 0.1 m, C 10, epsilon 3 mm, on a noisy sphere cap.
+// auto-like parameters (docs/method.md section 1): sigma 0.1 m, C 0.3, epsilon 0.5 mm, on a
+// noisy sphere cap. Counters: libsvm's iterations and the work (iterations x samples) the
+// deterministic budget counts; work / time is the machine's rate (kReferenceWorkPerSecond).
 void Fit(benchmark::State& state) {
   const glide::SurfaceCloud cloud =
       glide::ValidatedSurface(glide::test::SampleShape(glide::test::SphereCapShape(), 0.004, 0.0015, 1u), "cap");
@@ -103,12 +105,28 @@ void Fit(benchmark::State& state) {
   options.max_surface_points = static_cast<int>(state.range(0));
   const glide::TrainingSet set = glide::BuildTrainingSet(cloud, options);
   Eigen::Index sv = 0;
+  glide::TrainCost cost;
   for (auto _ : state) {
-    const glide::DistanceField field = glide::TrainField(set, {0.1, 10.0, 0.003});
+    const glide::DistanceField field = glide::TrainField(set, {0.1, 0.3, 0.0005}, 1e-3, &cost);
     sv = field.size();
   }
   state.counters["samples"] = static_cast<double>(set.x.cols());
   state.counters["support_vectors"] = static_cast<double>(sv);
+  state.counters["iterations"] = static_cast<double>(cost.iterations);
+  state.counters["work"] = cost.work;
+}
+
+// The whole --preset auto fit (search + final) at the default budget, on the analytic wave.
+void FitAuto(benchmark::State& state) {
+  const glide::SurfaceCloud cloud = glide::test::SampleShape(glide::test::WaveShape(), 0.004, 0.0015, 9u);
+  glide::FitOptions options;
+  options.max_points = static_cast<int>(state.range(0));
+  glide::FieldFit fit;
+  for (auto _ : state) fit = glide::FitDistanceField(cloud, options, "wave");
+  state.counters["candidates"] = static_cast<double>(fit.stats.candidates.size());
+  state.counters["support_vectors"] = static_cast<double>(fit.field.size());
+  state.counters["work"] = fit.stats.search_work + fit.stats.final_work;
+  state.counters["work_budget"] = fit.stats.work_budget;
 }
 
 }  // namespace
@@ -117,3 +135,4 @@ BENCHMARK(Glide)->Name("FieldEval/glide")->Arg(100)->Arg(300)->Arg(1000)->Arg(30
 BENCHMARK(Libsvm)->Name("FieldEval/libsvm")->Arg(100)->Arg(300)->Arg(1000)->Arg(3000);
 BENCHMARK(EigenLoop)->Name("FieldEval/eigen")->Arg(100)->Arg(300)->Arg(1000)->Arg(3000);
 BENCHMARK(Fit)->Name("FieldFit/surface_points")->Arg(250)->Arg(500)->Arg(1000)->Arg(1500)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(FitAuto)->Name("FieldFit/auto")->Arg(800)->Arg(1500)->Unit(benchmark::kMillisecond)->Iterations(1);
