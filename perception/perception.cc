@@ -4,7 +4,8 @@
 //   valid pixels -> depth-edge removal (OpenCV 3x3 min/max of the range image) -> ROI mask
 //   -> table RANSAC on a strided sample -> OrganizedConnectedComponentSegmentation
 //   -> workpiece selection -> fill isolated dropouts (normals only)
-//   -> IntegralImageNormalEstimation on the workpiece's pixels (the rest NaN, grid kept)
+//   -> plane-fit normals over pixel windows, one-sided at folds (organized_normals.h), on
+//      the workpiece's pixels (the rest NaN, grid kept)
 //   -> VoxelGrid (averages positions, normals, reliability)
 //   -> StatisticalOutlierRemoval on the voxels -> base frame.
 // Unorganized chain: ROI -> table RANSAC -> kd-tree EuclideanClusterExtraction -> selection
@@ -21,7 +22,6 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include <pcl/features/integral_image_normal.h>
 #include <pcl/features/normal_3d.h>
 #include <pcl/filters/statistical_outlier_removal.h>
 #include <pcl/filters/voxel_grid.h>
@@ -36,6 +36,7 @@
 #include <pcl/segmentation/sac_segmentation.h>
 
 #include "io/error.h"
+#include "perception/organized_normals.h"
 #include "perception/perception.h"
 #include "perception/stage_log.h"
 
@@ -259,7 +260,7 @@ SurfaceCloud FinishCloud(CloudPN& cloud, int pca_neighbours, const Eigen::Isomet
       p.normal_y = normals[k].normal_y;
       p.normal_z = normals[k].normal_z;
     }
-    spdlog::debug("perceive: {} voxels had no integral-image normal; PCA fallback, flagged unreliable", missing.size());
+    spdlog::debug("perceive: {} voxels had no organized normal; PCA fallback, flagged unreliable", missing.size());
   }
   SurfaceCloud out;
   out.points.resize(3, static_cast<Eigen::Index>(cloud.size()));
@@ -428,7 +429,7 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
   workpiece.is_dense = false;
   for (int i : chosen) workpiece[static_cast<std::size_t>(i)] = cloud[static_cast<std::size_t>(i)];
   // Fill isolated single-pixel dropouts (all four 4-neighbours valid and within the edge
-  // ratio of each other) with their mean, so the integral-image window is not cut there.
+  // ratio of each other) with their mean, so the normal windows are not cut there.
   // Filled pixels serve the normals only; they are never output. (By hand: a 4-neighbour
   // test on the grid, nothing PCL or OpenCV offers directly.)
   auto filled = std::make_shared<CloudXYZ>(workpiece);
@@ -461,11 +462,13 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
   spdlog::debug("perceive: filled {} isolated dropouts for the normals", filled_count);
 
   // Normals on the organized cloud, before anything breaks its organisation. Only the
-  // workpiece's pixels are finite, so windows at its rim use its own pixels alone (PCL's
-  // integral images count finite points only) instead of blending in the table.
+  // workpiece's pixels are finite, so windows at its rim use its own pixels alone (the
+  // integral images count finite points only) instead of blending in the table; at its
+  // folds (top to side wall) a one-sided window replaces the centred one.
   // The estimator runs on the workpiece's bounding box in the image (plus a margin wider
   // than the window), an organized sub-cloud: everything outside is NaN anyway, so the
   // normals are the same as on the whole frame, at a fraction of the cost.
+  const auto max_variation = static_cast<float>(o.max_surface_variation);
   pcl::PointCloud<pcl::Normal> normals(cloud.width, cloud.height,
                                        pcl::Normal(kNaN, kNaN, kNaN));
   {
@@ -492,14 +495,10 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
         (*window)[static_cast<std::size_t>(v) * bw + u] = (*filled)[static_cast<std::size_t>(v + v0) * w + (u + u0)];
       }
     }
-    pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal> estimator;
-    estimator.setNormalEstimationMethod(estimator.AVERAGE_3D_GRADIENT);
-    estimator.setMaxDepthChangeFactor(static_cast<float>(o.normal_max_depth_change));
-    estimator.setNormalSmoothingSize(static_cast<float>(o.normal_smoothing_px));
-    estimator.setViewPoint(0.0f, 0.0f, 0.0f);
-    estimator.setInputCloud(window);
+    internal::OrganizedNormalOptions normal_options;
+    normal_options.half_window = std::max(1, static_cast<int>(o.normal_smoothing_px / 2.0));
     pcl::PointCloud<pcl::Normal> window_normals;
-    estimator.compute(window_normals);
+    internal::EstimateOrganizedNormals(*window, normal_options, window_normals);
     for (int v = 0; v < bh; ++v) {
       for (int u = 0; u < bw; ++u) {
         normals[static_cast<std::size_t>(v + v0) * w + (u + u0)] = window_normals[static_cast<std::size_t>(v) * bw + u];
@@ -529,7 +528,7 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
       q.normal_x = oriented.x();
       q.normal_y = oriented.y();
       q.normal_z = oriented.z();
-      q.curvature = std::abs(c) >= cos_view ? 1.0f : 0.0f;
+      q.curvature = (std::abs(c) >= cos_view && nn.curvature <= max_variation) ? 1.0f : 0.0f;
     } else {
       q.normal_x = q.normal_y = q.normal_z = 0.0f;
       q.curvature = 0.0f;

@@ -43,10 +43,10 @@ struct PerceptionOptions {
   double voxel_size = 0.004;            // [m] output spacing; 0 disables downsampling
 
   // --- normals
-  double normal_smoothing_px = 10.0;        // organized: integral-image window [px]
-  double normal_max_depth_change = 0.02;    // organized: PCL depth-change factor (relative) that stops the window
+  double normal_smoothing_px = 10.0;        // organized: plane-fit window [px] (half size = floor(this / 2))
   int normal_neighbours = 20;               // unorganized: k of the k-NN PCA
-  double max_surface_variation = 0.05;      // unorganized: PCA lambda0 / sum(lambda) above this is unreliable
+  double max_surface_variation = 0.05;      // lambda0 / sum(lambda) of the fitted window (organized) or the
+                                            // k-NN PCA (unorganized) above this: unreliable
   double max_view_angle_deg = 80.0;         // normals more oblique to the view ray are flagged unreliable
   std::optional<Eigen::Vector3d> viewpoint; // [m] sensor position for clouds (organized default: origin)
 
@@ -95,7 +95,7 @@ struct PerceptionResult {
 /// Depth frame to surface points in the base frame (T_base_camera; identity with a warning
 /// when the capture has none). Stages: back-projection (io's BackProjectDepth, with
 /// depth_scale, depth_offset_m and undistortion), edge removal, ROI, dropout filling,
-/// integral-image normals, table RANSAC, organized connected components, workpiece
+/// plane-fit normals over pixel windows (one-sided at folds), table RANSAC, organized connected components, workpiece
 /// selection, voxel grid, statistical outliers.
 /// @throws InputError (no valid depth, no plane, no cluster, bad options).
 PerceptionResult PerceiveCapture(const Capture& capture, const PerceptionOptions& options);

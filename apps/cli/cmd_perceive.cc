@@ -99,14 +99,11 @@ void RegisterPerceive(CLI::App& app) {
   sub->add_option("--outlier-stddev", o.outlier_stddev, "Statistical outlier removal threshold [stddev]")
       ->capture_default_str();
   sub->add_option("--voxel-size", o.voxel_size, "Output spacing [m] (0 = no downsampling)")->capture_default_str();
-  sub->add_option("--normal-smoothing", o.normal_smoothing_px, "Integral-image normal window [px]")
-      ->capture_default_str();
-  sub->add_option("--normal-max-depth-change", o.normal_max_depth_change,
-                  "Integral-image depth change that stops the window [m]")
+  sub->add_option("--normal-smoothing", o.normal_smoothing_px, "Organized normals: plane-fit window [px]")
       ->capture_default_str();
   sub->add_option("--normal-neighbours", o.normal_neighbours, "k-NN PCA normals: k")->capture_default_str();
   sub->add_option("--max-surface-variation", o.max_surface_variation,
-                  "k-NN PCA: surface variation above this flags the normal unreliable")
+                  "Surface variation of the normal's fit above this flags it unreliable")
       ->capture_default_str();
   sub->add_option("--max-view-angle", o.max_view_angle_deg, "Normals more oblique to the view are unreliable [deg]")
       ->capture_default_str();

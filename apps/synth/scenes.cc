@@ -188,7 +188,7 @@ SceneGeometry WaveScene() {
   };
   SceneGeometry scene;
   scene.name = "wave";
-  scene.workpiece = HeightFieldBlock(kCenterX - 0.09, kCenterX + 0.09, kCenterY - 0.12, kCenterY + 0.12, 72, 96, height, kTableZ);
+  scene.workpiece = HeightFieldBlock(kCenterX - 0.09, kCenterX + 0.09, kCenterY - 0.12, kCenterY + 0.12, 180, 240, height, kTableZ);
   scene.table_z_m = kTableZ;
   scene.look_at = {kCenterX, kCenterY, kTableZ + kBaseHeight};
   scene.extra = {{"face", "z = table + 0.04 + 0.012 sin(2 pi (x - 0.356) / 0.12) cos(2 pi (y + 0.02) / 0.12)"}};

@@ -47,7 +47,7 @@ TEST(PerceiveCapture, BoxOnTableKeepsOnlyTheBoxWithOutwardNormals) {
     const Eigen::Vector3d p = r.cloud.points.col(i);
     EXPECT_GT(p.z(), 0.003) << "a table point is left at " << p.transpose();
     if (BoxSurfaceDistance(p, scene.box_min, scene.box_max) < 0.003) ++near_box;
-    // The top face away from its folds (the integral-image window, ~2 cm here, straddles them).
+    // The top face away from its folds (within ~2 cm of them the windows are one-sided).
     const double inset = 0.02;
     if (p.z() > scene.box_max.z() - 0.003 && p.x() > scene.box_min.x() + inset && p.x() < scene.box_max.x() - inset &&
         p.y() > scene.box_min.y() + inset && p.y() < scene.box_max.y() - inset) {

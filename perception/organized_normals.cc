@@ -1,0 +1,112 @@
+// Organized normals: least-squares planes over pixel windows with one-sided windows at folds.
+
+#include "perception/organized_normals.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include <pcl/common/eigen.h>
+#include <pcl/features/integral_image2D.h>
+
+namespace glide::internal {
+namespace {
+
+struct WindowFit {
+  bool ok = false;
+  double residual = std::numeric_limits<double>::infinity();  // lambda0: mean squared distance to the plane [m^2]
+  double variation = 0.0;                                      // lambda0 / trace
+  double offset2 = 0.0;  // squared distance of the pixel itself from the plane [m^2]
+  Eigen::Vector3f normal = Eigen::Vector3f::Zero();
+};
+
+}  // namespace
+
+void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const OrganizedNormalOptions& options,
+                              pcl::PointCloud<pcl::Normal>& normals) {
+  const int w = static_cast<int>(cloud.width);
+  const int h = static_cast<int>(cloud.height);
+  constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+  normals = pcl::PointCloud<pcl::Normal>(cloud.width, cloud.height, pcl::Normal(kNaN, kNaN, kNaN, kNaN));
+  normals.is_dense = false;
+  if (w == 0 || h == 0) return;
+
+  // PointXYZ is 4 floats (x, y, z, padding); the integral image counts finite elements only.
+  constexpr unsigned kStride = sizeof(pcl::PointXYZ) / sizeof(float);
+  pcl::IntegralImage2D<float, 3> integral(true);
+  integral.setInput(reinterpret_cast<const float*>(cloud.data()), cloud.width, cloud.height, kStride,
+                    kStride * cloud.width);
+
+  const int r = std::max(1, options.half_window);
+  const int side = 2 * r + 1;
+  const unsigned min_count = std::max(6u, static_cast<unsigned>(side * side / 4));
+
+  // Plane fit over the window of half size r centred at (cu, cv), clipped to the image.
+  auto fit = [&](int cu, int cv, const Eigen::Vector3d& pixel) {
+    WindowFit f;
+    const int u0 = std::max(0, cu - r);
+    const int v0 = std::max(0, cv - r);
+    const int u1 = std::min(w - 1, cu + r);
+    const int v1 = std::min(h - 1, cv + r);
+    if (u0 > u1 || v0 > v1) return f;
+    const auto uw = static_cast<unsigned>(u1 - u0 + 1);
+    const auto vh = static_cast<unsigned>(v1 - v0 + 1);
+    const unsigned count = integral.getFiniteElementsCount(u0, v0, uw, vh);
+    if (count < min_count) return f;
+    const Eigen::Vector3d mean = integral.getFirstOrderSum(u0, v0, uw, vh) / count;
+    const auto s = integral.getSecondOrderSum(u0, v0, uw, vh);  // xx xy xz yy yz zz
+    Eigen::Matrix3f cov;
+    cov(0, 0) = static_cast<float>(s[0] / count - mean.x() * mean.x());
+    cov(0, 1) = cov(1, 0) = static_cast<float>(s[1] / count - mean.x() * mean.y());
+    cov(0, 2) = cov(2, 0) = static_cast<float>(s[2] / count - mean.x() * mean.z());
+    cov(1, 1) = static_cast<float>(s[3] / count - mean.y() * mean.y());
+    cov(1, 2) = cov(2, 1) = static_cast<float>(s[4] / count - mean.y() * mean.z());
+    cov(2, 2) = static_cast<float>(s[5] / count - mean.z() * mean.z());
+    float lambda0 = 0.0f;
+    Eigen::Vector3f normal;
+    pcl::eigen33(cov, lambda0, normal);
+    const float trace = cov.trace();
+    if (!(trace > 0.0f) || !normal.allFinite()) return f;
+    f.ok = true;
+    const double offset = normal.cast<double>().dot(pixel - mean);
+    f.residual = std::max(0.0f, lambda0);
+    f.offset2 = offset * offset;
+    f.variation = std::max(0.0f, lambda0) / trace;
+    f.normal = normal;
+    return f;
+  };
+
+  for (int v = 0; v < h; ++v) {
+    for (int u = 0; u < w; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * w + u;
+      const pcl::PointXYZ& p = cloud[i];
+      if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) continue;
+      const Eigen::Vector3d pixel = p.getVector3fMap().cast<double>();
+      const WindowFit centred = fit(u, v, pixel);
+      WindowFit best_side;
+      // One-sided windows: shifted by half the window's half size (the pixel well inside) and
+      // by the whole half size (the pixel on the border), toward each of the 8 directions.
+      for (const int shift : {std::max(1, r / 2), r}) {
+        for (int dv = -1; dv <= 1; ++dv) {
+          for (int du = -1; du <= 1; ++du) {
+            if (du == 0 && dv == 0) continue;
+            const WindowFit f = fit(u + du * shift, v + dv * shift, pixel);
+            if (f.ok && (!best_side.ok || f.residual + f.offset2 < best_side.residual + best_side.offset2)) best_side = f;
+          }
+        }
+      }
+      const bool use_centred = centred.ok && (!best_side.ok || centred.residual <= kFoldResidualRatio * best_side.residual);
+      const WindowFit& chosen = use_centred ? centred : best_side;
+      if (!chosen.ok) continue;
+      Eigen::Vector3f n = chosen.normal.normalized();
+      if (n.dot(-p.getVector3fMap()) < 0.0f) n = -n;  // toward the sensor at the origin
+      pcl::Normal& out = normals[i];
+      out.normal_x = n.x();
+      out.normal_y = n.y();
+      out.normal_z = n.z();
+      out.curvature = static_cast<float>(chosen.variation);
+    }
+  }
+}
+
+}  // namespace glide::internal
