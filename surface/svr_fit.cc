@@ -21,6 +21,12 @@
 
 #include "io/error.h"
 
+#if defined(__SSE2__)
+#include <pmmintrin.h>
+#include <xmmintrin.h>
+#define GLIDE_SVR_HAVE_MXCSR 1
+#endif
+
 namespace glide {
 namespace {
 
@@ -29,6 +35,32 @@ namespace {
 double Seconds(std::chrono::steady_clock::time_point since) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
 }
+
+// The floating-point mode of a fit. The Gaussian kernel of far-apart samples underflows
+// into denormals, and whether those are flushed to zero (MXCSR FTZ/DAZ, per thread; Embree
+// callers switch it on, see EnableFlushToZero) changes libsvm's iterations and so the
+// model. Every fit and its validation run with flushing on, whatever the caller's thread
+// had, and the caller's mode is restored afterwards.
+class FixedFloatingPointMode {
+ public:
+  FixedFloatingPointMode() noexcept {
+#ifdef GLIDE_SVR_HAVE_MXCSR
+    saved_ = _mm_getcsr();
+    _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
+    _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
+#endif
+  }
+  ~FixedFloatingPointMode() {
+#ifdef GLIDE_SVR_HAVE_MXCSR
+    _mm_setcsr(saved_);
+#endif
+  }
+  FixedFloatingPointMode(const FixedFloatingPointMode&) = delete;
+  FixedFloatingPointMode& operator=(const FixedFloatingPointMode&) = delete;
+
+ private:
+  unsigned saved_ = 0;
+};
 
 // libsvm reports through one global print function; glide parses the solver's iteration
 // count out of it ("optimization finished, #iter = N"), per thread.
@@ -167,6 +199,7 @@ DistanceField TrainField(const TrainingSet& set, const SvrParameters& params, do
                                  set.y.size()));
   }
   SilenceLibsvm();
+  const FixedFloatingPointMode fp_mode;
   const auto n = static_cast<std::size_t>(set.x.cols());
   std::vector<svm_node> nodes(4 * n);
   std::vector<svm_node*> rows(n);
@@ -209,6 +242,7 @@ DistanceField TrainField(const TrainingSet& set, const SvrParameters& params, do
 }
 
 ValidationError Validate(const DistanceField& field, const TrainingSet& set) {
+  const FixedFloatingPointMode fp_mode;
   ValidationError v;
   static constexpr double kProbes[] = {-0.01, -0.005, 0.0, 0.005, 0.01};
   double sum2 = 0.0;
@@ -277,6 +311,7 @@ struct GridPoint {
 
 FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, const std::string& what) {
   const auto start = std::chrono::steady_clock::now();
+  const FixedFloatingPointMode fp_mode;
   if (!(std::isfinite(options.time_budget_s) && options.time_budget_s > 0.0)) {
     throw InputError(fmt::format("--time-budget {} s; expected a positive number", options.time_budget_s));
   }
@@ -317,7 +352,10 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
   } else {
     offset_sets = {auto_offsets};
     // The kernel must span several samples (4 spacings of the subsample at most points) and
-    // no more than twice the data: 0.2 m / 1.6^k, k = 0..4 (0.2 down to 3 cm).
+    // no more than twice the data: 0.2 m / 1.6^k, k = 0..4 (0.2 m down to 3 cm). Not below:
+    // on depth frames the held-out score, dominated by the rounded crease where a visible
+    // wall meets the face, asks for narrower kernels that then fit the noise on the face
+    // (mirror frame, seed 41: sigma 1.9 cm gave 0.82 mm RMS against the truth, 3.1 cm 0.48 mm).
     const double area = std::pow(0.5 * scale.extent, 2.0) * 2.0;  // footprint, from the diagonal
     const double subsample_spacing =
         std::max(scale.spacing, std::sqrt(area / static_cast<double>(std::max(1, options.max_points))));
@@ -366,10 +404,13 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
       if (!tried.emplace(std::make_tuple(g.sigma, g.c_factor, g.epsilon_factor, g.offsets), true).second) return true;
       // libsvm's iterations grow about linearly with C (measured 6.7k, 17k and 49k at C = 0.1,
       // 0.3 and 1 on the analytic wave): a candidate with a larger C factor is predicted to cost
-      // proportionally more than the costliest so far. The final fit is reserved as the best
-      // candidate's work times the growth to the full subsample.
+      // proportionally more than the costliest so far.
+      // A candidate is tried only if, should it win, its own final fit at the full subsample
+      // would still fit (a winner the budget cannot refit at full size is no win), and so
+      // would the best so far's.
       const double predicted = worst * std::max(1.0, g.c_factor / c_factors.front());
-      if (!fit.stats.candidates.empty() && spent + predicted + best_work * growth > fit.stats.work_budget) {
+      if (!fit.stats.candidates.empty() &&
+          spent + predicted + std::max(predicted, best_work) * growth > fit.stats.work_budget) {
         spdlog::debug("fit candidate sigma {} C x{} epsilon x{} skipped: over the work budget", g.sigma, g.c_factor,
                       g.epsilon_factor);
         return true;  // skipped; a cheaper one later may still fit

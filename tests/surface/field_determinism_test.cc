@@ -3,11 +3,13 @@
 // loaded the machine is; a smaller budget tries fewer candidates, the same ones each run.
 
 #include <string>
+#include <thread>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include "surface/field_model.h"
+#include "surface/mesh_scene.h"
 #include "surface/svr_fit.h"
 #include "tests/surface/field_test_shapes.h"
 
@@ -59,6 +61,21 @@ TEST(FieldFitDeterminism, ASmallBudgetStopsTheSearchAtTheSamePointEveryRun) {
   EXPECT_LT(first.stats.candidates.size(), full.stats.candidates.size());
   EXPECT_GE(first.stats.candidates.size(), 1u);
   ExpectIdentical(first, second);
+}
+
+// Embree callers switch flush-to-zero on for their thread; the kernel of far-apart samples
+// underflows into denormals, so a fit must not depend on the caller's mode.
+TEST(FieldFitDeterminism, TheCallersFlushToZeroModeDoesNotChangeTheModel) {
+  const SurfaceCloud cloud = test::SampleShape(test::WaveShape(), 0.006, 0.0015, 21u);
+  FitOptions options;
+  options.max_points = 300;
+  FieldFit plain, flushed;
+  std::thread([&] { plain = FitDistanceField(cloud, options, "wave"); }).join();  // a new thread: IEEE default
+  std::thread([&] {
+    EnableFlushToZero();
+    flushed = FitDistanceField(cloud, options, "wave");
+  }).join();
+  ExpectIdentical(plain, flushed);
 }
 
 TEST(FieldFitDeterminism, TrainFieldReportsTheSolverWork) {
