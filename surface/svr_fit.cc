@@ -70,10 +70,9 @@ void CapturePrint(const char* text) {
   if (libsvm_output.size() < 4096) libsvm_output += text;
 }
 
-void SilenceLibsvm() {
-  static std::once_flag once;
-  std::call_once(once, [] { svm_set_print_string_function(&CapturePrint); });
-}
+// Set before every fit, not once: anyone may have installed another print function since
+// (libsvm keeps one global), and then the iteration count, hence the budget, would be lost.
+void SilenceLibsvm() { svm_set_print_string_function(&CapturePrint); }
 
 long long ParseIterations(const std::string& text) {
   static constexpr const char* kKey = "#iter = ";

@@ -6,6 +6,7 @@
 #include <thread>
 
 #include <gtest/gtest.h>
+#include <libsvm/svm.h>
 #include <nlohmann/json.hpp>
 
 #include "surface/field_model.h"
@@ -83,6 +84,8 @@ TEST(FieldFitDeterminism, TrainFieldReportsTheSolverWork) {
   TrainingOptions o;
   o.max_surface_points = 300;
   const TrainingSet set = BuildTrainingSet(ValidatedSurface(cloud, "plane"), o);
+  // Someone else's print function installed since the last fit (libsvm keeps one, globally).
+  svm_set_print_string_function([](const char*) {});
   TrainCost cost;
   (void)TrainField(set, {0.1, 0.3, 0.0005}, 1e-3, &cost);
   EXPECT_GT(cost.iterations, 10);
