@@ -13,7 +13,6 @@
 #include <map>
 #include <tuple>
 #include <memory>
-#include <mutex>
 #include <numbers>
 
 #include <fmt/format.h>

@@ -283,8 +283,9 @@ TEST_P(FieldSynthAccuracySlow, AutoPresetMeetsIssueTargetsPaperPresetReportedBes
 
 // Known failing, kept disabled and reported to the lead (issue 4), not tuned away: from the
 // depth frame the normal p95 over the whole visible surface (walls the camera saw included)
-// is far above 5 deg. Measured with auto (seeds 41/42/43): mirror 25.5, wave 25.7, plane
-// 15.0 deg, while RMS (0.48 / 0.66 / 0.45 mm) and trust (100 %) meet their targets. The
+// is far above 5 deg. Measured with auto (seeds 41/42/43): mirror 25.7, wave 26.0, plane
+// 15.0 deg, while RMS (0.48 / 0.63 / 0.41 mm) and trust (100 %) meet their targets, and the
+// face at least 3 cm from the walls gives 3.0 / 4.1 / 2.4 deg. The
 // large errors sit within about 2 cm of the crease where a visible wall meets the face (and
 // on the wall itself): one Gaussian width (auto picks about 3 cm here) cannot turn 60-90 deg
 // within a few millimetres. Where the camera saw no wall, the face's border is fine (2.6 deg
