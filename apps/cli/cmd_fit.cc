@@ -87,6 +87,10 @@ void Run(FitArgs& args) {
              s.input_points, s.surface_points, s.training_samples, s.shell_points, s.support_vectors);
   fmt::print("fit: fit time {:.2f} s (total {:.2f} s, {} candidates), noise estimate {:.2f} mm\n", s.fit_time_s,
              s.total_time_s, s.candidates.size(), s.scale.noise * 1e3);
+  if (!s.candidates.empty()) {
+    fmt::print("fit: work {:.3g} of a budget of {:.3g} (libsvm iterations x samples; deterministic)\n",
+               s.search_work + s.final_work, s.work_budget);
+  }
   fmt::print("fit: validation RMS {:.3f} mm (max {:.3f} mm) on {} held-out probes, normal p95 {:.2f} deg, "
              "trusted {:.1f} %\n",
              s.validation.rms_m * 1e3, s.validation.max_abs_m * 1e3, s.validation.probes,
