@@ -42,7 +42,8 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
   const unsigned min_count = std::max(6u, static_cast<unsigned>(side * side / 4));
 
   // Plane fit over the window of half size r centred at (cu, cv), clipped to the image.
-  auto fit = [&](int cu, int cv, const Eigen::Vector3d& pixel) {
+  // Without `with_normal` only the residual (the smallest eigenvalue) is computed.
+  auto fit = [&](int cu, int cv, const Eigen::Vector3d& pixel, bool with_normal) {
     WindowFit f;
     const int u0 = std::max(0, cu - r);
     const int v0 = std::max(0, cv - r);
@@ -62,11 +63,19 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
     cov(1, 1) = static_cast<float>(s[3] / count - mean.y() * mean.y());
     cov(1, 2) = cov(2, 1) = static_cast<float>(s[4] / count - mean.y() * mean.z());
     cov(2, 2) = static_cast<float>(s[5] / count - mean.z() * mean.z());
-    float lambda0 = 0.0f;
-    Eigen::Vector3f normal;
-    pcl::eigen33(cov, lambda0, normal);
     const float trace = cov.trace();
-    if (!(trace > 0.0f) || !normal.allFinite()) return f;
+    if (!(trace > 0.0f)) return f;
+    float lambda0 = 0.0f;
+    Eigen::Vector3f normal = Eigen::Vector3f::Zero();
+    if (with_normal) {
+      pcl::eigen33(cov, lambda0, normal);
+      if (!normal.allFinite()) return f;
+    } else {
+      Eigen::Vector3f eigenvalues;
+      pcl::eigen33(cov, eigenvalues);  // ascending
+      lambda0 = eigenvalues.minCoeff();
+      if (!std::isfinite(lambda0)) return f;
+    }
     f.ok = true;
     const double offset = normal.cast<double>().dot(pixel - mean);
     f.residual = std::max(0.0f, lambda0);
@@ -82,20 +91,36 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
       const pcl::PointXYZ& p = cloud[i];
       if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) continue;
       const Eigen::Vector3d pixel = p.getVector3fMap().cast<double>();
-      const WindowFit centred = fit(u, v, pixel);
-      WindowFit best_side;
+      const WindowFit centred = fit(u, v, pixel, true);
       // One-sided windows: shifted by half the window's half size (the pixel well inside) and
       // by the whole half size (the pixel on the border), toward each of the 8 directions.
-      for (const int shift : {std::max(1, r / 2), r}) {
-        for (int dv = -1; dv <= 1; ++dv) {
-          for (int du = -1; du <= 1; ++du) {
-            if (du == 0 && dv == 0) continue;
-            const WindowFit f = fit(u + du * shift, v + dv * shift, pixel);
-            if (f.ok && (!best_side.ok || f.residual + f.offset2 < best_side.residual + best_side.offset2)) best_side = f;
+      // The centred window straddles a fold when one of them fits far better (residuals
+      // first, which is all most pixels need); the one used is then the one-sided window
+      // whose plane also passes closest to the pixel.
+      const int shifts[2] = {std::max(1, r / 2), r};
+      auto for_each_side = [&](auto&& visit) {
+        for (const int shift : shifts) {
+          for (int dv = -1; dv <= 1; ++dv) {
+            for (int du = -1; du <= 1; ++du) {
+              if (du != 0 || dv != 0) visit(u + du * shift, v + dv * shift);
+            }
           }
         }
+      };
+      double lowest = std::numeric_limits<double>::infinity();
+      for_each_side([&](int cu, int cv) {
+        const WindowFit f = fit(cu, cv, pixel, false);
+        if (f.ok) lowest = std::min(lowest, f.residual);
+      });
+      const bool fold = !centred.ok || centred.residual > kFoldResidualRatio * lowest;
+      WindowFit best_side;
+      if (fold) {
+        for_each_side([&](int cu, int cv) {
+          const WindowFit f = fit(cu, cv, pixel, true);
+          if (f.ok && (!best_side.ok || f.residual + f.offset2 < best_side.residual + best_side.offset2)) best_side = f;
+        });
       }
-      const bool use_centred = centred.ok && (!best_side.ok || centred.residual <= kFoldResidualRatio * best_side.residual);
+      const bool use_centred = centred.ok && (!best_side.ok || !fold);
       const WindowFit& chosen = use_centred ? centred : best_side;
       if (!chosen.ok) continue;
       Eigen::Vector3f n = chosen.normal.normalized();

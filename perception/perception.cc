@@ -12,6 +12,8 @@
 //   -> StatisticalOutlierRemoval -> VoxelGrid -> k-NN PCA normals (NormalEstimation).
 
 #include <algorithm>
+#include <array>
+#include <cstdint>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -209,6 +211,123 @@ CloudPN Voxelize(const std::shared_ptr<CloudPN>& input, double voxel_size) {
   grid.setLeafSize(leaf, leaf, leaf);
   grid.setDownsampleAllData(true);
   grid.filter(out);
+  return out;
+}
+
+// A voxel whose samples' normals spread wider than this straddles a fold: it is split.
+constexpr double kVoxelSplitDeg = 30.0;
+
+// Voxel grid over points with normals that does not average across folds: the samples of a
+// voxel (cubes of voxel_size, as PCL's VoxelGrid) whose normals differ by more than
+// kVoxelSplitDeg from their mean are split in two by 2-means on the normals (seeds: the
+// sample farthest from the mean and the one farthest from that), and each part gives its
+// own point: its centroid, mean normal and mean reliability (curvature). Samples without a
+// normal (0, 0, 0) follow the larger part. A voxel across the crease between a top face
+// and a side wall thus yields a point on each face instead of one in the corner with a
+// normal halfway between (PCL's VoxelGrid averages every field).
+CloudPN VoxelizeByFace(const CloudPN& input, double voxel_size) {
+  if (voxel_size <= 0.0 || input.empty()) return input;
+  const double inv = 1.0 / voxel_size;
+  struct Keyed {
+    std::array<std::int64_t, 3> key;
+    std::uint32_t index;
+  };
+  std::vector<Keyed> keyed;
+  keyed.reserve(input.size());
+  for (std::size_t i = 0; i < input.size(); ++i) {
+    const auto& p = input[i];
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) continue;
+    keyed.push_back({{static_cast<std::int64_t>(std::floor(p.x * inv)), static_cast<std::int64_t>(std::floor(p.y * inv)),
+                      static_cast<std::int64_t>(std::floor(p.z * inv))},
+                     static_cast<std::uint32_t>(i)});
+  }
+  std::sort(keyed.begin(), keyed.end(), [](const Keyed& a, const Keyed& b) {
+    return a.key != b.key ? a.key < b.key : a.index < b.index;
+  });
+  const float cos_split = static_cast<float>(std::cos(kVoxelSplitDeg * M_PI / 180.0));
+  CloudPN out;
+  out.reserve(keyed.size() / 2 + 1);
+  std::vector<std::uint32_t> members;
+  std::vector<std::uint8_t> part;
+  auto emit = [&](std::uint8_t which) {
+    pcl::PointNormal q;
+    Eigen::Vector3f sum_p = Eigen::Vector3f::Zero();
+    Eigen::Vector3f sum_n = Eigen::Vector3f::Zero();
+    float sum_c = 0.0f;
+    int count = 0;
+    for (std::size_t k = 0; k < members.size(); ++k) {
+      if (part[k] != which) continue;
+      const auto& p = input[members[k]];
+      sum_p += p.getVector3fMap();
+      sum_n += p.getNormalVector3fMap();
+      sum_c += p.curvature;
+      ++count;
+    }
+    if (count == 0) return;
+    q.getVector3fMap() = sum_p / static_cast<float>(count);
+    q.getNormalVector3fMap() = sum_n / static_cast<float>(count);
+    q.curvature = sum_c / static_cast<float>(count);
+    out.push_back(q);
+  };
+  for (std::size_t begin = 0; begin < keyed.size();) {
+    std::size_t end = begin;
+    members.clear();
+    while (end < keyed.size() && keyed[end].key == keyed[begin].key) members.push_back(keyed[end++].index);
+    begin = end;
+    part.assign(members.size(), 0);
+    // Spread of the unit normals about their mean.
+    Eigen::Vector3f mean = Eigen::Vector3f::Zero();
+    for (std::uint32_t i : members) mean += input[i].getNormalVector3fMap();
+    const bool any_normal = mean.squaredNorm() > 0.0f;
+    if (any_normal) mean.normalize();
+    int far = -1;
+    float far_cos = cos_split;
+    for (std::size_t k = 0; k < members.size() && any_normal; ++k) {
+      const Eigen::Vector3f n = input[members[k]].getNormalVector3fMap();
+      if (n.squaredNorm() == 0.0f) continue;
+      const float c = n.dot(mean);
+      if (c < far_cos) {
+        far_cos = c;
+        far = static_cast<int>(k);
+      }
+    }
+    if (far < 0) {  // one face
+      emit(0);
+      continue;
+    }
+    // 2-means on the normals: seed b = the farthest from the mean, seed a = the farthest from b.
+    Eigen::Vector3f b = input[members[static_cast<std::size_t>(far)]].getNormalVector3fMap();
+    Eigen::Vector3f a = b;
+    float lowest = 2.0f;
+    for (std::uint32_t i : members) {
+      const Eigen::Vector3f n = input[i].getNormalVector3fMap();
+      if (n.squaredNorm() > 0.0f && n.dot(b) < lowest) {
+        lowest = n.dot(b);
+        a = n;
+      }
+    }
+    for (int iteration = 0; iteration < 3; ++iteration) {
+      Eigen::Vector3f sum_a = Eigen::Vector3f::Zero();
+      Eigen::Vector3f sum_b = Eigen::Vector3f::Zero();
+      for (std::size_t k = 0; k < members.size(); ++k) {
+        const Eigen::Vector3f n = input[members[k]].getNormalVector3fMap();
+        if (n.squaredNorm() == 0.0f) continue;
+        part[k] = n.dot(b) > n.dot(a) ? 1 : 0;
+        (part[k] ? sum_b : sum_a) += n;
+      }
+      if (sum_a.squaredNorm() == 0.0f || sum_b.squaredNorm() == 0.0f) break;
+      a = sum_a.normalized();
+      b = sum_b.normalized();
+    }
+    // Samples without a normal follow the larger part.
+    const auto in_b = std::count(part.begin(), part.end(), std::uint8_t{1});
+    const std::uint8_t larger = 2 * in_b > static_cast<std::ptrdiff_t>(part.size()) ? 1 : 0;
+    for (std::size_t k = 0; k < members.size(); ++k) {
+      if (input[members[k]].getNormalVector3fMap().squaredNorm() == 0.0f) part[k] = larger;
+    }
+    emit(0);
+    emit(1);
+  }
   return out;
 }
 
@@ -535,7 +654,7 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
     }
     points->push_back(q);
   }
-  auto voxels = std::make_shared<CloudPN>(Voxelize(points, o.voxel_size));
+  auto voxels = std::make_shared<CloudPN>(VoxelizeByFace(*points, o.voxel_size));
   rec("voxel_grid", static_cast<long long>(voxels->size()));
   CloudPN inliers = RemoveOutliers(voxels, o);
   rec("outlier_filter", static_cast<long long>(inliers.size()));

@@ -1,7 +1,7 @@
 // Perception on `glide synth` captures (Kinect V2 ToF noise model, flying pixels,
 // dropouts, distortion) of several scenes, against their truth meshes. Seeds were picked
 // before the tests ran and never changed to make them pass; the normal estimator was
-// developed on other seeds (the test seeds + 7).
+// developed on other seeds (the test seeds + 7 and + 13).
 
 #include <algorithm>
 #include <cmath>
@@ -150,19 +150,17 @@ INSTANTIATE_TEST_SUITE_P(Scenes, PerceiveSynth,
                                            SynthCase{"mirror", 404}),
                          CaseName);
 INSTANTIATE_TEST_SUITE_P(Scenes, PerceiveSynthNormals,
-                         ::testing::Values(SynthCase{"plane", 202}, SynthCase{"mirror", 404}), CaseName);
+                         ::testing::Values(SynthCase{"mirror", 101}, SynthCase{"plane", 202}, SynthCase{"mirror", 404}),
+                         CaseName);
 
-// Known to miss the 5 degree normal goal, left disabled and reported, not tuned away (the
-// estimator was developed on seeds +7 and +13, where the mirror's p95 was 3.9-4.4 deg):
-// - mirror seed 101: p95 5.05 deg (median 1.2 deg), the error sits at the rim, where the
-//   one-sided windows see the shell's curvature;
-// - wave seed 303: p95 13.0 deg (median 2.8 deg), within 1 cm of the creases to the side
-//   walls, where the curvature (radius down to 3 cm) confounds the fold test, and a
-//   quadratic patch evaluated at the window border was tried and found noisier.
-// Point accuracy, table removal and coverage pass on both (PerceiveSynth above, and these
-// when run with --gtest_also_run_disabled_tests, except one probe of the wave).
-INSTANTIATE_TEST_SUITE_P(DISABLED_KnownShort, PerceiveSynthNormals,
-                         ::testing::Values(SynthCase{"mirror", 101}, SynthCase{"wave", 303}), CaseName);
+// The wave (radius of curvature down to 3 cm, creases to the side walls) is known to miss
+// the 5 degree normal goal, left disabled and reported, not tuned away: p95 15.4 deg
+// (median 2.9 deg) with seed 303. On its strongly curved face a one-sided window can fit
+// better than the centred one without any fold, and its normal is the one r pixels away.
+// Point accuracy and table removal pass (PerceiveSynth above); one coverage probe of 1964
+// is uncovered.
+INSTANTIATE_TEST_SUITE_P(DISABLED_KnownShort, PerceiveSynthNormals, ::testing::Values(SynthCase{"wave", 303}),
+                         CaseName);
 
 }  // namespace
 }  // namespace glide

@@ -1,0 +1,165 @@
+// The organized normal estimator on analytic surfaces seen by a pinhole camera: a roof
+// (two planes meeting in a crease), a sphere, and missing readings.
+
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "perception/organized_normals.h"
+
+namespace glide::internal {
+namespace {
+
+constexpr int kWidth = 160;
+constexpr int kHeight = 120;
+constexpr double kFocal = 365.0;  // [px] about the Kinect V2's depth camera
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+Eigen::Vector3d Ray(int u, int v) { return {(u - kWidth / 2 + 0.5) / kFocal, (v - kHeight / 2 + 0.5) / kFocal, 1.0}; }
+
+double AngleDeg(const pcl::Normal& n, const Eigen::Vector3d& truth) {
+  const Eigen::Vector3d e(n.normal_x, n.normal_y, n.normal_z);
+  return std::acos(std::clamp(e.normalized().dot(truth.normalized()), -1.0, 1.0)) * 180.0 / M_PI;
+}
+
+// A roof toward the camera: z = 1 + |x| (45 degree faces, the crease along y at x = 0).
+// Range noise of `sigma` metres along the ray.
+pcl::PointCloud<pcl::PointXYZ> Roof(double sigma, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> noise(0.0, sigma);
+  pcl::PointCloud<pcl::PointXYZ> cloud(kWidth, kHeight);
+  for (int v = 0; v < kHeight; ++v) {
+    for (int u = 0; u < kWidth; ++u) {
+      const Eigen::Vector3d d = Ray(u, v);
+      const double z = 1.0 / (1.0 - std::abs(d.x()));
+      const Eigen::Vector3d p = d * z + (sigma > 0.0 ? noise(rng) : 0.0) * d.normalized();
+      cloud[static_cast<std::size_t>(v) * kWidth + u].getVector3fMap() = p.cast<float>();
+    }
+  }
+  return cloud;
+}
+
+Eigen::Vector3d RoofNormal(int u, int v) {
+  return Ray(u, v).x() > 0.0 ? Eigen::Vector3d(1.0, 0.0, -1.0) : Eigen::Vector3d(-1.0, 0.0, -1.0);
+}
+
+TEST(OrganizedNormals, OneSidedWindowsKeepTheFacesOfACreaseApart) {
+  const auto cloud = Roof(0.0, 1);
+  pcl::PointCloud<pcl::Normal> normals;
+  EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals);
+  ASSERT_EQ(normals.size(), cloud.size());
+  int checked = 0;
+  for (int v = 0; v < kHeight; ++v) {
+    for (int u = 0; u < kWidth; ++u) {
+      // The pixels next to the crease (within one pixel) belong to both faces.
+      if (std::abs(u - kWidth / 2 + 0.5) < 1.5) continue;
+      const pcl::Normal& n = normals[static_cast<std::size_t>(v) * kWidth + u];
+      ASSERT_TRUE(std::isfinite(n.normal_x)) << u << ", " << v;
+      EXPECT_LT(AngleDeg(n, RoofNormal(u, v)), 0.5) << "pixel " << u << ", " << v;
+      EXPECT_LT(n.curvature, 1e-4);  // the chosen window lies on one face
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, kWidth * kHeight * 9 / 10);
+}
+
+TEST(OrganizedNormals, NoisyCreaseStaysWithinAFewDegrees) {
+  const auto cloud = Roof(0.0015, 2);  // 1.5 mm at 1 m, the Kinect V2's order
+  pcl::PointCloud<pcl::Normal> normals;
+  EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals);
+  int total = 0;
+  int good = 0;
+  int near_total = 0;
+  int near_good = 0;
+  for (int v = 0; v < kHeight; ++v) {
+    for (int u = 0; u < kWidth; ++u) {
+      const double from_crease = std::abs(u - kWidth / 2 + 0.5);
+      if (from_crease < 1.5) continue;
+      const bool ok = AngleDeg(normals[static_cast<std::size_t>(v) * kWidth + u], RoofNormal(u, v)) < 5.0;
+      ++total;
+      good += ok;
+      if (from_crease < 6.0) {  // within the centred window's reach of the crease
+        ++near_total;
+        near_good += ok;
+      }
+    }
+  }
+  EXPECT_GE(good, total * 97 / 100);
+  EXPECT_GE(near_good, near_total * 85 / 100) << near_good << " of " << near_total << " pixels near the crease";
+}
+
+TEST(OrganizedNormals, SphereNormalsPointAtTheCamera) {
+  // A sphere of radius 0.3 m centred 1.3 m ahead: its front cap fills the image centre.
+  const Eigen::Vector3d centre(0.0, 0.0, 1.3);
+  constexpr double kRadius = 0.3;
+  pcl::PointCloud<pcl::PointXYZ> cloud(kWidth, kHeight, pcl::PointXYZ(kNaN, kNaN, kNaN));
+  for (int v = 0; v < kHeight; ++v) {
+    for (int u = 0; u < kWidth; ++u) {
+      const Eigen::Vector3d d = Ray(u, v).normalized();
+      const double b = d.dot(centre);
+      const double disc = b * b - (centre.squaredNorm() - kRadius * kRadius);
+      if (disc < 0.0) continue;
+      cloud[static_cast<std::size_t>(v) * kWidth + u].getVector3fMap() = (d * (b - std::sqrt(disc))).cast<float>();
+    }
+  }
+  pcl::PointCloud<pcl::Normal> normals;
+  EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals);
+  // Away from the silhouette and the image border (every window on the sphere and in the
+  // image), where the view is near-frontal (normal within 30 degrees of the view ray) the
+  // plane of the centred window gives the normal; farther out the foreshortening moves the
+  // window's centroid off the pixel and the error grows with the curvature (measured:
+  // about 2 degrees at 40 and 4 at 57 degrees of incidence here).
+  int frontal = 0;
+  int oblique = 0;
+  for (int v = 10; v < kHeight - 10; ++v) {
+    for (int u = 10; u < kWidth - 10; ++u) {
+      const auto& p = cloud[static_cast<std::size_t>(v) * kWidth + u];
+      const auto& n = normals[static_cast<std::size_t>(v) * kWidth + u];
+      if (!std::isfinite(p.x)) {
+        EXPECT_FALSE(std::isfinite(n.normal_x)) << "a normal where there is no reading";
+        continue;
+      }
+      bool inside = true;
+      for (int dv = -10; dv <= 10 && inside; dv += 5) {
+        for (int du = -10; du <= 10 && inside; du += 5) {
+          inside = std::isfinite(cloud[static_cast<std::size_t>(v + dv) * kWidth + u + du].x);
+        }
+      }
+      if (!inside) continue;
+      const Eigen::Vector3d x = p.getVector3fMap().cast<double>();
+      const Eigen::Vector3d outward = (x - centre).normalized();
+      const Eigen::Vector3d e(n.normal_x, n.normal_y, n.normal_z);
+      EXPECT_GT(e.dot(-x), 0.0) << "not toward the camera";
+      const double incidence = std::acos(outward.dot(-x.normalized())) * 180.0 / M_PI;
+      if (incidence < 30.0) {
+        EXPECT_LT(AngleDeg(n, outward), 0.5) << "pixel " << u << ", " << v << ", incidence " << incidence;
+        ++frontal;
+      } else if (incidence < 50.0) {
+        EXPECT_LT(AngleDeg(n, outward), 4.0) << "pixel " << u << ", " << v << ", incidence " << incidence;
+        ++oblique;
+      }
+    }
+  }
+  EXPECT_GT(frontal, 500);
+  EXPECT_GT(oblique, 100);
+}
+
+TEST(OrganizedNormals, IsolatedReadingsGetNoNormal) {
+  pcl::PointCloud<pcl::PointXYZ> cloud(kWidth, kHeight, pcl::PointXYZ(kNaN, kNaN, kNaN));
+  // Three lone pixels: no window holds a quarter of its pixels.
+  cloud[10 * kWidth + 10].getVector3fMap() = Eigen::Vector3f(0.0f, 0.0f, 1.0f);
+  cloud[10 * kWidth + 11].getVector3fMap() = Eigen::Vector3f(0.003f, 0.0f, 1.0f);
+  cloud[11 * kWidth + 10].getVector3fMap() = Eigen::Vector3f(0.0f, 0.003f, 1.0f);
+  pcl::PointCloud<pcl::Normal> normals;
+  EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals);
+  for (const auto& n : normals) EXPECT_FALSE(std::isfinite(n.normal_x));
+  // An empty cloud is fine too.
+  pcl::PointCloud<pcl::PointXYZ> empty;
+  EstimateOrganizedNormals(empty, OrganizedNormalOptions{5}, normals);
+  EXPECT_TRUE(normals.empty());
+}
+
+}  // namespace
+}  // namespace glide::internal
