@@ -18,6 +18,7 @@ struct WindowFit {
   double variation = 0.0;                                      // lambda0 / trace
   double offset2 = 0.0;  // squared distance of the pixel itself from the plane [m^2]
   Eigen::Vector3f normal = Eigen::Vector3f::Zero();
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();  // centroid of the window's pixels [m]
 };
 
 }  // namespace
@@ -82,6 +83,7 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
     f.offset2 = offset * offset;
     f.variation = std::max(0.0f, lambda0) / trace;
     f.normal = normal;
+    f.mean = mean;
     return f;
   };
 
@@ -124,6 +126,36 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
       const WindowFit& chosen = use_centred ? centred : best_side;
       if (!chosen.ok) continue;
       Eigen::Vector3f n = chosen.normal.normalized();
+      if (!use_centred) {
+        // The one-sided window's plane is the face's plane about that window's centroid, r
+        // pixels away on a curved face. Refit over the pixels of the centred window that lie
+        // on it (within kInlierSigmas of its rms residual): the same face, now around the
+        // pixel itself.
+        const double limit = kInlierSigmas * std::sqrt(chosen.residual);
+        const Eigen::Vector3d plane_normal = chosen.normal.cast<double>();
+        Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+        Eigen::Matrix3d sum2 = Eigen::Matrix3d::Zero();
+        unsigned count = 0;
+        for (int y = std::max(0, v - r); y <= std::min(h - 1, v + r); ++y) {
+          for (int x = std::max(0, u - r); x <= std::min(w - 1, u + r); ++x) {
+            const pcl::PointXYZ& q = cloud[static_cast<std::size_t>(y) * w + x];
+            if (!std::isfinite(q.x) || !std::isfinite(q.y) || !std::isfinite(q.z)) continue;
+            const Eigen::Vector3d qd = q.getVector3fMap().cast<double>();
+            if (std::abs(plane_normal.dot(qd - chosen.mean)) > limit) continue;
+            sum += qd;
+            sum2 += qd * qd.transpose();
+            ++count;
+          }
+        }
+        if (count >= min_count) {
+          const Eigen::Vector3d m = sum / count;
+          const Eigen::Matrix3f cov = (sum2 / count - m * m.transpose()).cast<float>();
+          float lambda0 = 0.0f;
+          Eigen::Vector3f refit;
+          pcl::eigen33(cov, lambda0, refit);
+          if (refit.allFinite() && refit.norm() > 0.5f) n = refit.normalized();
+        }
+      }
       if (n.dot(-p.getVector3fMap()) < 0.0f) n = -n;  // toward the sensor at the origin
       pcl::Normal& out = normals[i];
       out.normal_x = n.x();

@@ -154,9 +154,9 @@ INSTANTIATE_TEST_SUITE_P(Scenes, PerceiveSynthNormals,
                          CaseName);
 
 // The wave (radius of curvature down to 3 cm, creases to the side walls) is known to miss
-// the 5 degree normal goal, left disabled and reported, not tuned away: p95 15.4 deg
-// (median 2.9 deg) with seed 303. On its strongly curved face a one-sided window can fit
-// better than the centred one without any fold, and its normal is the one r pixels away.
+// the 5 degree normal goal, left disabled and reported, not tuned away: p95 9.4 deg
+// (median 2.7 deg) with seed 303. On its strongly curved face a one-sided window can fit
+// better than the centred one without any fold.
 // Point accuracy and table removal pass (PerceiveSynth above); one coverage probe of 1964
 // is uncovered.
 INSTANTIATE_TEST_SUITE_P(DISABLED_KnownShort, PerceiveSynthNormals, ::testing::Values(SynthCase{"wave", 303}),
