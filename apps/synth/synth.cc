@@ -394,4 +394,27 @@ void WriteCapture(const std::filesystem::path& folder, const SynthCapture& captu
   WriteFileAtomically(folder / "scene.json", [&](std::ostream& out) { out << capture.scene_json.dump(2) << '\n'; });
 }
 
+std::vector<Eigen::Vector3d> VisibleWorkpiecePoints(const SynthCapture& capture, int stride, int margin_px) {
+  std::vector<Eigen::Vector3d> points;
+  const int w = capture.depth.width;
+  const int h = capture.depth.height;
+  auto workpiece = [&](int u, int v) {
+    return u >= 0 && v >= 0 && u < w && v < h && capture.label[static_cast<std::size_t>(v) * w + u] == kLabelWorkpiece;
+  };
+  for (int v = 0; v < h; v += stride) {
+    for (int u = 0; u < w; u += stride) {
+      const float z = capture.ideal_z[static_cast<std::size_t>(v) * w + u];
+      if (!workpiece(u, v) || !std::isfinite(z)) continue;
+      bool interior = true;
+      for (int dv = -margin_px; dv <= margin_px && interior; dv += std::max(1, margin_px)) {
+        for (int du = -margin_px; du <= margin_px && interior; du += std::max(1, margin_px)) {
+          interior = workpiece(u + du, v + dv);
+        }
+      }
+      if (interior) points.push_back(capture.T_base_camera * (PixelRay(capture.camera, u, v) * static_cast<double>(z)));
+    }
+  }
+  return points;
+}
+
 }  // namespace glide::synth

@@ -139,6 +139,12 @@ SynthCapture Synthesize(const SynthOptions& options, SceneGeometry scene);
 /// !overwrite.
 void WriteCapture(const std::filesystem::path& folder, const SynthCapture& capture, bool overwrite);
 
+/// The visible workpiece's interior as the camera saw it, for checks against the truth:
+/// every `stride`-th pixel (in u and v) labelled workpiece, with a noiseless depth, whose 8
+/// neighbours `margin_px` away are workpiece too, back-projected from ideal_z into the base
+/// frame (walls included where the camera saw them).
+std::vector<Eigen::Vector3d> VisibleWorkpiecePoints(const SynthCapture& capture, int stride = 2, int margin_px = 4);
+
 /// The options as JSON (for scene.json's provenance).
 nlohmann::json OptionsToJson(const SynthOptions& options);
 

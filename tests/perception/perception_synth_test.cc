@@ -100,36 +100,19 @@ TEST_P(PerceiveSynthNormals, NormalsAndCoverageMatchTheTruth) {
   EXPECT_LT(p95, 5.0);
 
   // Coverage of the visible face: every workpiece pixel the camera saw (truth label), away
-  // from the face's border by 2 voxels, lies within 1.5 voxels of an output point; a hole
-  // wider than 3 voxels would leave a pixel farther than that.
+  // from the face's border (its neighbours 4 px away are workpiece too), lies within 1.5
+  // voxels of an output point; a hole wider than 3 voxels would leave a pixel farther.
   const double voxel = p.options.voxel_size;
   long long probes = 0;
   long long uncovered = 0;
-  const int w = s.depth.width;
-  const int h = s.depth.height;
-  for (int v = 0; v < h; v += 2) {
-    for (int u = 0; u < w; u += 2) {
-      const std::size_t k = static_cast<std::size_t>(v) * w + u;
-      if (s.label[k] != synth::kLabelWorkpiece || !std::isfinite(s.ideal_z[k])) continue;
-      const Eigen::Vector3d x = s.T_base_camera * (PixelRay(s.camera, u, v) * s.ideal_z[k]);
-      // Inside the face: all 8 pixel neighbours 4 px away are workpiece too.
-      bool interior = true;
-      for (int dv = -4; dv <= 4 && interior; dv += 4) {
-        for (int du = -4; du <= 4 && interior; du += 4) {
-          const int uu = u + du;
-          const int vv = v + dv;
-          interior = uu >= 0 && vv >= 0 && uu < w && vv < h &&
-                     s.label[static_cast<std::size_t>(vv) * w + uu] == synth::kLabelWorkpiece;
-        }
-      }
-      if (!interior || !truth.Closest(x, 0.01).found) continue;
-      ++probes;
-      double nearest = 1e9;
-      for (Eigen::Index i = 0; i < r.cloud.size(); ++i) {
-        nearest = std::min(nearest, (Eigen::Vector3d(r.cloud.points.col(i)) - x).squaredNorm());
-      }
-      if (std::sqrt(nearest) > 1.5 * voxel) ++uncovered;
+  for (const Eigen::Vector3d& x : synth::VisibleWorkpiecePoints(s)) {
+    if (!truth.Closest(x, 0.01).found) continue;
+    ++probes;
+    double nearest = 1e9;
+    for (Eigen::Index i = 0; i < r.cloud.size(); ++i) {
+      nearest = std::min(nearest, (Eigen::Vector3d(r.cloud.points.col(i)) - x).squaredNorm());
     }
+    if (std::sqrt(nearest) > 1.5 * voxel) ++uncovered;
   }
   ASSERT_GT(probes, 100);
   EXPECT_EQ(uncovered, 0) << "of " << probes << " probes";

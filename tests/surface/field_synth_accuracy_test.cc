@@ -96,35 +96,17 @@ bool InsideHull(const std::vector<Eigen::Vector2d>& hull, const Eigen::Vector2d&
   return true;
 }
 
-// Surface points the data saw. Depth: every other workpiece-labelled pixel with a noiseless
-// depth whose neighbours 4 px away are workpiece too (the face's interior as the camera saw
-// it, walls included where it saw them), back-projected from ideal_z. Contacts: the truth
+// Surface points the data saw. Depth: synth::VisibleWorkpiecePoints (the face's interior as
+// the camera saw it, walls included where it saw them) moved onto the truth. Contacts: the truth
 // points under the in-contact tool centres, each spread over a disc of half the stroke
 // spacing (the region between strokes the contacts cover) and projected onto the truth.
 std::vector<Eigen::Vector3d> SeenSurface(const synth::SynthCapture& s, const synth::SynthOptions& so, Source source,
                                          const MeshScene& truth, std::mt19937& rng) {
   std::vector<Eigen::Vector3d> seen;
   if (source == Source::kDepth) {
-    const int w = s.depth.width;
-    const int h = s.depth.height;
-    for (int v = 0; v < h; v += 2) {
-      for (int u = 0; u < w; u += 2) {
-        const std::size_t k = static_cast<std::size_t>(v) * w + u;
-        if (s.label[k] != synth::kLabelWorkpiece || !std::isfinite(s.ideal_z[k])) continue;
-        bool interior = true;
-        for (int dv = -4; dv <= 4 && interior; dv += 4) {
-          for (int du = -4; du <= 4 && interior; du += 4) {
-            const int uu = u + du;
-            const int vv = v + dv;
-            interior = uu >= 0 && vv >= 0 && uu < w && vv < h &&
-                       s.label[static_cast<std::size_t>(vv) * w + uu] == synth::kLabelWorkpiece;
-          }
-        }
-        if (!interior) continue;
-        const Eigen::Vector3d p = s.T_base_camera * (PixelRay(s.camera, u, v) * static_cast<double>(s.ideal_z[k]));
-        const ClosestPoint c = truth.Closest(p, 0.01);
-        if (c.found) seen.push_back(c.point);
-      }
+    for (const Eigen::Vector3d& p : synth::VisibleWorkpiecePoints(s)) {
+      const ClosestPoint c = truth.Closest(p, 0.01);
+      if (c.found) seen.push_back(c.point);
     }
     return seen;
   }
