@@ -78,8 +78,10 @@ TEST(SlowEndToEnd, GlideRunOnTheBundledMirrorDoesThePapersExperiment) {
 
 TEST(SlowEndToEnd, GlideRunOnAnotherSceneNeedsNoOptionChanges) {
   test::TempDir dir;
-  // The tilted plate. (The wave scene fails at the gate today: its auto field is 3-4 mm off
-  // near the crests and the planned path goes 4.5 mm into the reconstruction; see issue notes.)
+  // The tilted plate. (The wave scene passes the gate since the auto field follows its
+  // crests, but the planned path runs within ~0.1 mm of the surface there, and on some seeds
+  // the tool touches a crest 0.5-1.4 mm deep and the controller retracts at the 30 N hard
+  // limit; see the issue notes.)
   WriteSynthetic(dir / "plane", "plane", 31);
   const Capture capture = ReadCapture(dir / "plane");
   ASSERT_TRUE(capture.truth);
