@@ -138,6 +138,35 @@ PcdHeader ParsePcdHeader(const std::filesystem::path& path) {
   return h;
 }
 
+// PCL's readHeader does not stop at the DATA line: it goes on reading lines, skipping empty
+// ones and those starting with '#', and parses every one that starts with a header keyword,
+// even inside the binary data (bytes that spell "COLUMNS..." replace the fields it has sized
+// its buffers for; found by fuzz/cloud_pcd_fuzz.cc as a heap-use-after-free inside PCL). A
+// binary body that PCL would read as header lines is refused before PCL sees it.
+void CheckBinaryBodyIsNotHeader(const PcdHeader& h, const std::filesystem::path& path) {
+  static const char* const kPclKeywords[] = {"VERSION", "FIELDS", "COLUMNS", "SIZE",   "TYPE", "COUNT",
+                                             "WIDTH",   "HEIGHT", "VIEWPOINT", "POINTS", "DATA"};
+  std::ifstream in(path, std::ios::binary);
+  in.seekg(static_cast<std::streamoff>(h.body));
+  std::string line;
+  while (std::getline(in, line)) {
+    std::istringstream words(line);
+    std::string first;
+    words >> first;  // as PCL does: leading whitespace skipped
+    if (line.empty()) continue;
+    if (first.empty()) return;  // PCL stops at a blank line
+    if (first[0] == '#') continue;
+    for (const char* keyword : kPclKeywords) {
+      if (first.rfind(keyword, 0) == 0) {
+        throw InputError(fmt::format("{}: PCD binary data starts with '{}', which PCL would read as a header line "
+                                     "(corrupt file)",
+                                     path.string(), keyword));
+      }
+    }
+    return;
+  }
+}
+
 void CheckBodySize(const PcdHeader& h, const std::filesystem::path& path) {
   const std::uintmax_t file_size = std::filesystem::file_size(path);
   const std::uintmax_t body = file_size > h.body ? file_size - h.body : 0;
@@ -343,6 +372,7 @@ PcdValues ReadBinaryBody(const std::filesystem::path& path) {
 SurfaceCloud ReadCloudPcd(const std::filesystem::path& path) {
   const PcdHeader header = ParsePcdHeader(path);
   CheckBodySize(header, path);
+  if (header.data != "ascii") CheckBinaryBodyIsNotHeader(header, path);
   const PcdValues values = header.data == "ascii" ? ReadAsciiBody(header, path) : ReadBinaryBody(path);
   const std::size_t n = values.xyz.size() / 3;
   const bool organized = values.height > 1;

@@ -340,16 +340,20 @@ PlyContent ReadPly(const std::filesystem::path& path, bool want_faces) {
           throw InputError(
               fmt::format("{}: PLY {} {}: list length {} is not a count", path.string(), element.name, r, count_value));
         }
-        const auto count = static_cast<std::uint64_t>(count_value);
+        // Checked before the cast: an ascii count can be any number (1e300, inf).
         const std::size_t min_item = ply.format == PlyFormat::kAscii ? 2 : TypeSize(p.type);
-        if (count * min_item > cursor.remaining() + 1) cursor.Truncated();
+        if (count_value * static_cast<double>(min_item) > static_cast<double>(cursor.remaining()) + 1.0) {
+          cursor.Truncated();
+        }
+        const auto count = static_cast<std::uint64_t>(count_value);
         const bool keep = want_faces && is_face && static_cast<int>(i) == iface;
         if (keep) polygon.clear();
         for (std::uint64_t k = 0; k < count; ++k) {
           const double value = cursor.Read(p.type);
           if (keep) {
-            if (value != std::floor(value)) {
-              throw InputError(fmt::format("{}: PLY face {}: index {} is not an integer", path.string(), r, value));
+            // Checked before the cast to long long (ascii or float indices can be 1e300).
+            if (value != std::floor(value) || std::abs(value) > 1e18) {
+              throw InputError(fmt::format("{}: PLY face {}: index {} is not a vertex index", path.string(), r, value));
             }
             polygon.push_back(static_cast<long long>(value));
           }
