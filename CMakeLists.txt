@@ -25,8 +25,17 @@ list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(GlideDependencies)
 include(GlideHelpers)
 
+# Under ASan, Eigen stops trusting malloc's 16-byte alignment (Eigen/src/Core/util/Memory.h
+# tests __SANITIZE_ADDRESS__) and switches to its "handmade" aligned malloc, which stores an
+# offset before each block. Debian's PCL is built without ASan and frees or allocates the
+# same Eigen-aligned blocks (pcl::PointCloud's points) the plain way, so a sanitized glide
+# and an unsanitized PCL would disagree about every such block (ASan reports a
+# heap-buffer-overflow in handmade_aligned_free). Both sides use plain malloc: ASan's
+# allocator returns 16-byte aligned blocks on x86-64, as glibc does. (The fuzz targets pass
+# no Eigen-aligned blocks across PCL: only pcl::PCLPointCloud2, plain std::vectors.)
 if(GLIDE_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
+                      -DEIGEN_MALLOC_ALREADY_ALIGNED=1)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
