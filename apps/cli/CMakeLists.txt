@@ -18,6 +18,15 @@ foreach(src ${command_sources})
 endforeach()
 file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/commands.inc CONTENT "${register_lines}")
 
-add_executable(glide main.cc cli_common.cc ${command_sources})
+# The shared CLI pieces (common options, --config expansion) are a small library of their
+# own so that the config-file fuzz target and the tests call them without a process.
+add_library(glide_cli_common STATIC cli_common.cc)
+add_library(glide::cli_common ALIAS glide_cli_common)
+target_include_directories(glide_cli_common PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(glide_cli_common PUBLIC glide::io CLI11::CLI11 Eigen3::Eigen PRIVATE spdlog::spdlog fmt::fmt yaml-cpp
+                      glide_warnings)
+
+add_executable(glide main.cc ${command_sources})
 target_include_directories(glide PRIVATE ${CMAKE_CURRENT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
-target_link_libraries(glide PRIVATE glide::pipeline CLI11::CLI11 spdlog::spdlog fmt::fmt yaml-cpp glide_warnings)
+target_link_libraries(glide PRIVATE glide::cli_common glide::pipeline CLI11::CLI11 spdlog::spdlog fmt::fmt yaml-cpp
+                      glide_warnings)

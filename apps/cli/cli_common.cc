@@ -100,6 +100,12 @@ std::vector<std::string> ExpandConfigFile(std::vector<std::string> args) {
     return false;
   };
   for (const auto& entry : root) {
+    // YAML allows any node as a key (`? [a, b]`); as<std::string>() would throw yaml-cpp's
+    // own exception on one that is not a scalar.
+    if (!entry.first.IsScalar()) {
+      throw InputError(fmt::format("{}: line {}: a key is not an option name (expected a plain word)", path,
+                                   entry.first.Mark().line + 1));
+    }
     std::string name = entry.first.as<std::string>();
     while (!name.empty() && name.front() == '-') name.erase(0, 1);
     std::replace(name.begin(), name.end(), '_', '-');
