@@ -10,6 +10,7 @@
 #include <pcl/PCLPointCloud2.h>
 #include <pcl/io/pcd_io.h>
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstring>
@@ -61,15 +62,34 @@ PcdHeader ParsePcdHeader(const std::filesystem::path& path) {
     }
     return value;
   };
+  std::vector<std::string> seen_keys;
   while (std::getline(in, line)) {
     ++line_number;
     const std::streamoff offset = in.tellg();
     if (offset > static_cast<std::streamoff>(kMaxHeaderBytes)) throw fail("header too long (not a PCD file?)");
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (line.empty() || line[0] == '#') continue;
+    if (line.empty()) continue;
+    if (line.back() == '\r') line.pop_back();
+    if (!line.empty() && line[0] == '#') continue;
+    // PCL re-reads this header with its own tokenizer (split on space, tab and CR) and acts on
+    // every keyword line as it comes (each POINTS line resizes its buffer). So that both read
+    // the same header, a line here is printable ASCII words separated by spaces or tabs, and
+    // no keyword repeats (fuzz cloud_pcd: a second POINTS line made PCL allocate 16.8 GB).
+    if (line.empty() || line.front() == ' ' || line.front() == '\t' || line.back() == ' ' || line.back() == '\t') {
+      throw fail("blank, or leading or trailing whitespace (PCL reads such a header differently)");
+    }
+    for (const char c : line) {
+      if (c != '\t' && (c < 0x20 || c > 0x7E)) {
+        throw fail(fmt::format("byte 0x{:02x} is not printable ASCII", static_cast<unsigned char>(c)));
+      }
+    }
     std::istringstream words(line);
     std::string key;
     words >> key;
+    const std::string seen_as = key == "COLUMNS" ? "FIELDS" : key;
+    if (std::find(seen_keys.begin(), seen_keys.end(), seen_as) != seen_keys.end()) {
+      throw fail(fmt::format("{} given twice", key));
+    }
+    seen_keys.push_back(seen_as);
     if (key == "VERSION" || key == "VIEWPOINT") continue;
     if (key == "FIELDS" || key == "COLUMNS") {
       for (std::string name; words >> name;) h.fields.push_back(name);
