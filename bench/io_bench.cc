@@ -6,20 +6,15 @@
 #include <cstdint>
 #include <filesystem>
 
+#include "apps/synth/synth.h"
 #include "io/capture.h"
 #include "io/formats.h"
 
 namespace {
 
+// The iai_kinect2 calibration glide synth uses, with a depth offset as the real one has.
 glide::CameraIntrinsics KinectV2() {
-  glide::CameraIntrinsics camera;
-  camera.width = 512;
-  camera.height = 424;
-  camera.fx = 366.947;
-  camera.fy = 364.791;
-  camera.cx = 242.986;
-  camera.cy = 207.699;
-  camera.distortion = std::array<double, 5>{0.0966, -0.283, 0.000159, -0.000508, 0.105};
+  glide::CameraIntrinsics camera = glide::synth::KinectV2Intrinsics(true);
   camera.depth_offset_m = -0.0134;
   return camera;
 }
