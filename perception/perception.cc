@@ -6,7 +6,8 @@
 //   -> workpiece selection -> fill isolated dropouts (normals only)
 //   -> plane-fit normals over pixel windows, one-sided at folds (organized_normals.h), on
 //      the workpiece's pixels (the rest NaN, grid kept)
-//   -> VoxelGrid (averages positions, normals, reliability)
+//   -> voxel grid that splits voxels across folds (averages positions, normals, reliability
+//      per face)
 //   -> StatisticalOutlierRemoval on the voxels -> base frame.
 // Unorganized chain: ROI -> table RANSAC -> kd-tree EuclideanClusterExtraction -> selection
 //   -> StatisticalOutlierRemoval -> VoxelGrid -> k-NN PCA normals (NormalEstimation).
@@ -641,13 +642,12 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
     q.z = p.z;
     const Eigen::Vector3f normal(nn.normal_x, nn.normal_y, nn.normal_z);
     if (normal.allFinite() && normal.norm() > 0.5f) {
-      const Eigen::Vector3f to_sensor = -p.getVector3fMap().normalized();
-      const float c = normal.normalized().dot(to_sensor);
-      const Eigen::Vector3f oriented = c < 0.0f ? Eigen::Vector3f(-normal) : normal;
-      q.normal_x = oriented.x();
-      q.normal_y = oriented.y();
-      q.normal_z = oriented.z();
-      q.curvature = (std::abs(c) >= cos_view && nn.curvature <= max_variation) ? 1.0f : 0.0f;
+      // EstimateOrganizedNormals has already turned the normal toward the sensor.
+      const float c = normal.normalized().dot(-p.getVector3fMap().normalized());
+      q.normal_x = normal.x();
+      q.normal_y = normal.y();
+      q.normal_z = normal.z();
+      q.curvature = (c >= cos_view && nn.curvature <= max_variation) ? 1.0f : 0.0f;
     } else {
       q.normal_x = q.normal_y = q.normal_z = 0.0f;
       q.curvature = 0.0f;
