@@ -21,6 +21,11 @@ struct WindowFit {
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();  // centroid of the window's pixels [m]
 };
 
+// Covariance of `count` points from their mean and the sum of their outer products.
+Eigen::Matrix3f Covariance(const Eigen::Vector3d& mean, const Eigen::Matrix3d& second, unsigned count) {
+  return (second / count - mean * mean.transpose()).cast<float>();
+}
+
 }  // namespace
 
 void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const OrganizedNormalOptions& options,
@@ -57,13 +62,9 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
     if (count < min_count) return f;
     const Eigen::Vector3d mean = integral.getFirstOrderSum(u0, v0, uw, vh) / count;
     const auto s = integral.getSecondOrderSum(u0, v0, uw, vh);  // xx xy xz yy yz zz
-    Eigen::Matrix3f cov;
-    cov(0, 0) = static_cast<float>(s[0] / count - mean.x() * mean.x());
-    cov(0, 1) = cov(1, 0) = static_cast<float>(s[1] / count - mean.x() * mean.y());
-    cov(0, 2) = cov(2, 0) = static_cast<float>(s[2] / count - mean.x() * mean.z());
-    cov(1, 1) = static_cast<float>(s[3] / count - mean.y() * mean.y());
-    cov(1, 2) = cov(2, 1) = static_cast<float>(s[4] / count - mean.y() * mean.z());
-    cov(2, 2) = static_cast<float>(s[5] / count - mean.z() * mean.z());
+    Eigen::Matrix3d second;
+    second << s[0], s[1], s[2], s[1], s[3], s[4], s[2], s[4], s[5];
+    const Eigen::Matrix3f cov = Covariance(mean, second, count);
     const float trace = cov.trace();
     if (!(trace > 0.0f)) return f;
     float lambda0 = 0.0f;
@@ -149,7 +150,7 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
         }
         if (count >= min_count) {
           const Eigen::Vector3d m = sum / count;
-          const Eigen::Matrix3f cov = (sum2 / count - m * m.transpose()).cast<float>();
+          const Eigen::Matrix3f cov = Covariance(m, sum2, count);
           float lambda0 = 0.0f;
           Eigen::Vector3f refit;
           pcl::eigen33(cov, lambda0, refit);
