@@ -1,11 +1,15 @@
-// Organized normals: least-squares planes over pixel windows with one-sided windows at folds.
+// Organized normals: least-squares planes over pixel windows, quadrics where the surface
+// curves, one-sided windows at folds.
 
 #include "perception/organized_normals.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
+#include <vector>
 
+#include <Eigen/Cholesky>
 #include <pcl/common/eigen.h>
 #include <pcl/features/integral_image2D.h>
 
@@ -26,6 +30,306 @@ Eigen::Matrix3f Covariance(const Eigen::Vector3d& mean, const Eigen::Matrix3d& s
   return (second / count - mean * mean.transpose()).cast<float>();
 }
 
+// ---- Fits of inverse depth over the image plane ----------------------------------------
+// A pixel's reading is the point z (a, b, 1) on its ray, (a, b) = (x / z, y / z). A plane
+// n . X = 1 has inverse depth w = 1 / z = n . (a, b, 1), linear in (a, b); a smooth surface
+// is, to second order, a quadric w(a, b). Range noise lies along the rays, so it is noise in
+// w alone and ordinary least squares in w is the right fit. Moments are sums over pixels of
+// a^i b^j (i + j <= 4), w a^i b^j (i + j <= 2) and w^2.
+
+// Exponents of a and b for the six monomials 1, a, b, a^2, ab, b^2.
+constexpr int kMonomials = 6;
+constexpr std::array<int, kMonomials> kExpA = {0, 1, 0, 2, 1, 0};
+constexpr std::array<int, kMonomials> kExpB = {0, 0, 1, 0, 1, 2};
+
+// Index of a^i b^j (i + j <= 4) among the geometric moments, of w a^i b^j (i + j <= 2)
+// among the weighted ones.
+constexpr int GeoIndex(int i, int j) { return (i + j) * (i + j + 1) / 2 + j; }
+constexpr int kGeo = 15;
+constexpr int kWeighted = 6;
+constexpr int kMoments = kGeo + kWeighted + 1;  // ... and w^2 last
+using Moments = std::array<double, kMoments>;
+
+void AddMoments(Moments& m, double a, double b, double w) {
+  double pa[5] = {1.0, a, a * a, a * a * a, a * a * a * a};
+  double pb[5] = {1.0, b, b * b, b * b * b, b * b * b * b};
+  for (int d = 0; d <= 4; ++d) {
+    for (int j = 0; j <= d; ++j) m[GeoIndex(d - j, j)] += pa[d - j] * pb[j];
+  }
+  for (int d = 0; d <= 2; ++d) {
+    for (int j = 0; j <= d; ++j) m[kGeo + GeoIndex(d - j, j)] += w * pa[d - j] * pb[j];
+  }
+  m[kMoments - 1] += w * w;
+}
+
+// The moments about (a0, b0), with a - a0 and b - b0 scaled by `scale` (binomial expansion);
+// a plane needs those up to degree 2 only, a quadric all.
+Moments Recentre(const Moments& raw, double a0, double b0, double scale, bool quadric) {
+  constexpr int kBinomial[5][5] = {{1, 0, 0, 0, 0}, {1, 1, 0, 0, 0}, {1, 2, 1, 0, 0}, {1, 3, 3, 1, 0}, {1, 4, 6, 4, 1}};
+  double pa[5] = {1.0, -a0, a0 * a0, -a0 * a0 * a0, a0 * a0 * a0 * a0};  // (-a0)^k
+  double pb[5] = {1.0, -b0, b0 * b0, -b0 * b0 * b0, b0 * b0 * b0 * b0};
+  double ps[5] = {1.0, scale, scale * scale, scale * scale * scale, scale * scale * scale * scale};
+  Moments out{};
+  auto shift = [&](int offset, int max_degree) {
+    for (int d = 0; d <= max_degree; ++d) {
+      for (int j = 0; j <= d; ++j) {
+        const int i = d - j;
+        double sum = 0.0;
+        for (int k = 0; k <= i; ++k) {
+          for (int l = 0; l <= j; ++l) {
+            sum += kBinomial[i][k] * kBinomial[j][l] * pa[i - k] * pb[j - l] * raw[offset + GeoIndex(k, l)];
+          }
+        }
+        out[offset + GeoIndex(i, j)] = sum * ps[d];
+      }
+    }
+  };
+  shift(0, quadric ? 4 : 2);
+  shift(kGeo, quadric ? 2 : 1);
+  out[kMoments - 1] = raw[kMoments - 1];
+  return out;
+}
+
+// Relative precision of a reading (float coordinates, with room for the sums' rounding).
+constexpr double kReadingPrecision = 1e-6;
+
+// F statistic of a quadric's three curvature terms against the plane over the same `count`
+// pixels (mean squared residuals): large when the surface curves within the window beyond
+// what the noise explains. The floor is the readings' own precision, so an exact surface
+// (float rounding only) shows no curvature.
+double CurvatureF(double count, double plane_residual, double quadric_residual, double floor) {
+  if (!(count > kMonomials)) return 0.0;
+  return ((plane_residual - quadric_residual) / 3.0) / ((quadric_residual + floor) / (count - kMonomials));
+}
+
+struct RayFit {
+  bool ok = false;
+  double count = 0.0;
+  double quadric_residual = 0.0;  // mean squared residual in w [1/m^2]
+  double plane_residual = 0.0;
+  Eigen::Vector3f quadric_normal = Eigen::Vector3f::Zero();  // at the centre (a0, b0); not oriented
+  Eigen::Vector3f plane_normal = Eigen::Vector3f::Zero();
+  Eigen::Matrix<double, kMonomials, 1> quadric = Eigen::Matrix<double, kMonomials, 1>::Zero();  // in scaled offsets
+  double floor = 0.0;  // the readings' precision [1/m^2]
+  Eigen::Vector3d at = Eigen::Vector3d::Zero();  // absolute (a, b) of the centre
+  double w_offset = 0.0;  // absolute w = fitted w + w_offset
+  double scale = 1.0;
+  double spread = 0.0;  // mean squared scaled offset from the centre, per axis
+
+  double F() const { return CurvatureF(count, plane_residual, quadric_residual, floor); }
+
+  // Largest angle [rad] between the quadric's normal at the centre and at the window's
+  // half width along either image axis: how far the fitted surface turns across the window.
+  double QuadricTurn() const {
+    const double h = std::sqrt(3.0 * spread);
+    double turn = 0.0;
+    for (const auto& [da, db] : {std::pair{h, 0.0}, std::pair{-h, 0.0}, std::pair{0.0, h}, std::pair{0.0, -h}}) {
+      const Eigen::Vector3f n = QuadricNormalAt(da, db);
+      turn = std::max(turn, std::acos(std::clamp(static_cast<double>(n.dot(quadric_normal)), -1.0, 1.0)));
+    }
+    return turn;
+  }
+  // The quadric's normal at scaled offsets (da, db) from the centre.
+  Eigen::Vector3f QuadricNormalAt(double da, double db) const {
+    const Eigen::Matrix<double, kMonomials, 1>& q = quadric;
+    const double w0 = q[0] + q[1] * da + q[2] * db + q[3] * da * da + q[4] * da * db + q[5] * db * db + w_offset;
+    const double wa = (q[1] + 2.0 * q[3] * da + q[4] * db) * scale;  // dw/da
+    const double wb = (q[2] + q[4] * da + 2.0 * q[5] * db) * scale;
+    const double a = at.x() + da / scale;
+    const double b = at.y() + db / scale;
+    return Eigen::Vector3d(wa, wb, w0 - wa * a - wb * b).normalized().cast<float>();
+  }
+};
+
+// Plane and quadric in w over moments taken about a reading (offsets from it scaled by
+// `scale`); `at` holds the reading's absolute (a, b), `w_offset` what the moments' w lacks
+// of the absolute inverse depth. The normals are those of the tangent plane at the
+// reading: w = alpha a + beta b + gamma there is the plane (alpha, beta, gamma) . X = 1.
+RayFit FitRay(const Moments& c, const Eigen::Vector3d& at, double w_offset, double scale, bool with_quadric) {
+  RayFit f;
+  f.count = c[GeoIndex(0, 0)];
+  if (!(f.count >= kMonomials)) return f;
+  f.at = at;
+  f.w_offset = w_offset;
+  f.scale = scale;
+  f.spread = 0.5 * (c[GeoIndex(2, 0)] + c[GeoIndex(0, 2)]) / f.count;
+  {
+    const double w_mean = c[kGeo + GeoIndex(0, 0)] / f.count + w_offset;  // absolute inverse depth
+    f.floor = (kReadingPrecision * w_mean) * (kReadingPrecision * w_mean);
+  }
+  const double ww = c[kMoments - 1];
+  auto normal_at = [&](double w0, double wa, double wb) -> Eigen::Vector3f {
+    const Eigen::Vector3d n(wa * scale, wb * scale, w0 + w_offset - wa * scale * at.x() - wb * scale * at.y());
+    return n.normalized().cast<float>();
+  };
+  Eigen::Matrix3d P;
+  Eigen::Vector3d p;
+  for (int r = 0; r < 3; ++r) {
+    for (int s = 0; s < 3; ++s) P(r, s) = c[GeoIndex(kExpA[r] + kExpA[s], kExpB[r] + kExpB[s])];
+    p[r] = c[kGeo + GeoIndex(kExpA[r], kExpB[r])];
+  }
+  const Eigen::LDLT<Eigen::Matrix3d> plane(P);
+  if (plane.info() != Eigen::Success) return f;
+  const Eigen::Vector3d theta = plane.solve(p);
+  if (!theta.allFinite()) return f;
+  f.plane_residual = std::max(0.0, (ww - theta.dot(p)) / f.count);
+  f.plane_normal = normal_at(theta[0], theta[1], theta[2]);
+  if (with_quadric) {
+    Eigen::Matrix<double, kMonomials, kMonomials> Q;
+    Eigen::Matrix<double, kMonomials, 1> q;
+    for (int r = 0; r < kMonomials; ++r) {
+      for (int s = 0; s < kMonomials; ++s) Q(r, s) = c[GeoIndex(kExpA[r] + kExpA[s], kExpB[r] + kExpB[s])];
+      q[r] = c[kGeo + GeoIndex(kExpA[r], kExpB[r])];
+    }
+    const Eigen::LDLT<Eigen::Matrix<double, kMonomials, kMonomials>> quadric(Q);
+    if (quadric.info() != Eigen::Success) return f;
+    f.quadric = quadric.solve(q);
+    if (!f.quadric.allFinite()) return f;
+    f.quadric_residual = std::max(0.0, (ww - f.quadric.dot(q)) / f.count);
+    f.quadric_normal = normal_at(f.quadric[0], f.quadric[1], f.quadric[2]);
+  }
+  f.ok = f.plane_normal.allFinite() && (!with_quadric || f.quadric_normal.allFinite());
+  return f;
+}
+
+// Summed-area table of the moments over an organized cloud, in (a, b, w) relative to the
+// cloud's mean ray and inverse depth (which keeps the raw fourth moments small).
+class MomentImage {
+ public:
+  explicit MomentImage(const pcl::PointCloud<pcl::PointXYZ>& cloud) : w_(static_cast<int>(cloud.width)), h_(static_cast<int>(cloud.height)) {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    double count = 0.0;
+    for (const auto& q : cloud) {
+      if (!Finite(q)) continue;
+      sum += Raw(q);
+      count += 1.0;
+    }
+    if (count > 0.0) reference_ = sum / count;
+    table_.assign(static_cast<std::size_t>(w_ + 1) * (h_ + 1), Moments{});
+    for (int v = 0; v < h_; ++v) {
+      Moments row{};
+      for (int u = 0; u < w_; ++u) {
+        const auto& q = cloud[static_cast<std::size_t>(v) * w_ + u];
+        if (Finite(q)) {
+          const Eigen::Vector3d c = Coordinates(q);
+          AddMoments(row, c.x(), c.y(), c.z());
+        }
+        Moments& out = At(u + 1, v + 1);
+        const Moments& above = At(u + 1, v);
+        for (int k = 0; k < kMoments; ++k) out[k] = above[k] + row[k];
+      }
+    }
+  }
+
+  static bool Finite(const pcl::PointXYZ& q) {
+    return std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.z) && q.z > 0.0f;
+  }
+  // (a, b, w) of a reading, relative to the reference.
+  Eigen::Vector3d Coordinates(const pcl::PointXYZ& q) const { return Raw(q) - reference_; }
+  static Eigen::Vector3d Raw(const pcl::PointXYZ& q) { return {q.x / q.z, q.y / q.z, 1.0 / q.z}; }
+  // Raw moments over the pixels [u0, u1] x [v0, v1] (inclusive, clipped by the caller).
+  Moments Sum(int u0, int v0, int u1, int v1) const {
+    Moments m;
+    const Moments& a = At(u1 + 1, v1 + 1);
+    const Moments& b = At(u0, v1 + 1);
+    const Moments& c = At(u1 + 1, v0);
+    const Moments& d = At(u0, v0);
+    for (int k = 0; k < kMoments; ++k) m[k] = a[k] - b[k] - c[k] + d[k];
+    return m;
+  }
+  // Fit over the pixels [u0, u1] x [v0, v1] about the reading with coordinates `centre`.
+  RayFit Fit(int u0, int v0, int u1, int v1, const Eigen::Vector3d& centre, double scale, bool with_quadric) const {
+    return FitRay(Recentre(Sum(u0, v0, u1, v1), centre.x(), centre.y(), scale, with_quadric), Absolute(centre),
+                  reference_.z(), scale, with_quadric);
+  }
+
+ private:
+  Eigen::Vector3d Absolute(const Eigen::Vector3d& c) const { return c + reference_; }
+  Moments& At(int u, int v) { return table_[static_cast<std::size_t>(v) * (w_ + 1) + u]; }
+  const Moments& At(int u, int v) const { return table_[static_cast<std::size_t>(v) * (w_ + 1) + u]; }
+  int w_, h_;
+  Eigen::Vector3d reference_ = Eigen::Vector3d::Zero();
+  std::vector<Moments> table_;
+};
+
+// ---- Fits in a metric frame at a fold -------------------------------------------------
+// At a fold the refit looks at a chosen subset of pixels, so it sums them directly, as
+// heights over the tangent plane (t1, t2) of the chosen face's normal n0, about the pixel:
+// z = q . (1, x, y, x^2, xy, y^2) (x, y in centimetres for conditioning), and the plane
+// z = q . (1, x, y) over the same pixels beside it.
+class LocalFit {
+ public:
+  LocalFit(const Eigen::Vector3d& origin, const Eigen::Vector3d& n0)
+      : origin_(origin), n0_(n0), t1_(n0.unitOrthogonal()), t2_(n0.cross(t1_)) {}
+
+  Eigen::Matrix<double, kMonomials, 1> Monomials(const Eigen::Vector3d& d) const {
+    const double x = t1_.dot(d) * kCm;
+    const double y = t2_.dot(d) * kCm;
+    return (Eigen::Matrix<double, kMonomials, 1>() << 1.0, x, y, x * x, x * y, y * y).finished();
+  }
+  void Add(const Eigen::Vector3d& q) {
+    const Eigen::Vector3d d = q - origin_;
+    const Eigen::Matrix<double, kMonomials, 1> m = Monomials(d);
+    const double z = n0_.dot(d);
+    normal_matrix_.selfadjointView<Eigen::Lower>().rankUpdate(m);
+    rhs_ += m * z;
+    zz_ += z * z;
+    ++count_;
+  }
+
+  struct Result {
+    bool ok = false;
+    unsigned count = 0;
+    double quadric_residual = 0.0;  // mean squared height residual [m^2]
+    double plane_residual = 0.0;    // the plane's, over the same pixels [m^2]
+    double floor = 0.0;             // the readings' own precision [m^2]
+    Eigen::Vector3f quadric_normal = Eigen::Vector3f::Zero();  // at the origin
+    Eigen::Vector3f plane_normal = Eigen::Vector3f::Zero();
+    Eigen::Matrix<double, kMonomials, 1> quadric = Eigen::Matrix<double, kMonomials, 1>::Zero();
+
+    double F() const { return CurvatureF(count, plane_residual, quadric_residual, floor); }
+  };
+
+  Result Solve(unsigned min_count) const {
+    Result r;
+    r.count = count_;
+    if (count_ < std::max<unsigned>(min_count, kMonomials + 1)) return r;
+    const Eigen::Matrix<double, kMonomials, kMonomials> A = normal_matrix_.selfadjointView<Eigen::Lower>();
+    const Eigen::LDLT<Eigen::Matrix<double, kMonomials, kMonomials>> ldlt(A);
+    if (ldlt.info() != Eigen::Success) return r;
+    r.quadric = ldlt.solve(rhs_);
+    if (!r.quadric.allFinite()) return r;
+    r.quadric_residual = std::max(0.0, (zz_ - r.quadric.dot(rhs_)) / count_);
+    r.quadric_normal = NormalOf(r.quadric[1], r.quadric[2]);
+    const Eigen::Matrix3d P = A.topLeftCorner<3, 3>();
+    const Eigen::Vector3d plane = P.ldlt().solve(rhs_.head<3>());
+    if (!plane.allFinite()) return r;
+    r.plane_residual = std::max(0.0, (zz_ - plane.dot(rhs_.head<3>())) / count_);
+    r.plane_normal = NormalOf(plane[1], plane[2]);
+    const double precision = kReadingPrecision * origin_.norm();
+    r.floor = precision * precision;
+    r.ok = r.quadric_normal.allFinite() && r.plane_normal.allFinite();
+    return r;
+  }
+  // Signed height of q above the quadric `quadric` of this frame.
+  double Height(const Eigen::Matrix<double, kMonomials, 1>& quadric, const Eigen::Vector3d& q) const {
+    const Eigen::Vector3d d = q - origin_;
+    return n0_.dot(d) - quadric.dot(Monomials(d));
+  }
+
+ private:
+  // The normal of a height field with slopes (zx, zy) per centimetre at the origin.
+  Eigen::Vector3f NormalOf(double zx, double zy) const {
+    return (n0_ - kCm * zx * t1_ - kCm * zy * t2_).normalized().cast<float>();
+  }
+  static constexpr double kCm = 100.0;
+  Eigen::Vector3d origin_, n0_, t1_, t2_;
+  Eigen::Matrix<double, kMonomials, kMonomials> normal_matrix_ = Eigen::Matrix<double, kMonomials, kMonomials>::Zero();
+  Eigen::Matrix<double, kMonomials, 1> rhs_ = Eigen::Matrix<double, kMonomials, 1>::Zero();
+  double zz_ = 0.0;
+  unsigned count_ = 0;
+};
+
 }  // namespace
 
 void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const OrganizedNormalOptions& options,
@@ -42,10 +346,14 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
   pcl::IntegralImage2D<float, 3> integral(true);
   integral.setInput(reinterpret_cast<const float*>(cloud.data()), cloud.width, cloud.height, kStride,
                     kStride * cloud.width);
+  const MomentImage moments(cloud);
 
   const int r = std::max(1, options.half_window);
   const int side = 2 * r + 1;
   const unsigned min_count = std::max(6u, static_cast<unsigned>(side * side / 4));
+  const int refit_r = r + kRefitMarginPx;
+  // Offsets along the image plane are scaled to about one per window (conditioning only).
+  constexpr double kScale = 100.0;
 
   // Plane fit over the window of half size r centred at (cu, cv), clipped to the image.
   // Without `with_normal` only the residual (the smallest eigenvalue) is computed.
@@ -87,19 +395,28 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
     f.mean = mean;
     return f;
   };
+  // Inverse-depth fit over the window of half size `half` centred at (cu, cv), about `centre`.
+  auto ray_fit = [&](int cu, int cv, int half, const Eigen::Vector3d& centre, bool with_quadric) {
+    const int u0 = std::max(0, cu - half);
+    const int v0 = std::max(0, cv - half);
+    const int u1 = std::min(w - 1, cu + half);
+    const int v1 = std::min(h - 1, cv + half);
+    if (u0 > u1 || v0 > v1) return RayFit{};
+    RayFit f = moments.Fit(u0, v0, u1, v1, centre, kScale, with_quadric);
+    f.ok = f.ok && f.count >= min_count;
+    return f;
+  };
 
   for (int v = 0; v < h; ++v) {
     for (int u = 0; u < w; ++u) {
       const std::size_t i = static_cast<std::size_t>(v) * w + u;
       const pcl::PointXYZ& p = cloud[i];
-      if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) continue;
+      if (!MomentImage::Finite(p)) continue;
       const Eigen::Vector3d pixel = p.getVector3fMap().cast<double>();
+      const Eigen::Vector3d at = moments.Coordinates(p);
       const WindowFit centred = fit(u, v, pixel, true);
       // One-sided windows: shifted by half the window's half size (the pixel well inside) and
       // by the whole half size (the pixel on the border), toward each of the 8 directions.
-      // The centred window straddles a fold when one of them fits far better (residuals
-      // first, which is all most pixels need); the one used is then the one-sided window
-      // whose plane also passes closest to the pixel.
       const int shifts[2] = {std::max(1, r / 2), r};
       auto for_each_side = [&](auto&& visit) {
         for (const int shift : shifts) {
@@ -110,59 +427,84 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
           }
         }
       };
+      // The centred window straddles a fold when a one-sided plane fits far better...
       double lowest = std::numeric_limits<double>::infinity();
       for_each_side([&](int cu, int cv) {
         const WindowFit f = fit(cu, cv, pixel, false);
         if (f.ok) lowest = std::min(lowest, f.residual);
       });
-      const bool fold = !centred.ok || centred.residual > kFoldResidualRatio * lowest;
-      WindowFit best_side;
-      if (fold) {
+      bool fold = !centred.ok || centred.residual > kFoldResidualRatio * lowest;
+      // ... and a quadric over the centred window does not: a smooth surface curving within
+      // the window also fits one-sided planes better, where it curves less, but a quadric
+      // takes up its curvature; across a crease or a step a quadric stays as poor.
+      const RayFit curved = ray_fit(u, v, r, at, true);
+      if (fold && centred.ok && curved.ok) {
+        double lowest_plane = std::numeric_limits<double>::infinity();
+        for_each_side([&](int cu, int cv) {
+          const RayFit f = ray_fit(cu, cv, r, at, false);
+          if (f.ok) lowest_plane = std::min(lowest_plane, f.plane_residual);
+        });
+        if (curved.quadric_residual <= kFoldResidualRatio * lowest_plane && curved.QuadricTurn() <= kSmoothTurnRad) {
+          fold = false;
+        }
+      }
+
+      const WindowFit* chosen = &centred;
+      Eigen::Vector3f n = centred.normal;
+      if (!fold) {
+        // The quadric's tangent plane at the pixel where the curvature is significant; the
+        // plane's normal is that of its centroid, off the pixel where the window is clipped.
+        if (curved.ok && curved.F() > kCurvatureF) n = curved.quadric_normal;
+      } else {
+        // The one-sided window with the smallest residual plus squared distance of the pixel
+        // from its plane: the pixel's own face.
+        WindowFit best_side;
+        int best_u = u;
+        int best_v = v;
         for_each_side([&](int cu, int cv) {
           const WindowFit f = fit(cu, cv, pixel, true);
-          if (f.ok && (!best_side.ok || f.residual + f.offset2 < best_side.residual + best_side.offset2)) best_side = f;
-        });
-      }
-      const bool use_centred = centred.ok && (!best_side.ok || !fold);
-      const WindowFit& chosen = use_centred ? centred : best_side;
-      if (!chosen.ok) continue;
-      Eigen::Vector3f n = chosen.normal.normalized();
-      if (!use_centred) {
-        // The one-sided window's plane is the face's plane about that window's centroid, r
-        // pixels away on a curved face. Refit over the pixels of the centred window that lie
-        // on it (within kInlierSigmas of its rms residual): the same face, now around the
-        // pixel itself.
-        const double limit = kInlierSigmas * std::sqrt(chosen.residual);
-        const Eigen::Vector3d plane_normal = chosen.normal.cast<double>();
-        Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-        Eigen::Matrix3d sum2 = Eigen::Matrix3d::Zero();
-        unsigned count = 0;
-        for (int y = std::max(0, v - r); y <= std::min(h - 1, v + r); ++y) {
-          for (int x = std::max(0, u - r); x <= std::min(w - 1, u + r); ++x) {
-            const pcl::PointXYZ& q = cloud[static_cast<std::size_t>(y) * w + x];
-            if (!std::isfinite(q.x) || !std::isfinite(q.y) || !std::isfinite(q.z)) continue;
-            const Eigen::Vector3d qd = q.getVector3fMap().cast<double>();
-            if (std::abs(plane_normal.dot(qd - chosen.mean)) > limit) continue;
-            sum += qd;
-            sum2 += qd * qd.transpose();
-            ++count;
+          if (f.ok && (!best_side.ok || f.residual + f.offset2 < best_side.residual + best_side.offset2)) {
+            best_side = f;
+            best_u = cu;
+            best_v = cv;
           }
-        }
-        if (count >= min_count) {
-          const Eigen::Vector3d m = sum / count;
-          const Eigen::Matrix3f cov = Covariance(m, sum2, count);
-          float lambda0 = 0.0f;
-          Eigen::Vector3f refit;
-          pcl::eigen33(cov, lambda0, refit);
-          if (refit.allFinite() && refit.norm() > 0.5f) n = refit.normalized();
-        }
+        });
+        if (!best_side.ok) continue;
+        chosen = &best_side;
+        n = best_side.normal;
+        // That window's plane is the face about its own centroid, up to r pixels away. Refit
+        // around the pixel, over the pixels of a slightly wider centred window that lie on
+        // the face: within kInlierSigmas rms residuals of the one-sided window's fit (its
+        // quadric where the face curves, its plane otherwise).
+        auto for_each_pixel = [&](int cu, int cv, int half, auto&& visit) {
+          for (int y = std::max(0, cv - half); y <= std::min(h - 1, cv + half); ++y) {
+            for (int x = std::max(0, cu - half); x <= std::min(w - 1, cu + half); ++x) {
+              const pcl::PointXYZ& q = cloud[static_cast<std::size_t>(y) * w + x];
+              if (MomentImage::Finite(q)) visit(q.getVector3fMap().cast<double>());
+            }
+          }
+        };
+        const Eigen::Vector3d side_normal = best_side.normal.cast<double>();
+        LocalFit side_fit(pixel, side_normal);
+        for_each_pixel(best_u, best_v, r, [&](const Eigen::Vector3d& q) { side_fit.Add(q); });
+        const LocalFit::Result face = side_fit.Solve(min_count);
+        const bool face_curves = face.ok && face.F() > kCurvatureF;
+        const double band = kInlierSigmas * std::sqrt((face_curves ? face.quadric_residual : best_side.residual) + face.floor);
+        LocalFit refit(pixel, side_normal);
+        for_each_pixel(u, v, refit_r, [&](const Eigen::Vector3d& q) {
+          const double off = face_curves ? side_fit.Height(face.quadric, q) : side_normal.dot(q - best_side.mean);
+          if (std::abs(off) <= band) refit.Add(q);
+        });
+        const LocalFit::Result own = refit.Solve(min_count);
+        if (own.ok) n = own.F() > kCurvatureF ? own.quadric_normal : own.plane_normal;
       }
+      n.normalize();
       if (n.dot(-p.getVector3fMap()) < 0.0f) n = -n;  // toward the sensor at the origin
       pcl::Normal& out = normals[i];
       out.normal_x = n.x();
       out.normal_y = n.y();
       out.normal_z = n.z();
-      out.curvature = static_cast<float>(chosen.variation);
+      out.curvature = static_cast<float>(chosen->variation);
     }
   }
 }

@@ -1,6 +1,6 @@
 #pragma once
-// Normals of an organized cloud by least-squares plane fits over pixel windows, one-sided at
-// folds (docs/perception.md, "Normals").
+// Normals of an organized cloud by least-squares fits over pixel windows: planes, quadrics
+// where the surface curves, one-sided windows at folds (docs/perception.md, "Normals").
 
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
@@ -12,28 +12,55 @@ struct OrganizedNormalOptions {
 };
 
 /// For every finite pixel of `cloud` (organized, sensor frame, NaN where there is no
-/// reading), the normal of the least-squares plane through the finite pixels of a window:
-/// the window centred on the pixel, unless that window's plane residual is more than
-/// kFoldResidualRatio times the smallest of 16 one-sided windows (shifted by half_window / 2
-/// and by half_window toward each of the 8 neighbour directions), in which case
-/// the centred window straddles a fold or a step: the one-sided window with the smallest
-/// residual plus squared distance of the pixel from its plane is chosen, and the normal is refitted over the centred window's
-/// pixels within kInlierSigmas of that plane (the pixel's own face, around the pixel).
+/// reading), the normal of the surface at that pixel from the finite pixels of a window:
+/// - Smooth surface: the least-squares plane of the window centred on the pixel, or, where
+///   the surface curves significantly within it (F statistic of a quadric's curvature terms
+///   above kCurvatureF), the tangent plane at the pixel of a quadric fit. The quadric is fitted
+///   in inverse depth over the image plane (w = 1/z against (x/z, y/z)), where a plane is
+///   exact and range noise is noise in w alone. A plane's normal is that of its centroid,
+///   which is off the pixel where the window is clipped or the sampling uneven.
+/// - Fold or step: the centred window's plane residual is more than kFoldResidualRatio
+///   times the smallest of 16 one-sided windows (shifted by half_window / 2 and by
+///   half_window toward each of the 8 neighbour directions), and the centred quadric does
+///   not explain it either: its residual is also above kFoldResidualRatio times the
+///   one-sided planes' (all in w), or its normal turns by more than kSmoothTurnRad between
+///   the pixel and the window's half width (a quadric fits a crease's V in part, by a turn
+///   as sharp as the crease). The one-sided window with the smallest residual plus squared
+///   distance of the pixel from its plane is the pixel's face; the normal is refitted (plane
+///   or quadric, as above) over the pixels of the centred window widened by kRefitMarginPx
+///   that lie within kInlierSigmas rms residuals of that window's fit (its quadric where the
+///   face curves, its plane otherwise).
 /// A window needs at least a quarter of its pixels finite. Normals point toward the sensor
-/// (the origin); `curvature` holds the chosen window's surface variation
+/// (the origin); `curvature` holds the chosen plane window's surface variation
 /// lambda0 / (lambda0 + lambda1 + lambda2). Pixels with no usable window get NaN.
-/// Sums come from PCL's IntegralImage2D, so each window costs O(1).
+/// Window sums come from summed-area tables (PCL's IntegralImage2D for the planes, glide's
+/// own for the inverse-depth moments), so each window costs O(1); only the refit at folds
+/// visits its pixels.
 void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const OrganizedNormalOptions& options,
                               pcl::PointCloud<pcl::Normal>& normals);
 
-/// Ratio of the centred window's plane residual to the best one-sided window's above which
-/// the centred window is taken to straddle a fold. On a smooth surface both residuals are
+/// Ratio of the centred window's residual to the best one-sided window's above which the
+/// centred window is taken to straddle a fold. On a smooth surface both residuals are
 /// the same noise plus curvature terms (their ratio stays near 1; with 30+ samples per
 /// window its sampling spread is well under 2x); a window across a crease or a step has a
 /// residual that grows with the square of the window size instead.
 inline constexpr double kFoldResidualRatio = 2.0;
 
-/// Pixels within this many rms residuals of the chosen one-sided plane are on its face.
-inline constexpr double kInlierSigmas = 3.0;
+/// F statistic (3 and n - 6 degrees of freedom) above which a window's quadric is used
+/// instead of its plane: its curvature terms explain far more than noise would (the 0.1 %
+/// point of F(3, 100) is about 5.7).
+inline constexpr double kCurvatureF = 10.0;
+
+/// Largest turn of a centred quadric's normal across half a window [rad] for the window to
+/// count as a smooth surface rather than a fold (40 degrees; the wave scene's strongest
+/// curvature, a 3 cm radius, turns the normal by about 25 degrees over a half window).
+inline constexpr double kSmoothTurnRad = 0.7;
+
+/// Pixels within this many rms residuals of the chosen one-sided fit are on its face.
+inline constexpr double kInlierSigmas = 2.0;
+
+/// The refit at a fold looks this many pixels beyond the window's half size: the face
+/// side of a window at a crease is short of pixels.
+inline constexpr int kRefitMarginPx = 2;
 
 }  // namespace glide::internal

@@ -1,9 +1,11 @@
 // The organized normal estimator on analytic surfaces seen by a pinhole camera: a roof
 // (two planes meeting in a crease), a sphere, and missing readings.
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -144,6 +146,87 @@ TEST(OrganizedNormals, SphereNormalsPointAtTheCamera) {
   }
   EXPECT_GT(frontal, 500);
   EXPECT_GT(oblique, 100);
+}
+
+// A corrugated sheet z = 1 + A sin(2 pi x / L) facing the camera (A = 12 mm, L = 12 cm, so
+// the radius of curvature comes down to 3 cm, about the window's width at 1 m). Where it
+// curves most, one-sided windows fit planes better than the centred one, as at a fold; a
+// quadric takes that curvature up, so no pixel is taken for a fold.
+pcl::PointCloud<pcl::PointXYZ> Corrugated(double sigma, unsigned seed) {
+  constexpr double kAmplitude = 0.012, kWavelength = 0.12;
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> noise(0.0, sigma);
+  pcl::PointCloud<pcl::PointXYZ> cloud(kWidth, kHeight);
+  for (int v = 0; v < kHeight; ++v) {
+    for (int u = 0; u < kWidth; ++u) {
+      const Eigen::Vector3d d = Ray(u, v);
+      // The ray's depth t on the sheet: t = 1 + A sin(k t d.x), by fixed-point iteration.
+      double t = 1.0;
+      for (int it = 0; it < 50; ++it) t = 1.0 + kAmplitude * std::sin(2.0 * M_PI * t * d.x() / kWavelength);
+      const Eigen::Vector3d p = d * t + (sigma > 0.0 ? noise(rng) : 0.0) * d.normalized();
+      cloud[static_cast<std::size_t>(v) * kWidth + u].getVector3fMap() = p.cast<float>();
+    }
+  }
+  return cloud;
+}
+
+Eigen::Vector3d CorrugatedNormal(const pcl::PointXYZ& p) {
+  constexpr double kAmplitude = 0.012, kWavelength = 0.12;
+  const double slope = kAmplitude * 2.0 * M_PI / kWavelength * std::cos(2.0 * M_PI * p.x / kWavelength);
+  return Eigen::Vector3d(slope, 0.0, -1.0).normalized();  // toward the camera
+}
+
+TEST(OrganizedNormals, CurvedSheetIsNotTakenForAFold) {
+  for (const double sigma : {0.0, 0.0015}) {
+    const auto cloud = Corrugated(sigma, 3);
+    pcl::PointCloud<pcl::Normal> normals;
+    EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals);
+    std::vector<double> errors;
+    for (int v = 5; v < kHeight - 5; ++v) {
+      for (int u = 5; u < kWidth - 5; ++u) {
+        const std::size_t i = static_cast<std::size_t>(v) * kWidth + u;
+        errors.push_back(AngleDeg(normals[i], CorrugatedNormal(cloud[i])));
+      }
+    }
+    std::sort(errors.begin(), errors.end());
+    const double p95 = errors[errors.size() * 95 / 100];
+    const double worst = errors.back();
+    // Noise-free, what is left is the window's smoothing of the slope (a few percent of it
+    // where the slope is steepest, up to 32 degrees); with 1.5 mm of noise, about 1 degree more.
+    EXPECT_LT(p95, sigma > 0.0 ? 4.0 : 2.5) << "sigma " << sigma;
+    EXPECT_LT(worst, sigma > 0.0 ? 8.0 : 3.0) << "sigma " << sigma;
+  }
+}
+
+// A sphere's cap cut off along a vertical line: next to the cut every window is clipped to
+// one side, and a plane's normal is that of its centroid, pixels away on a curved surface.
+// The quadric's tangent plane at the pixel is not.
+TEST(OrganizedNormals, ClippedWindowsOnACurvedSurfaceGiveThePixelsNormal) {
+  const Eigen::Vector3d centre(0.0, 0.0, 1.1);
+  constexpr double kRadius = 0.12;
+  constexpr int kCut = kWidth / 2 + 10;
+  pcl::PointCloud<pcl::PointXYZ> cloud(kWidth, kHeight, pcl::PointXYZ(kNaN, kNaN, kNaN));
+  for (int v = 0; v < kHeight; ++v) {
+    for (int u = 0; u < kCut; ++u) {
+      const Eigen::Vector3d d = Ray(u, v).normalized();
+      const double b = d.dot(centre);
+      const double disc = b * b - (centre.squaredNorm() - kRadius * kRadius);
+      if (disc < 0.0) continue;
+      cloud[static_cast<std::size_t>(v) * kWidth + u].getVector3fMap() = (d * (b - std::sqrt(disc))).cast<float>();
+    }
+  }
+  pcl::PointCloud<pcl::Normal> normals;
+  EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals);
+  int checked = 0;
+  for (int v = kHeight / 2 - 10; v <= kHeight / 2 + 10; ++v) {
+    for (int u = kCut - 3; u < kCut; ++u) {  // within 3 px of the cut: windows clipped by 3 to 5 px
+      const std::size_t i = static_cast<std::size_t>(v) * kWidth + u;
+      const Eigen::Vector3d outward = (cloud[i].getVector3fMap().cast<double>() - centre).normalized();
+      EXPECT_LT(AngleDeg(normals[i], outward), 0.5) << "pixel " << u << ", " << v;
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 63);
 }
 
 TEST(OrganizedNormals, IsolatedReadingsGetNoNormal) {

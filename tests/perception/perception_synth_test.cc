@@ -137,9 +137,11 @@ INSTANTIATE_TEST_SUITE_P(Scenes, PerceiveSynthNormals,
                          CaseName);
 
 // The wave (radius of curvature down to 3 cm, creases to the side walls) is known to miss
-// the 5 degree normal goal, left disabled and reported, not tuned away: p95 9.4 deg
-// (median 2.7 deg) with seed 303. On its strongly curved face a one-sided window can fit
-// better than the centred one without any fold.
+// the 5 degree normal goal, left disabled and reported, not tuned away: p95 5.9 deg
+// (median 2.5 deg) with seed 303 (9.4 / 2.7 deg before quadric fits). The errors left are
+// on the face within about 8 mm of the wall the camera faces, where the face curves most
+// across the crease: there the refit has few pixels on the face side, and neither the
+// plane (its centroid's normal) nor the quadric (extrapolated to the pixel) is good enough.
 // Point accuracy and table removal pass (PerceiveSynth above); one coverage probe of 1964
 // is uncovered.
 INSTANTIATE_TEST_SUITE_P(DISABLED_KnownShort, PerceiveSynthNormals, ::testing::Values(SynthCase{"wave", 303}),
