@@ -4,6 +4,8 @@
 // libsvm fit time against the number of training samples.
 
 #include <random>
+#include <utility>
+#include <vector>
 
 #include <benchmark/benchmark.h>
 
@@ -27,6 +29,25 @@ glide::DistanceField MakeField(int n) {
   region.center = Eigen::Vector3d(0, 0, 0.3);
   region.half_extent = Eigen::Vector3d(0.2, 0.2, 0.2);
   return glide::DistanceField(sv, coef, 0.08, 0.0, region);
+}
+
+// N support vectors over two levels as auto's fits have them: 7/8 coarse (sigma 8 cm), 1/8
+// fine (1 cm) near the queries.
+glide::DistanceField MakeTwoLevelField(int n) {
+  const glide::DistanceField coarse = MakeField(n - n / 8);
+  std::mt19937 rng(static_cast<unsigned>(n) + 1u);
+  std::uniform_real_distribution<double> u(-0.15, 0.15), a(-0.005, 0.005);
+  glide::FieldLevel fine;
+  fine.support_vectors.resize(3, n / 8);
+  fine.coefficients.resize(n / 8);
+  for (int i = 0; i < n / 8; ++i) {
+    fine.support_vectors.col(i) = Eigen::Vector3d(u(rng), u(rng), 0.3 + 0.2 * u(rng));
+    fine.coefficients[i] = a(rng);
+  }
+  fine.sigma = 0.01;
+  std::vector<glide::FieldLevel> levels = coarse.levels();
+  levels.push_back(std::move(fine));
+  return glide::DistanceField(std::move(levels), coarse.trusted_region());
 }
 
 Eigen::Matrix3Xd Queries() {
@@ -55,6 +76,20 @@ void Glide(benchmark::State& state) {
   SetCounters(state, n);
 }
 
+// The same N split over two levels: the per-level loop's overhead.
+void GlideTwoLevels(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const glide::DistanceField field = MakeTwoLevelField(n);
+  const Eigen::Matrix3Xd q = Queries();
+  Eigen::Index k = 0;
+  for (auto _ : state) {
+    const glide::FieldSample s = field.Evaluate(q.col(k));
+    benchmark::DoNotOptimize(s);
+    k = (k + 1) & 63;
+  }
+  SetCounters(state, n);
+}
+
 void Libsvm(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const glide::DistanceField field = MakeField(n);
@@ -72,9 +107,9 @@ void Libsvm(benchmark::State& state) {
 void EigenLoop(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const glide::DistanceField field = MakeField(n);
-  const Eigen::Matrix3Xd& sv = field.support_vectors();
-  const Eigen::VectorXd& a = field.coefficients();
-  const double lambda = field.lambda();
+  const Eigen::Matrix3Xd& sv = field.levels().front().support_vectors;
+  const Eigen::VectorXd& a = field.levels().front().coefficients;
+  const double lambda = 1.0 / (2.0 * field.levels().front().sigma * field.levels().front().sigma);
   const Eigen::Matrix3Xd q = Queries();
   Eigen::Index k = 0;
   for (auto _ : state) {
@@ -116,7 +151,7 @@ void Fit(benchmark::State& state) {
   state.counters["work"] = cost.work;
 }
 
-// The whole --preset auto fit (search + final) at the default budget, on the analytic wave.
+// The whole --preset auto fit (search + final + fine level) at the default budget, on the analytic wave.
 void FitAuto(benchmark::State& state) {
   const glide::SurfaceCloud cloud = glide::test::SampleShape(glide::test::WaveShape(), 0.004, 0.0015, 9u);
   glide::FitOptions options;
@@ -125,13 +160,15 @@ void FitAuto(benchmark::State& state) {
   for (auto _ : state) fit = glide::FitDistanceField(cloud, options, "wave");
   state.counters["candidates"] = static_cast<double>(fit.stats.candidates.size());
   state.counters["support_vectors"] = static_cast<double>(fit.field.size());
-  state.counters["work"] = fit.stats.search_work + fit.stats.final_work;
+  state.counters["levels"] = static_cast<double>(fit.field.level_count());
+  state.counters["work"] = fit.stats.search_work + fit.stats.final_work + fit.stats.fine_work;
   state.counters["work_budget"] = fit.stats.work_budget;
 }
 
 }  // namespace
 
 BENCHMARK(Glide)->Name("FieldEval/glide")->Arg(100)->Arg(300)->Arg(1000)->Arg(3000);
+BENCHMARK(GlideTwoLevels)->Name("FieldEval/glide_two_levels")->Arg(100)->Arg(300)->Arg(1000)->Arg(3000);
 BENCHMARK(Libsvm)->Name("FieldEval/libsvm")->Arg(100)->Arg(300)->Arg(1000)->Arg(3000);
 BENCHMARK(EigenLoop)->Name("FieldEval/eigen")->Arg(100)->Arg(300)->Arg(1000)->Arg(3000);
 BENCHMARK(Fit)->Name("FieldFit/surface_points")->Arg(250)->Arg(500)->Arg(1000)->Arg(1500)->Unit(benchmark::kMillisecond)->Iterations(1);

@@ -146,21 +146,27 @@ FieldStatus StatusFor(bool inside, double gradient_norm, double min_norm) {
 
 DistanceField::DistanceField(Eigen::Matrix3Xd support_vectors, Eigen::VectorXd coefficients, double sigma, double b,
                              TrustedRegion region)
-    : support_vectors_(std::move(support_vectors)),
-      coefficients_(std::move(coefficients)),
-      sigma_(sigma),
-      b_(b),
-      region_(std::move(region)) {
-  if (support_vectors_.cols() != coefficients_.size()) {
-    throw InputError(fmt::format("DistanceField: {} support vectors but {} coefficients; expected equal counts",
-                                 support_vectors_.cols(), coefficients_.size()));
+    : DistanceField(std::vector<FieldLevel>{FieldLevel{std::move(support_vectors), std::move(coefficients), sigma, b}},
+                    std::move(region)) {}
+
+DistanceField::DistanceField(std::vector<FieldLevel> levels, TrustedRegion region)
+    : levels_(std::move(levels)), region_(std::move(region)) {
+  if (levels_.empty()) throw InputError("DistanceField: no level; expected at least one");
+  for (std::size_t l = 0; l < levels_.size(); ++l) {
+    const FieldLevel& level = levels_[l];
+    // Single-level fields keep the messages they always had; levels are named otherwise.
+    const std::string where = levels_.size() == 1 ? "DistanceField" : fmt::format("DistanceField level {}", l);
+    if (level.support_vectors.cols() != level.coefficients.size()) {
+      throw InputError(fmt::format("{}: {} support vectors but {} coefficients; expected equal counts", where,
+                                   level.support_vectors.cols(), level.coefficients.size()));
+    }
+    if (!AllFinite(level.support_vectors)) throw InputError(where + ": support vectors contain NaN or infinity");
+    if (!AllFinite(level.coefficients)) throw InputError(where + ": coefficients contain NaN or infinity");
+    if (!(std::isfinite(level.sigma) && level.sigma > 0.0)) {
+      throw InputError(fmt::format("{}: sigma = {} m; expected a finite value > 0", where, level.sigma));
+    }
+    if (!std::isfinite(level.b)) throw InputError(fmt::format("{}: b = {}; expected a finite number", where, level.b));
   }
-  if (!AllFinite(support_vectors_)) throw InputError("DistanceField: support vectors contain NaN or infinity");
-  if (!AllFinite(coefficients_)) throw InputError("DistanceField: coefficients contain NaN or infinity");
-  if (!(std::isfinite(sigma_) && sigma_ > 0.0)) {
-    throw InputError(fmt::format("DistanceField: sigma = {} m; expected a finite value > 0", sigma_));
-  }
-  if (!std::isfinite(b_)) throw InputError(fmt::format("DistanceField: b = {}; expected a finite number", b_));
   if (!region_.R_base_box.allFinite() || !region_.center.allFinite() || !region_.half_extent.allFinite() ||
       (region_.half_extent.array() < 0.0).any()) {
     throw InputError("DistanceField: trusted region has non-finite numbers or a negative half extent");
@@ -172,19 +178,42 @@ DistanceField::DistanceField(Eigen::Matrix3Xd support_vectors, Eigen::VectorXd c
   if (!(std::isfinite(region_.min_gradient_norm) && region_.min_gradient_norm >= 0.0)) {
     throw InputError("DistanceField: trusted region min_gradient_norm must be finite and >= 0");
   }
-  lambda_ = 1.0 / (2.0 * sigma_ * sigma_);
-  sum_abs_coefficients_ = coefficients_.cwiseAbs().sum();
 
-  const std::size_t n = static_cast<std::size_t>(coefficients_.size());
-  padded_ = (n + kPadding - 1) / kPadding * kPadding;
-  origin_ = n > 0 ? Eigen::Vector3d(support_vectors_.rowwise().mean()) : Eigen::Vector3d::Zero();
-  soa_.assign(4 * padded_, 0.0f);
-  for (std::size_t i = 0; i < n; ++i) {
-    const Eigen::Vector3d p = support_vectors_.col(static_cast<Eigen::Index>(i)) - origin_;
-    soa_[i] = static_cast<float>(p.x());
-    soa_[padded_ + i] = static_cast<float>(p.y());
-    soa_[2 * padded_ + i] = static_cast<float>(p.z());
-    soa_[3 * padded_ + i] = static_cast<float>(coefficients_[static_cast<Eigen::Index>(i)]);
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (const FieldLevel& level : levels_) {
+    b_ += level.b;
+    size_ += level.coefficients.size();
+    sum_abs_coefficients_ += level.coefficients.cwiseAbs().sum();
+    sum += level.support_vectors.rowwise().sum();
+  }
+  origin_ = size_ == 0            ? Eigen::Vector3d::Zero()
+            : levels_.size() == 1 ? Eigen::Vector3d(levels_.front().support_vectors.rowwise().mean())
+                                  : Eigen::Vector3d(sum / static_cast<double>(size_));
+  std::size_t total = 0;
+  for (const FieldLevel& level : levels_) {
+    const auto n = static_cast<std::size_t>(level.coefficients.size());
+    if (n == 0) continue;  // a level without support vectors is its constant alone
+    Block block;
+    block.offset = total;
+    block.padded = (n + kPadding - 1) / kPadding * kPadding;
+    block.lambda = 1.0 / (2.0 * level.sigma * level.sigma);
+    blocks_.push_back(block);
+    total += 4 * block.padded;
+  }
+  soa_.assign(total, 0.0f);
+  std::size_t b = 0;
+  for (const FieldLevel& level : levels_) {
+    const auto n = static_cast<std::size_t>(level.coefficients.size());
+    if (n == 0) continue;
+    const Block& block = blocks_[b++];
+    float* soa = soa_.data() + block.offset;
+    for (std::size_t i = 0; i < n; ++i) {
+      const Eigen::Vector3d p = level.support_vectors.col(static_cast<Eigen::Index>(i)) - origin_;
+      soa[i] = static_cast<float>(p.x());
+      soa[block.padded + i] = static_cast<float>(p.y());
+      soa[2 * block.padded + i] = static_cast<float>(p.z());
+      soa[3 * block.padded + i] = static_cast<float>(level.coefficients[static_cast<Eigen::Index>(i)]);
+    }
   }
 }
 
@@ -200,12 +229,17 @@ FieldSample DistanceField::Evaluate(const Eigen::Vector3d& x) const noexcept {
   FieldSample s;
   const Eigen::Vector3d rel = x - origin_;
   const float q[3] = {static_cast<float>(rel.x()), static_cast<float>(rel.y()), static_cast<float>(rel.z())};
-  double sums[4] = {0.0, 0.0, 0.0, 0.0};
-  if (padded_ > 0) {
-    HWY_DYNAMIC_DISPATCH(KernelValueGrad)(soa_.data(), padded_, padded_, q, static_cast<float>(-lambda_), sums);
+  double value = 0.0;
+  Eigen::Vector3d gradient = Eigen::Vector3d::Zero();
+  for (const Block& block : blocks_) {
+    double sums[4] = {0.0, 0.0, 0.0, 0.0};
+    HWY_DYNAMIC_DISPATCH(KernelValueGrad)(soa_.data() + block.offset, block.padded, block.padded, q,
+                                          static_cast<float>(-block.lambda), sums);
+    value += sums[0];
+    gradient += Eigen::Vector3d(sums[1], sums[2], sums[3]) * (-2.0 * block.lambda);
   }
-  s.gamma = sums[0] + b_;
-  s.gradient = Eigen::Vector3d(sums[1], sums[2], sums[3]) * (-2.0 * lambda_);
+  s.gamma = value + b_;
+  s.gradient = gradient;
   const double norm = s.gradient.norm();
   if (norm > 0.0 && std::isfinite(norm)) s.normal = s.gradient / norm;
   s.status = StatusFor(InTrustedRegion(x), norm, region_.min_gradient_norm);
@@ -213,10 +247,14 @@ FieldSample DistanceField::Evaluate(const Eigen::Vector3d& x) const noexcept {
 }
 
 double DistanceField::Gamma(const Eigen::Vector3d& x) const noexcept {
-  if (padded_ == 0) return b_;
   const Eigen::Vector3d rel = x - origin_;
   const float q[3] = {static_cast<float>(rel.x()), static_cast<float>(rel.y()), static_cast<float>(rel.z())};
-  return HWY_DYNAMIC_DISPATCH(KernelValue)(soa_.data(), padded_, padded_, q, static_cast<float>(-lambda_)) + b_;
+  double value = b_;
+  for (const Block& block : blocks_) {
+    value += HWY_DYNAMIC_DISPATCH(KernelValue)(soa_.data() + block.offset, block.padded, block.padded, q,
+                                               static_cast<float>(-block.lambda));
+  }
+  return value;
 }
 
 void DistanceField::EvaluateBatch(const Eigen::Matrix3Xd& x, std::vector<FieldSample>& out) const {
@@ -224,25 +262,50 @@ void DistanceField::EvaluateBatch(const Eigen::Matrix3Xd& x, std::vector<FieldSa
   for (Eigen::Index j = 0; j < x.cols(); ++j) out[static_cast<std::size_t>(j)] = Evaluate(x.col(j));
 }
 
-FieldSample DistanceField::EvaluateReference(const Eigen::Vector3d& x) const noexcept {
-  FieldSample s;
+namespace {
+
+// One level's sum_i a_i K_i and sum_i a_i K_i (x - x_i), in libsvm's operation order
+// (sum of squared differences, then exp).
+double LevelSums(const FieldLevel& level, const Eigen::Vector3d& x, Eigen::Vector3d& weighted, double& lambda) noexcept {
+  lambda = 1.0 / (2.0 * level.sigma * level.sigma);
   double value = 0.0;
-  Eigen::Vector3d weighted = Eigen::Vector3d::Zero();
-  for (Eigen::Index i = 0; i < coefficients_.size(); ++i) {
-    const Eigen::Vector3d diff = x - support_vectors_.col(i);
-    // Same operation order as libsvm's k_function (sum of squared differences, then exp).
+  weighted.setZero();
+  for (Eigen::Index i = 0; i < level.coefficients.size(); ++i) {
+    const Eigen::Vector3d diff = x - level.support_vectors.col(i);
     double r2 = 0.0;
     for (int c = 0; c < 3; ++c) r2 += diff[c] * diff[c];
-    const double k = coefficients_[i] * std::exp(-lambda_ * r2);
+    const double k = level.coefficients[i] * std::exp(-lambda * r2);
     value += k;
     weighted += k * diff;
   }
-  s.gamma = value + b_;
-  s.gradient = weighted * (-2.0 * lambda_);
+  return value;
+}
+
+}  // namespace
+
+FieldSample DistanceField::EvaluateReference(const Eigen::Vector3d& x) const noexcept {
+  FieldSample s;
+  double value = 0.0;
+  Eigen::Vector3d gradient = Eigen::Vector3d::Zero();
+  for (const FieldLevel& level : levels_) {
+    Eigen::Vector3d weighted;
+    double lambda = 0.0;
+    value += LevelSums(level, x, weighted, lambda) + level.b;
+    gradient += weighted * (-2.0 * lambda);
+  }
+  s.gamma = value;
+  s.gradient = gradient;
   const double norm = s.gradient.norm();
   if (norm > 0.0 && std::isfinite(norm)) s.normal = s.gradient / norm;
   s.status = StatusFor(InTrustedRegion(x), norm, region_.min_gradient_norm);
   return s;
+}
+
+double DistanceField::LevelGammaReference(const Eigen::Vector3d& x, std::size_t level) const noexcept {
+  if (level >= levels_.size()) return 0.0;
+  Eigen::Vector3d weighted;
+  double lambda = 0.0;
+  return LevelSums(levels_[level], x, weighted, lambda) + levels_[level].b;
 }
 
 }  // namespace glide

@@ -1,7 +1,10 @@
 #pragma once
 // The learned distance-to-surface field Gamma(x) of the paper's Section 2.2
-// (docs/method.md section 1): Gamma(x) = sum_i a_i exp(-lambda |x - x_i|^2) + b,
-// grad Gamma(x) = sum_i a_i (-2 lambda) exp(-lambda |x - x_i|^2) (x - x_i)   (Eq. 11-12).
+// (docs/method.md section 1), a sum over levels l, each one Gaussian-kernel SVR:
+// Gamma(x) = sum_l [ sum_i a_li exp(-lambda_l |x - x_li|^2) + b_l ],
+// grad Gamma(x) = sum_l sum_i a_li (-2 lambda_l) exp(-lambda_l |x - x_li|^2) (x - x_li)   (Eq. 11-12
+// per level). The paper's field is one level; glide's auto preset adds finer levels fitted to
+// the residual near the surface (docs/method.md, "Multi-scale field").
 // Positions in the base frame [m]; Gamma > 0 above the surface; n = grad Gamma / |grad Gamma| outward.
 
 #include <cstddef>
@@ -34,13 +37,24 @@ struct TrustedRegion {
   double min_gradient_norm = 0.05;                           // below: kWeakGradient
 };
 
+/// One level of the field: one epsilon-SVR with its own Gaussian width.
+struct FieldLevel {
+  Eigen::Matrix3Xd support_vectors;  // 3 x N_l [m]
+  Eigen::VectorXd coefficients;      // N_l, a_i = alpha_i - alpha_i*
+  double sigma = 1.0;                // [m] kernel width; lambda = 1 / (2 sigma^2)
+  double b = 0.0;                    // [m] the level's constant (libsvm's -rho)
+};
+
 class DistanceField {
  public:
   DistanceField() = default;
-  /// support_vectors 3 x N [m], coefficients N (a_i = alpha_i - alpha_i*), sigma [m], b [m].
+  /// One level: support_vectors 3 x N [m], coefficients N (a_i = alpha_i - alpha_i*), sigma [m], b [m].
   /// @throws InputError on mismatched sizes, non-finite numbers, sigma <= 0.
   DistanceField(Eigen::Matrix3Xd support_vectors, Eigen::VectorXd coefficients, double sigma, double b,
                 TrustedRegion region);
+  /// Several levels, summed (the first is the coarsest by convention, not required).
+  /// @throws InputError on no level, or any level as above (the message names the level).
+  DistanceField(std::vector<FieldLevel> levels, TrustedRegion region);
 
   /// Gamma, gradient, normal and status at x. Allocates nothing.
   [[nodiscard]] FieldSample Evaluate(const Eigen::Vector3d& x) const noexcept;
@@ -49,35 +63,45 @@ class DistanceField {
   /// Batch: x 3 x M; outputs resized to M.
   void EvaluateBatch(const Eigen::Matrix3Xd& x, std::vector<FieldSample>& out) const;
 
-  /// Double-precision reference evaluation (one SV at a time), for tests.
+  /// Double-precision reference evaluation (one SV at a time, every level), for tests.
   [[nodiscard]] FieldSample EvaluateReference(const Eigen::Vector3d& x) const noexcept;
+  /// The reference value of level `level` alone (its b included): what libsvm's svm_predict
+  /// gives for that level's model. level < level_count().
+  [[nodiscard]] double LevelGammaReference(const Eigen::Vector3d& x, std::size_t level) const noexcept;
 
   [[nodiscard]] bool InTrustedRegion(const Eigen::Vector3d& x) const noexcept;
 
-  [[nodiscard]] const Eigen::Matrix3Xd& support_vectors() const { return support_vectors_; }
-  [[nodiscard]] const Eigen::VectorXd& coefficients() const { return coefficients_; }
-  [[nodiscard]] double sigma() const { return sigma_; }
+  [[nodiscard]] const std::vector<FieldLevel>& levels() const { return levels_; }
+  [[nodiscard]] std::size_t level_count() const { return levels_.size(); }
+  /// The first level's sigma [m] (the coarsest in glide's fits).
+  [[nodiscard]] double sigma() const { return levels_.empty() ? 1.0 : levels_.front().sigma; }
+  /// sum_l b_l [m].
   [[nodiscard]] double b() const { return b_; }
   [[nodiscard]] const TrustedRegion& trusted_region() const { return region_; }
-  [[nodiscard]] Eigen::Index size() const { return coefficients_.size(); }
-  /// lambda = 1 / (2 sigma^2) [1/m^2], the kernel's exponent scale.
-  [[nodiscard]] double lambda() const { return lambda_; }
-  /// sum_i |a_i| [m]: the scale of the fast path's error bound (|fast - reference| <= 1e-5 of it).
+  /// Support vectors over all levels.
+  [[nodiscard]] Eigen::Index size() const { return size_; }
+  /// sum over every level of sum_i |a_i| [m]: the scale of the fast path's error bound
+  /// (|fast - reference| <= 1e-5 of it).
   [[nodiscard]] double sum_abs_coefficients() const { return sum_abs_coefficients_; }
 
  private:
-  Eigen::Matrix3Xd support_vectors_;
-  Eigen::VectorXd coefficients_;
-  double sigma_ = 1.0;
+  // A level's slice of the fast path's arrays.
+  struct Block {
+    std::size_t offset = 0;  // first float of the block in soa_
+    std::size_t padded = 0;  // support vectors, padded to a multiple of 16
+    double lambda = 0.5;     // [1/m^2]
+  };
+
+  std::vector<FieldLevel> levels_;
   double b_ = 0.0;
   TrustedRegion region_;
-  double lambda_ = 0.5;
+  Eigen::Index size_ = 0;
   double sum_abs_coefficients_ = 0.0;
   // Fast path: support vectors relative to origin_ (so float keeps sub-micrometre
-  // resolution), structure of arrays [x | y | z | a], each padded_ floats long; padding
-  // lanes have a = 0 and contribute nothing.
+  // resolution), per level a structure of arrays [x | y | z | a], each `padded` floats
+  // long; padding lanes have a = 0 and contribute nothing.
   Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();
-  std::size_t padded_ = 0;
+  std::vector<Block> blocks_;
   std::vector<float> soa_;
 };
 

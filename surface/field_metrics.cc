@@ -142,9 +142,14 @@ Eigen::AlignedBox3d MetricsBox(const SurfaceCloud& cloud, const DistanceField& f
   const TrustedRegion& region = field.trusted_region();
   const bool has_region = (region.half_extent.array() > 0.0).all();
   Eigen::AlignedBox3d sv_box;
-  for (Eigen::Index i = 0; i < field.support_vectors().cols(); ++i) sv_box.extend(field.support_vectors().col(i));
-  sv_box.min().array() -= 3.0 * field.sigma();
-  sv_box.max().array() += 3.0 * field.sigma();
+  for (const FieldLevel& level : field.levels()) {
+    // Each level reaches about 3 of its own widths beyond its support vectors.
+    for (Eigen::Index i = 0; i < level.support_vectors.cols(); ++i) {
+      const Eigen::Vector3d p = level.support_vectors.col(i);
+      sv_box.extend(Eigen::Vector3d(p.array() - 3.0 * level.sigma));
+      sv_box.extend(Eigen::Vector3d(p.array() + 3.0 * level.sigma));
+    }
+  }
   for (Eigen::Index i = 0; i < cloud.size(); ++i) {
     const Eigen::Vector3d p = cloud.points.col(i);
     if (!p.allFinite()) continue;

@@ -64,7 +64,8 @@ nlohmann::json FieldModelJson(const FieldFit& fit) {
   }
   nlohmann::json candidates = nlohmann::json::array();
   for (const FitCandidate& c : fit.stats.candidates) {
-    candidates.push_back({{"sigma_m", c.params.sigma},
+    candidates.push_back({{"level", c.level},
+                          {"sigma_m", c.params.sigma},
                           {"C", c.params.C},
                           {"epsilon_m", c.params.epsilon},
                           {"offsets_m", c.offsets},
@@ -77,16 +78,17 @@ nlohmann::json FieldModelJson(const FieldFit& fit) {
                           {"score", c.score},
                           {"validation", ValidationJson(c.validation)}});
   }
+  std::vector<Eigen::Index> level_counts;
+  for (const FieldLevel& level : f.levels()) level_counts.push_back(level.coefficients.size());
   nlohmann::json doc;
   doc["format"] = kFieldModelFormat;
   doc["format_version"] = kFieldModelVersion;
   doc["units"] = "m";
   doc["frame"] = "base";
   doc["kernel"] = {{"type", "gaussian"},
-                   {"formula", "Gamma(x) = sum_i a_i exp(-lambda |x - x_i|^2) + b, lambda = 1 / (2 sigma^2)"},
-                   {"sigma_m", f.sigma()},
-                   {"lambda_per_m2", f.lambda()}};
-  doc["b_m"] = f.b();
+                   {"formula",
+                    "Gamma(x) = sum_l [ sum_i a_li exp(-lambda_l |x - x_li|^2) + b_l ], lambda_l = 1 / (2 sigma_l^2)"}};
+  doc["level_count"] = f.level_count();
   doc["support_vector_count"] = f.size();
   doc["trusted_region"] = {{"R_base_box_row_major", rows},
                            {"center_m", Vector(r.center)},
@@ -104,16 +106,42 @@ nlohmann::json FieldModelJson(const FieldFit& fit) {
                 {"shell_points", fit.stats.shell_points},
                 {"training_samples", fit.stats.training_samples},
                 {"support_vectors", fit.stats.support_vectors},
+                {"level_support_vectors", level_counts},
+                {"fine_work", fit.stats.fine_work},
+                {"relabelled_offset_samples", fit.stats.relabelled},
+                {"crease_points", fit.stats.crease_points},
                 {"noise_estimate_m", fit.stats.scale.noise},
                 {"spacing_m", fit.stats.scale.spacing},
                 {"extent_m", fit.stats.scale.extent},
                 {"validation", ValidationJson(fit.stats.validation)},
                 {"candidates", candidates}};
   doc["provenance"] = Provenance(fit.options, {{"seed", fit.options.value("seed", 0ULL)}});
-  nlohmann::json sv = nlohmann::json::array();
-  for (Eigen::Index i = 0; i < f.size(); ++i) sv.push_back(Vector(f.support_vectors().col(i)));
-  doc["support_vectors_m"] = std::move(sv);
-  doc["coefficients"] = std::vector<double>(f.coefficients().data(), f.coefficients().data() + f.size());
+  nlohmann::json levels = nlohmann::json::array();
+  for (const FieldLevel& level : f.levels()) {
+    nlohmann::json sv = nlohmann::json::array();
+    for (Eigen::Index i = 0; i < level.support_vectors.cols(); ++i) sv.push_back(Vector(level.support_vectors.col(i)));
+    const auto n = static_cast<std::size_t>(level.coefficients.size());
+    levels.push_back({{"sigma_m", level.sigma},
+                      {"lambda_per_m2", 1.0 / (2.0 * level.sigma * level.sigma)},
+                      {"b_m", level.b},
+                      {"support_vector_count", level.coefficients.size()},
+                      {"support_vectors_m", std::move(sv)},
+                      {"coefficients", std::vector<double>(level.coefficients.data(), level.coefficients.data() + n)}});
+  }
+  doc["levels"] = std::move(levels);
+  return doc;
+}
+
+nlohmann::json FieldModelMetadata(nlohmann::json doc) {
+  doc.erase("support_vectors_m");  // version 1
+  doc.erase("coefficients");
+  if (doc.contains("levels") && doc.at("levels").is_array()) {
+    for (nlohmann::json& level : doc.at("levels")) {
+      if (!level.is_object()) continue;
+      level.erase("support_vectors_m");
+      level.erase("coefficients");
+    }
+  }
   return doc;
 }
 
@@ -123,15 +151,54 @@ void WriteFieldModel(const std::filesystem::path& path, const FieldFit& fit) {
   WriteFileAtomically(path, [&](std::ostream& out) { out << doc.dump(1) << '\n'; });
 }
 
+namespace {
+
+// One level: `object` holds sigma, b, the count, support vectors and coefficients under the
+// given keys; `prefix` names where in the document (e.g. "levels[1].").
+FieldLevel ParseLevel(const nlohmann::json& object, const nlohmann::json& sigma_json, const std::string& sigma_name,
+                      const std::string& prefix, const std::string& what) {
+  FieldLevel level;
+  level.sigma = Number(sigma_json, prefix + sigma_name, what);
+  if (!(level.sigma > 0.0)) throw InputError(fmt::format("{}: {}{} = {}; expected > 0", what, prefix, sigma_name, level.sigma));
+  level.b = Number(Member(object, "b_m", what), prefix + "b_m", what);
+  const nlohmann::json& count_json = Member(object, "support_vector_count", what);
+  if (!count_json.is_number_integer() || count_json.get<long long>() < 0) {
+    throw InputError(fmt::format("{}: {}support_vector_count must be a non-negative integer", what, prefix));
+  }
+  const auto count = count_json.get<long long>();
+  const nlohmann::json& sv = Member(object, "support_vectors_m", what);
+  const nlohmann::json& coef = Member(object, "coefficients", what);
+  if (!sv.is_array() || static_cast<long long>(sv.size()) != count) {
+    throw InputError(fmt::format("{}: {}support_vector_count is {} but {}support_vectors_m has {} entries", what, prefix,
+                                 count, prefix, sv.is_array() ? sv.size() : 0));
+  }
+  if (!coef.is_array() || static_cast<long long>(coef.size()) != count) {
+    throw InputError(fmt::format("{}: {}support_vector_count is {} but {}coefficients has {} entries", what, prefix,
+                                 count, prefix, coef.is_array() ? coef.size() : 0));
+  }
+  level.support_vectors.resize(3, count);
+  level.coefficients.resize(count);
+  for (long long i = 0; i < count; ++i) {
+    level.support_vectors.col(i) =
+        Vector3(sv[static_cast<std::size_t>(i)], fmt::format("{}support_vectors_m[{}]", prefix, i), what);
+    level.coefficients[i] =
+        Number(coef[static_cast<std::size_t>(i)], fmt::format("{}coefficients[{}]", prefix, i), what);
+  }
+  return level;
+}
+
+}  // namespace
+
 FieldModel ParseFieldModel(const nlohmann::json& doc, const std::string& what) {
   if (!doc.is_object() || !doc.contains("format") || doc.at("format") != kFieldModelFormat) {
     throw InputError(fmt::format("{}: not a glide distance-field model (expected \"format\": \"{}\")", what,
                                  kFieldModelFormat));
   }
-  const nlohmann::json& version = Member(doc, "format_version", what);
-  if (!version.is_number_integer() || version.get<long long>() != kFieldModelVersion) {
-    throw InputError(fmt::format("{}: model format version {}; this glide reads version {}", what, version.dump(),
-                                 kFieldModelVersion));
+  const nlohmann::json& version_json = Member(doc, "format_version", what);
+  const long long version = version_json.is_number_integer() ? version_json.get<long long>() : -1;
+  if (version != 1 && version != kFieldModelVersion) {
+    throw InputError(fmt::format("{}: model format version {}; this glide reads versions 1 and {}", what,
+                                 version_json.dump(), kFieldModelVersion));
   }
   if (Member(doc, "units", what) != "m" || Member(doc, "frame", what) != "base") {
     throw InputError(fmt::format("{}: expected units \"m\" and frame \"base\"", what));
@@ -140,29 +207,32 @@ FieldModel ParseFieldModel(const nlohmann::json& doc, const std::string& what) {
   if (Member(kernel, "type", what) != "gaussian") {
     throw InputError(fmt::format("{}: kernel type {}; expected \"gaussian\"", what, kernel.at("type").dump()));
   }
-  const double sigma = Number(Member(kernel, "sigma_m", what), "kernel.sigma_m", what);
-  if (!(sigma > 0.0)) throw InputError(fmt::format("{}: kernel.sigma_m = {}; expected > 0", what, sigma));
-  const double b = Number(Member(doc, "b_m", what), "b_m", what);
-  const nlohmann::json& count_json = Member(doc, "support_vector_count", what);
-  if (!count_json.is_number_integer() || count_json.get<long long>() < 0) {
-    throw InputError(fmt::format("{}: support_vector_count must be a non-negative integer", what));
-  }
-  const auto count = count_json.get<long long>();
-  const nlohmann::json& sv = Member(doc, "support_vectors_m", what);
-  const nlohmann::json& coef = Member(doc, "coefficients", what);
-  if (!sv.is_array() || static_cast<long long>(sv.size()) != count) {
-    throw InputError(fmt::format("{}: support_vector_count is {} but support_vectors_m has {} entries", what, count,
-                                 sv.is_array() ? sv.size() : 0));
-  }
-  if (!coef.is_array() || static_cast<long long>(coef.size()) != count) {
-    throw InputError(fmt::format("{}: support_vector_count is {} but coefficients has {} entries", what, count,
-                                 coef.is_array() ? coef.size() : 0));
-  }
-  Eigen::Matrix3Xd points(3, count);
-  Eigen::VectorXd a(count);
-  for (long long i = 0; i < count; ++i) {
-    points.col(i) = Vector3(sv[static_cast<std::size_t>(i)], fmt::format("support_vectors_m[{}]", i), what);
-    a[i] = Number(coef[static_cast<std::size_t>(i)], fmt::format("coefficients[{}]", i), what);
+  std::vector<FieldLevel> levels;
+  if (version == 1) {
+    // Version 1: one level, its numbers at the top of the document.
+    levels.push_back(ParseLevel(doc, Member(kernel, "sigma_m", what), "kernel.sigma_m", "", what));
+  } else {
+    const nlohmann::json& list = Member(doc, "levels", what);
+    if (!list.is_array() || list.empty()) {
+      throw InputError(fmt::format("{}: levels must be a non-empty array of field levels", what));
+    }
+    const nlohmann::json& level_count = Member(doc, "level_count", what);
+    if (!level_count.is_number_integer() || level_count.get<long long>() != static_cast<long long>(list.size())) {
+      throw InputError(fmt::format("{}: level_count is {} but levels has {} entries", what, level_count.dump(),
+                                   list.size()));
+    }
+    long long total = 0;
+    for (std::size_t l = 0; l < list.size(); ++l) {
+      const std::string prefix = fmt::format("levels[{}].", l);
+      if (!list[l].is_object()) throw InputError(fmt::format("{}: {} is not an object", what, prefix.substr(0, prefix.size() - 1)));
+      levels.push_back(ParseLevel(list[l], Member(list[l], "sigma_m", what), "sigma_m", prefix, what));
+      total += levels.back().coefficients.size();
+    }
+    const nlohmann::json& count_json = Member(doc, "support_vector_count", what);
+    if (!count_json.is_number_integer() || count_json.get<long long>() != total) {
+      throw InputError(fmt::format("{}: support_vector_count is {} but the levels hold {} support vectors", what,
+                                   count_json.dump(), total));
+    }
   }
   const nlohmann::json& region_json = Member(doc, "trusted_region", what);
   TrustedRegion region;
@@ -178,13 +248,11 @@ FieldModel ParseFieldModel(const nlohmann::json& doc, const std::string& what) {
 
   FieldModel model;
   try {
-    model.field = DistanceField(std::move(points), std::move(a), sigma, b, region);
+    model.field = DistanceField(std::move(levels), region);
   } catch (const InputError& e) {
     throw InputError(fmt::format("{}: {}", what, e.what()));
   }
-  model.metadata = doc;
-  model.metadata.erase("support_vectors_m");
-  model.metadata.erase("coefficients");
+  model.metadata = FieldModelMetadata(doc);
   return model;
 }
 

@@ -1,8 +1,9 @@
 #pragma once
 // glide's distance-field model file (docs/model-format.md): one JSON document, format
-// "glide-distance-field" version 1, holding the kernel, sigma, b, the support vectors and
-// coefficients, units and frame, the trusted region, the training options, the fit
-// statistics and the provenance. The format is recognised by content, not by file name.
+// "glide-distance-field" version 2, holding the kernel, the levels (each its sigma, b,
+// support vectors and coefficients), units and frame, the trusted region, the training
+// options, the fit statistics and the provenance. Version 1 files (one level) still load.
+// The format is recognised by content, not by file name.
 
 #include <filesystem>
 
@@ -14,10 +15,13 @@
 namespace glide {
 
 inline constexpr const char* kFieldModelFormat = "glide-distance-field";
-inline constexpr int kFieldModelVersion = 1;
+inline constexpr int kFieldModelVersion = 2;  // written; versions 1 and 2 are read
 
 /// The model document of a fit (provenance included).
 nlohmann::json FieldModelJson(const FieldFit& fit);
+
+/// The document without its support vectors and coefficients (what reports keep).
+nlohmann::json FieldModelMetadata(nlohmann::json document);
 
 /// Writes the model atomically. @throws Error when the file cannot be written.
 void WriteFieldModel(const std::filesystem::path& path, const FieldFit& fit);

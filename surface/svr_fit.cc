@@ -93,6 +93,10 @@ constexpr double kScoreMargin = 0.02;
 constexpr int kSearchPoints = 600;        // surface points of the search subsample, at most
 constexpr int kValidationPoints = 1000;   // held-out surface points, at most
 constexpr double kMinEpsilon = 1e-4;      // [m] auto's tube never narrower (fit time, no gain)
+// Share of auto's work budget kept for the fine level: a fine fit (the crease band's residual,
+// a few hundred support vectors) costs about 1e6-2e6 work units, 2 % of the default budget
+// pays for all its candidates.
+constexpr double kFineShare = 0.02;
 
 void CheckParameters(const SvrParameters& p) {
   if (!(std::isfinite(p.sigma) && p.sigma > 0.0 && p.sigma < 10.0)) {
@@ -127,19 +131,26 @@ const char* ToString(FieldPreset preset) { return preset == FieldPreset::kAuto ?
 
 namespace internal {
 
-DistanceField FieldFromLibsvmModel(const svm_model& model, double sigma, const TrustedRegion& region) {
+FieldLevel LevelFromLibsvmModel(const svm_model& model, double sigma) {
   const int n = model.l;
-  Eigen::Matrix3Xd sv(3, n);
-  Eigen::VectorXd coef(n);
+  FieldLevel level;
+  level.support_vectors.resize(3, n);
+  level.coefficients.resize(n);
   for (int i = 0; i < n; ++i) {
     Eigen::Vector3d p = Eigen::Vector3d::Zero();  // libsvm stores sparse nodes: missing index = 0
     for (const svm_node* node = model.SV[i]; node->index != -1; ++node) {
       if (node->index >= 1 && node->index <= 3) p[node->index - 1] = node->value;
     }
-    sv.col(i) = p;
-    coef[i] = model.sv_coef[0][i];
+    level.support_vectors.col(i) = p;
+    level.coefficients[i] = model.sv_coef[0][i];
   }
-  return DistanceField(std::move(sv), std::move(coef), sigma, -model.rho[0], region);
+  level.sigma = sigma;
+  level.b = -model.rho[0];
+  return level;
+}
+
+DistanceField FieldFromLibsvmModel(const svm_model& model, double sigma, const TrustedRegion& region) {
+  return DistanceField(std::vector<FieldLevel>{LevelFromLibsvmModel(model, sigma)}, region);
 }
 
 struct LibsvmModel::Impl {
@@ -151,24 +162,29 @@ struct LibsvmModel::Impl {
   svm_model model{};
 };
 
-LibsvmModel::LibsvmModel(const DistanceField& field) : impl_(new Impl) {
-  const auto n = static_cast<std::size_t>(field.size());
+LibsvmModel::LibsvmModel(const DistanceField& field, std::size_t level_index) : impl_(new Impl) {
+  if (level_index >= field.level_count()) {
+    delete impl_;
+    throw InputError(fmt::format("LibsvmModel: level {} of a field with {} levels", level_index, field.level_count()));
+  }
+  const FieldLevel& level = field.levels()[level_index];
+  const auto n = static_cast<std::size_t>(level.coefficients.size());
   impl_->nodes.resize(4 * n);
   impl_->sv.resize(n);
-  impl_->coef.assign(field.coefficients().data(), field.coefficients().data() + n);
+  impl_->coef.assign(level.coefficients.data(), level.coefficients.data() + n);
   for (std::size_t i = 0; i < n; ++i) {
     for (int c = 0; c < 3; ++c) {
-      impl_->nodes[4 * i + static_cast<std::size_t>(c)] = {c + 1, field.support_vectors()(c, static_cast<Eigen::Index>(i))};
+      impl_->nodes[4 * i + static_cast<std::size_t>(c)] = {c + 1, level.support_vectors(c, static_cast<Eigen::Index>(i))};
     }
     impl_->nodes[4 * i + 3] = {-1, 0.0};
     impl_->sv[i] = &impl_->nodes[4 * i];
   }
   impl_->coef_ptr = impl_->coef.data();
-  impl_->rho = -field.b();
+  impl_->rho = -level.b;
   svm_model& m = impl_->model;
   m.param.svm_type = EPSILON_SVR;
   m.param.kernel_type = RBF;
-  m.param.gamma = field.lambda();
+  m.param.gamma = 1.0 / (2.0 * level.sigma * level.sigma);
   m.nr_class = 2;
   m.l = static_cast<int>(n);
   m.SV = impl_->sv.data();
@@ -186,24 +202,26 @@ double LibsvmModel::Predict(const Eigen::Vector3d& x) const {
 
 }  // namespace internal
 
-DistanceField TrainField(const TrainingSet& set, const SvrParameters& params, double solver_tolerance,
-                         TrainCost* cost) {
+namespace {
+
+// One libsvm epsilon-SVR RBF fit of labels y at positions x (3 x S).
+FieldLevel TrainLevel(const Eigen::Matrix3Xd& x, const Eigen::VectorXd& y, const SvrParameters& params,
+                      double solver_tolerance, TrainCost* cost) {
   CheckParameters(params);
   if (!(std::isfinite(solver_tolerance) && solver_tolerance > 0.0)) {
     throw InputError(fmt::format("SVR: solver tolerance {}; expected > 0", solver_tolerance));
   }
-  if (set.x.cols() != set.y.size() || set.x.cols() < 2) {
-    throw InputError(fmt::format("SVR: {} samples and {} labels; expected equal counts >= 2", set.x.cols(),
-                                 set.y.size()));
+  if (x.cols() != y.size() || x.cols() < 2) {
+    throw InputError(fmt::format("SVR: {} samples and {} labels; expected equal counts >= 2", x.cols(), y.size()));
   }
   SilenceLibsvm();
   const FixedFloatingPointMode fp_mode;
-  const auto n = static_cast<std::size_t>(set.x.cols());
+  const auto n = static_cast<std::size_t>(x.cols());
   std::vector<svm_node> nodes(4 * n);
   std::vector<svm_node*> rows(n);
-  std::vector<double> labels(set.y.data(), set.y.data() + n);
+  std::vector<double> labels(y.data(), y.data() + n);
   for (std::size_t i = 0; i < n; ++i) {
-    for (int c = 0; c < 3; ++c) nodes[4 * i + static_cast<std::size_t>(c)] = {c + 1, set.x(c, static_cast<Eigen::Index>(i))};
+    for (int c = 0; c < 3; ++c) nodes[4 * i + static_cast<std::size_t>(c)] = {c + 1, x(c, static_cast<Eigen::Index>(i))};
     nodes[4 * i + 3] = {-1, 0.0};
     rows[i] = &nodes[4 * i];
   }
@@ -236,7 +254,14 @@ DistanceField TrainField(const TrainingSet& set, const SvrParameters& params, do
     cost->work = static_cast<double>(cost->iterations) * static_cast<double>(n);
   }
   std::unique_ptr<svm_model, void (*)(svm_model*)> owner(model, [](svm_model* m) { svm_free_and_destroy_model(&m); });
-  return internal::FieldFromLibsvmModel(*model, params.sigma, set.region);
+  return internal::LevelFromLibsvmModel(*model, params.sigma);
+}
+
+}  // namespace
+
+DistanceField TrainField(const TrainingSet& set, const SvrParameters& params, double solver_tolerance,
+                         TrainCost* cost) {
+  return DistanceField(std::vector<FieldLevel>{TrainLevel(set.x, set.y, params, solver_tolerance, cost)}, set.region);
 }
 
 ValidationError Validate(const DistanceField& field, const TrainingSet& set) {
@@ -307,6 +332,133 @@ struct GridPoint {
 
 }  // namespace
 
+namespace {
+
+// The fine level (docs/method.md section 1, "Multi-scale field").
+constexpr double kFineSigmaFractions[] = {1.0 / 2.0, 1.0 / 3.0, 1.0 / 5.0};  // of the coarse sigma, tried in order
+constexpr double kCreaseCos = 0.7071067811865476;  // cos 45 deg: normals this far apart meet in a crease
+constexpr double kCreaseReach = 1.5;               // crease band: within this many fine sigmas of a crease
+constexpr double kFineCFactor = 3.0;               // C = 3 x the label-scale C of the residual
+constexpr double kFineEpsilonFactor = 3.0;         // epsilon = 3 x the noise epsilon
+
+struct FineChoice {
+  bool chosen = false;
+  std::optional<DistanceField> field;
+  SvrParameters params;
+  double work = 0.0;
+  Eigen::Index crease_points = 0;
+};
+
+// Distance from each training surface point to the nearest training surface point whose
+// normal is more than 45 deg from its own (infinity where there is none).
+std::vector<double> CreaseDistances(const TrainingSet& set) {
+  const Eigen::Index m = set.surface_normals.cols();
+  std::vector<Eigen::Index> first(static_cast<std::size_t>(m), -1);  // the surface sample of each point
+  for (Eigen::Index i = 0; i < set.x.cols(); ++i) {
+    const Eigen::Index j = set.source[static_cast<std::size_t>(i)];
+    if (j >= 0 && first[static_cast<std::size_t>(j)] < 0) first[static_cast<std::size_t>(j)] = i;
+  }
+  std::vector<double> distance(static_cast<std::size_t>(m), std::numeric_limits<double>::infinity());
+  for (Eigen::Index j = 0; j < m; ++j) {
+    const Eigen::Vector3d pj = set.x.col(first[static_cast<std::size_t>(j)]);
+    for (Eigen::Index i = j + 1; i < m; ++i) {
+      if (set.surface_normals.col(i).dot(set.surface_normals.col(j)) >= kCreaseCos) continue;
+      const double d = (Eigen::Vector3d(set.x.col(first[static_cast<std::size_t>(i)])) - pj).norm();
+      distance[static_cast<std::size_t>(i)] = std::min(distance[static_cast<std::size_t>(i)], d);
+      distance[static_cast<std::size_t>(j)] = std::min(distance[static_cast<std::size_t>(j)], d);
+    }
+  }
+  return distance;
+}
+
+// Fits the fine level to the coarse field's residual on the near-surface samples (the shell
+// left out) of the points within kCreaseReach fine sigmas of a crease; every other near
+// sample gets the target 0, inside the tube, so the level adds no support vector there and
+// cannot fit the noise of the smooth parts. Tries each fine sigma (options.fine_sigma, or the
+// coarse sigma times kFineSigmaFractions, at least the sample spacing) while the budget `left`
+// allows, scores each two-level field on the held-out points (ValidationScore) and keeps the
+// best if it beats the coarse field alone by kScoreMargin (always, when fine_sigma is fixed).
+FineChoice FineLevel(const DistanceField& coarse, const TrainingSet& set, double coarse_sigma, const CloudScale& scale,
+                     const FitOptions& options, double left, std::vector<FitCandidate>& candidates) {
+  FineChoice choice;
+  std::vector<double> sigmas;
+  // Not narrower than the subsample's spacing (the voxel edge): between samples a narrower
+  // kernel has nothing to fit.
+  const double min_sigma = std::max(set.spacing, scale.spacing);
+  if (options.fine_sigma) {
+    sigmas = {*options.fine_sigma};
+  } else {
+    for (double f : kFineSigmaFractions) {
+      if (coarse_sigma * f >= min_sigma) sigmas.push_back(coarse_sigma * f);
+    }
+  }
+  spdlog::debug("fine level: {} sigmas from {} m (voxel {} m, spacing {} m)", sigmas.size(), min_sigma, set.spacing,
+                scale.spacing);
+  if (sigmas.empty() || set.surface_normals.cols() == 0) return choice;
+  const std::vector<double> crease = CreaseDistances(set);
+  const Eigen::Index near = set.x.cols() - set.shell_points;
+  const Eigen::Matrix3Xd x = set.x.leftCols(near);
+  Eigen::VectorXd residual(near);
+  for (Eigen::Index i = 0; i < near; ++i) residual[i] = set.y[i] - coarse.EvaluateReference(x.col(i)).gamma;
+
+  double best_score = ValidationScore(Validate(coarse, set));
+  double worst = 0.0;
+  for (double sigma : sigmas) {
+    if (worst > 0.0 ? choice.work + worst > left : !(left > 0.0)) {
+      spdlog::debug("fine level sigma {} skipped: over the work budget", sigma);
+      continue;
+    }
+    Eigen::VectorXd target = Eigen::VectorXd::Zero(near);
+    Eigen::Index band = 0;
+    for (std::size_t j = 0; j < crease.size(); ++j) band += crease[j] < kCreaseReach * sigma;
+    for (Eigen::Index i = 0; i < near; ++i) {
+      const Eigen::Index j = set.source[static_cast<std::size_t>(i)];
+      if (j >= 0 && crease[static_cast<std::size_t>(j)] < kCreaseReach * sigma) target[i] = residual[i];
+    }
+    const double c = kFineCFactor * LabelScaleC(target);
+    if (!(c > 0.0)) continue;  // no crease: nothing for a fine level to do
+    SvrParameters p;
+    p.sigma = sigma;
+    p.C = c;
+    p.epsilon = std::clamp(kFineEpsilonFactor * NoiseEpsilon(scale.noise, near), kMinEpsilon,
+                           std::max(kMinEpsilon, scale.noise));
+    const auto t0 = std::chrono::steady_clock::now();
+    TrainCost cost;
+    FieldLevel level = TrainLevel(x, target, p, options.solver_tolerance, &cost);
+    FitCandidate cand;
+    cand.level = 1;
+    cand.fit_time_s = Seconds(t0);
+    cand.iterations = cost.iterations;
+    cand.work = cost.work;
+    choice.work += cost.work;
+    worst = std::max(worst, cost.work);
+    cand.params = p;
+    cand.surface_points = band;
+    cand.training_samples = near;
+    cand.support_vectors = level.coefficients.size();
+    std::vector<FieldLevel> levels = coarse.levels();
+    levels.push_back(std::move(level));
+    DistanceField field(std::move(levels), set.region);
+    cand.validation = Validate(field, set);
+    cand.score = ValidationScore(cand.validation);
+    spdlog::debug("fine level sigma {} C {:.3g} epsilon {:.3g}: {} crease points, {} SV, {} iterations, {:.2f} s, "
+                  "validation RMS {:.3f} mm, normal RMS {:.2f} deg, score {:.3f} (coarse alone or best {:.3f})",
+                  p.sigma, p.C, p.epsilon, band, cand.support_vectors, cand.iterations, cand.fit_time_s,
+                  cand.validation.rms_m * 1e3, cand.validation.normal_rms_deg, cand.score, best_score);
+    if (options.fine_sigma || cand.score < best_score * (1.0 - kScoreMargin)) {
+      best_score = cand.score;
+      choice.chosen = true;
+      choice.field = std::move(field);
+      choice.params = p;
+      choice.crease_points = band;
+    }
+    candidates.push_back(std::move(cand));
+  }
+  return choice;
+}
+
+}  // namespace
+
 FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, const std::string& what) {
   const auto start = std::chrono::steady_clock::now();
   const FixedFloatingPointMode fp_mode;
@@ -319,6 +471,12 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
   if (options.sigma) CheckParameters({*options.sigma, 1.0, 0.0});
   if (options.C) CheckParameters({1.0, *options.C, 0.0});
   if (options.epsilon) CheckParameters({1.0, 1.0, *options.epsilon});
+  if (options.fine_sigma) {
+    CheckParameters({*options.fine_sigma, 1.0, 0.0});
+    if (options.preset != FieldPreset::kAuto || !options.fine_levels) {
+      throw InputError("--fine-sigma: a fine level needs --preset auto (and no --single-level)");
+    }
+  }
   const SurfaceCloud surface = ValidatedSurface(cloud, what);
   const CloudScale scale = EstimateScale(surface, options.seed);
 
@@ -328,12 +486,17 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
   training.max_validation_points = kValidationPoints;
   training.seed = options.seed;
   training.min_gradient_norm = options.min_gradient_norm;
+  training.consistent_offset_labels = options.preset == FieldPreset::kAuto;
 
   FieldFit fit;
   fit.stats.scale = scale;
   fit.stats.input_points = cloud.size();
   fit.shell_heights = training.shell_heights;
   fit.stats.work_budget = options.time_budget_s * kReferenceWorkPerSecond;
+  // auto keeps kFineShare of the budget for the fine level; the coarse search and final fit
+  // plan with the rest (and whatever they leave over goes to the fine level too).
+  const bool fine_stage = options.preset == FieldPreset::kAuto && options.fine_levels;
+  const double coarse_budget = fit.stats.work_budget * (fine_stage ? 1.0 - kFineShare : 1.0);
 
   // The grid. paper: one point. auto (docs/method.md section 1): offsets from the noise;
   // sigma on a ladder between the sampling resolution and the data's extent; C and epsilon
@@ -408,7 +571,7 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
       // would the best so far's.
       const double predicted = worst * std::max(1.0, g.c_factor / c_factors.front());
       if (!fit.stats.candidates.empty() &&
-          spent + predicted + std::max(predicted, best_work) * growth > fit.stats.work_budget) {
+          spent + predicted + std::max(predicted, best_work) * growth > coarse_budget) {
         spdlog::debug("fit candidate sigma {} C x{} epsilon x{} skipped: over the work budget", g.sigma, g.c_factor,
                       g.epsilon_factor);
         return true;  // skipped; a cheaper one later may still fit
@@ -485,7 +648,7 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
     fit.stats.search_work = spent;
     // The final fit gets what the budget has left: its subsample shrinks (work ~ samples^2)
     // when the best candidate's search fit predicts an overrun; never below the search size.
-    const double remaining = fit.stats.work_budget - spent;
+    const double remaining = coarse_budget - spent;
     const double ratio = remaining > 0.0 && best_work > 0.0 ? std::sqrt(remaining / best_work) : 1.0;
     const auto affordable = static_cast<int>(static_cast<double>(search_points) * ratio);
     if (affordable < training.max_surface_points) {
@@ -505,6 +668,21 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
   fit.stats.final_iterations = cost.iterations;
   spdlog::debug("final fit: sigma {} C {:.3g} epsilon {:.3g}: {} samples, {} SV, {} iterations, {:.2f} s", params.sigma,
                 params.C, params.epsilon, set.x.cols(), fit.field.size(), cost.iterations, fit.stats.fit_time_s);
+  fit.stats.relabelled = set.relabelled;
+  if (fine_stage) {
+    // The fine level gets what the search and the final fit left of the budget (unbudgeted
+    // when nothing was searched, like the coarse fit): FineLevel starts a fit only while the
+    // work left covers the costliest fine fit so far (the first, while anything is left; a
+    // fine fit costs about 1 % of a coarse one).
+    const double left = search ? fit.stats.work_budget - spent - cost.work : std::numeric_limits<double>::infinity();
+    const FineChoice fine = FineLevel(fit.field, set, params.sigma, scale, options, left, fit.stats.candidates);
+    fit.stats.fine_work = fine.work;
+    fit.stats.crease_points = fine.crease_points;
+    if (fine.chosen) {
+      fit.field = *fine.field;
+      fit.fine_params.push_back(fine.params);
+    }
+  }
   fit.params = params;
   fit.offsets = best.offsets;
   fit.stats.surface_points = set.surface_points;
@@ -525,7 +703,16 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
                  {"max_points", options.max_points},
                  {"seed", options.seed},
                  {"min_gradient_norm", options.min_gradient_norm},
-                 {"solver_tolerance", options.solver_tolerance}};
+                 {"solver_tolerance", options.solver_tolerance},
+                 {"consistent_offset_labels", training.consistent_offset_labels},
+                 {"fine_levels", options.preset == FieldPreset::kAuto && options.fine_levels},
+                 {"fine_sigma_m", options.fine_sigma ? nlohmann::json(*options.fine_sigma) : nlohmann::json(nullptr)}};
+  nlohmann::json levels = nlohmann::json::array();
+  levels.push_back({{"sigma_m", params.sigma}, {"C", params.C}, {"epsilon_m", params.epsilon}});
+  for (const SvrParameters& p : fit.fine_params) {
+    levels.push_back({{"sigma_m", p.sigma}, {"C", p.C}, {"epsilon_m", p.epsilon}});
+  }
+  fit.options["levels"] = std::move(levels);
   return fit;
 }
 

@@ -39,6 +39,11 @@ struct FitOptions {
   std::optional<double> sigma;             // [m]
   std::optional<double> C;                 // [-]
   std::optional<double> epsilon;           // [m]
+  // auto: add a fine level fitted to the coarse level's residual near creases, if validation
+  // says it helps (docs/method.md, "Multi-scale field"); sigma, C and epsilon above are the
+  // coarse level's. paper: always one level.
+  bool fine_levels = true;
+  std::optional<double> fine_sigma;        // [m] auto: the fine level's sigma (unset: searched)
   std::vector<double> offsets;             // [m] empty: the preset's
   std::optional<std::vector<double>> shell_heights;  // [m] unset: {0.03, 0.06, 0.10}
   // [s] auto: nominal time for search + final fit, converted into a deterministic work
@@ -67,11 +72,12 @@ struct ValidationError {
 inline constexpr double kReferenceWorkPerSecond = 5.0e7;
 
 struct FitCandidate {
+  int level = 0;  // 0: the coarse search (on a subsample); 1: a fine level (on the final set)
   SvrParameters params;
   std::vector<double> offsets;
-  Eigen::Index surface_points = 0;
+  Eigen::Index surface_points = 0;  // level 1: the surface points of the crease band
   Eigen::Index training_samples = 0;
-  Eigen::Index support_vectors = 0;
+  Eigen::Index support_vectors = 0;  // of this level
   double fit_time_s = 0.0;
   long long iterations = 0;  // libsvm solver iterations
   double work = 0.0;         // iterations x training samples (the budget's unit)
@@ -84,13 +90,16 @@ struct FitStatistics {
   double total_time_s = 0.0;   // including the auto search
   double work_budget = 0.0;    // auto: time_budget_s x kReferenceWorkPerSecond
   double search_work = 0.0;    // work of the search fits
-  double final_work = 0.0;     // work of the final fit
+  double final_work = 0.0;     // work of the final (coarse) fit
+  double fine_work = 0.0;      // work of the fine-level fits
   long long final_iterations = 0;
   Eigen::Index input_points = 0;
   Eigen::Index surface_points = 0;
   Eigen::Index shell_points = 0;
   Eigen::Index training_samples = 0;
-  Eigen::Index support_vectors = 0;
+  Eigen::Index support_vectors = 0;  // all levels
+  Eigen::Index relabelled = 0;       // offset samples relabelled near creases (auto)
+  Eigen::Index crease_points = 0;    // surface points the chosen fine level was fitted on
   CloudScale scale;            // noise, spacing, extent of the input
   ValidationError validation;  // of the final field
   std::vector<FitCandidate> candidates;  // auto: every candidate tried, in order
@@ -98,7 +107,8 @@ struct FitStatistics {
 
 struct FieldFit {
   DistanceField field;
-  SvrParameters params;
+  SvrParameters params;                  // the coarse (first) level's
+  std::vector<SvrParameters> fine_params;  // the fine levels' (auto), in field.levels() order after the first
   std::vector<double> offsets;        // [m]
   std::vector<double> shell_heights;  // [m]
   FitStatistics stats;
@@ -130,15 +140,17 @@ double ValidationScore(const ValidationError& v);
 ValidationError Validate(const DistanceField& field, const TrainingSet& set);
 
 namespace internal {
-/// The field of a trained libsvm epsilon-SVR RBF model (Gamma = sum sv_coef K + b, b = -rho).
+/// The level of a trained libsvm epsilon-SVR RBF model (Gamma = sum sv_coef K + b, b = -rho).
 /// `sigma` must be the one the model was trained with (gamma = 1 / (2 sigma^2)).
+FieldLevel LevelFromLibsvmModel(const struct svm_model& model, double sigma);
+/// The one-level field of such a model.
 DistanceField FieldFromLibsvmModel(const struct svm_model& model, double sigma, const TrustedRegion& region);
 
-/// libsvm's svm_predict over the columns of x, on a model built from the field's own
-/// support vectors, coefficients and b (for tests and benchmarks).
+/// libsvm's svm_predict, on a model built from one level's support vectors, coefficients and
+/// b (for tests and benchmarks). @throws InputError when the field has no such level.
 class LibsvmModel {
  public:
-  explicit LibsvmModel(const DistanceField& field);
+  explicit LibsvmModel(const DistanceField& field, std::size_t level = 0);
   ~LibsvmModel();
   LibsvmModel(const LibsvmModel&) = delete;
   LibsvmModel& operator=(const LibsvmModel&) = delete;

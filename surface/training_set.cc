@@ -262,12 +262,16 @@ TrainingSet BuildTrainingSet(const SurfaceCloud& surface, const TrainingOptions&
   const Eigen::Index total = m * (1 + 2 * offsets) + set.shell_points;
   set.x.resize(3, total);
   set.y.resize(total);
+  set.source.assign(static_cast<std::size_t>(total), -1);
+  set.surface_normals.resize(3, m);
   Eigen::Matrix3Xd train_points(3, m);
   Eigen::Index k = 0;
   for (Eigen::Index j = 0; j < m; ++j) {
     const Eigen::Vector3d p = surface.points.col(train[static_cast<std::size_t>(j)]);
     const Eigen::Vector3d nrm = surface.normals.col(train[static_cast<std::size_t>(j)]);
     train_points.col(j) = p;
+    set.surface_normals.col(j) = nrm;
+    for (Eigen::Index o = 0; o < 1 + 2 * offsets; ++o) set.source[static_cast<std::size_t>(k + o)] = j;
     set.x.col(k) = p;
     set.y[k++] = 0.0;
     for (double d : options.offsets) {
@@ -275,6 +279,32 @@ TrainingSet BuildTrainingSet(const SurfaceCloud& surface, const TrainingOptions&
       set.y[k++] = d;
       set.x.col(k) = p - d * nrm;
       set.y[k++] = -d;
+    }
+  }
+  if (options.consistent_offset_labels) {
+    // An offset sample x -/+ d n near a crease is closer than d to the other side of the
+    // crease (the inner offset of a point near a convex edge lies under the wall): the label
+    // -/+d is then wrong. Such a sample is relabelled with its distance to the nearest
+    // training surface point whose normal differs from its own point's by more than 30 deg
+    // (points of the same smooth piece are left out: with noise they lie a little closer
+    // than d and would bias every label toward 0). docs/method.md section 1.
+    constexpr double kOtherPieceCos = 0.8660254037844387;  // cos 30 deg
+    const Eigen::Index per = 1 + 2 * offsets;
+    for (Eigen::Index j = 0; j < m; ++j) {
+      const Eigen::Vector3d nrm = surface.normals.col(train[static_cast<std::size_t>(j)]);
+      for (Eigen::Index o = 1; o < per; ++o) {
+        const Eigen::Index idx = j * per + o;
+        const Eigen::Vector3d q = set.x.col(idx);
+        double r2 = std::numeric_limits<double>::infinity();
+        for (Eigen::Index i = 0; i < m; ++i) {
+          if (surface.normals.col(train[static_cast<std::size_t>(i)]).dot(nrm) >= kOtherPieceCos) continue;
+          r2 = std::min(r2, (train_points.col(i) - q).squaredNorm());
+        }
+        if (r2 < set.y[idx] * set.y[idx]) {
+          set.y[idx] = std::copysign(std::sqrt(r2), set.y[idx]);
+          ++set.relabelled;
+        }
+      }
     }
   }
   // Lateral extent of the trusted box: every input point (the subsample covers the data's
@@ -303,7 +333,7 @@ TrainingSet BuildTrainingSet(const SurfaceCloud& surface, const TrainingOptions&
   }
   set.x.conservativeResize(3, k);
   set.y.conservativeResize(k);
-
+  set.source.resize(static_cast<std::size_t>(k));
   const double max_offset = *std::max_element(options.offsets.begin(), options.offsets.end());
   const double top = options.shell_heights.empty()
                          ? max_offset

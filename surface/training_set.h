@@ -22,6 +22,9 @@ struct TrainingOptions {
   int max_validation_points = 300;  // held-out surface points for validation
   double holdout_fraction = 0.15;   // used when the cloud has no points left over after subsampling
   double min_gradient_norm = 0.05;  // copied into the trusted region
+  // Relabel offset samples that lie closer than d to another piece of the surface (a crease):
+  // see BuildTrainingSet. Off: the paper's labels +/-d.
+  bool consistent_offset_labels = false;
   std::uint64_t seed = 1;
 };
 
@@ -29,7 +32,12 @@ struct TrainingSet {
   Eigen::Matrix3Xd x;   // 3 x S training positions [m]
   Eigen::VectorXd y;    // S labels (signed distance) [m]
   Eigen::Index surface_points = 0;  // how many of the S are surface points (label 0)
-  Eigen::Index shell_points = 0;    // how many are far-field shell points
+  Eigen::Index shell_points = 0;    // how many are far-field shell points (the last columns)
+  Eigen::Index relabelled = 0;      // offset samples relabelled (consistent_offset_labels)
+  // The training surface points' outward normals, 3 x surface_points; the surface point
+  // each sample came from (its column in surface_normals), -1 for shell samples.
+  Eigen::Matrix3Xd surface_normals;
+  std::vector<Eigen::Index> source;
 
   // Held out (never trained on): surface points and their outward normals.
   Eigen::Matrix3Xd validation_points;   // 3 x V [m]
@@ -54,7 +62,11 @@ SurfaceCloud ValidatedSurface(const SurfaceCloud& cloud, const std::string& what
 /// Extent, spacing and noise of a validated surface (points with normals).
 CloudScale EstimateScale(const SurfaceCloud& surface, std::uint64_t seed = 1);
 
-/// Builds the training set from a validated surface. @throws InputError on bad options.
+/// Builds the training set from a validated surface: per kept point p (normal n) p itself
+/// (label 0) and p +/- d n (labels +/-d), then the shell. With consistent_offset_labels an
+/// offset sample closer than d to a kept point whose normal differs from n by more than
+/// 30 deg (the other side of a crease) is labelled with that distance instead.
+/// @throws InputError on bad options.
 TrainingSet BuildTrainingSet(const SurfaceCloud& surface, const TrainingOptions& options);
 
 /// The oriented box of the data's footprint: axes = (two in-plane PCA axes, mean normal),

@@ -26,7 +26,8 @@ struct FitArgs {
   std::string input;
   std::string out;
   std::string preset = "auto";
-  std::optional<double> sigma, C, epsilon;
+  std::optional<double> sigma, C, epsilon, fine_sigma;
+  bool single_level = false;
   std::vector<double> offsets;
   std::vector<double> shell;
   bool no_shell = false;
@@ -72,6 +73,8 @@ void Run(FitArgs& args) {
   o.C = args.C;
   o.epsilon = args.epsilon;
   o.offsets = args.offsets;
+  o.fine_sigma = args.fine_sigma;
+  o.fine_levels = !args.single_level;
   if (args.no_shell) {
     o.shell_heights = std::vector<double>{};
   } else if (!args.shell.empty()) {
@@ -85,11 +88,21 @@ void Run(FitArgs& args) {
              fit.params.sigma, fit.params.C, fit.params.epsilon, fmt::join(fit.offsets, ", "));
   fmt::print("fit: {} input points, {} surface points, {} training samples ({} shell), {} support vectors\n",
              s.input_points, s.surface_points, s.training_samples, s.shell_points, s.support_vectors);
+  const std::vector<FieldLevel>& levels = fit.field.levels();
+  for (std::size_t l = 0; l < levels.size(); ++l) {
+    const SvrParameters& p = l == 0 ? fit.params : fit.fine_params[l - 1];
+    fmt::print("fit: level {} ({}): sigma {:.4g} m, C {:.4g}, epsilon {:.4g} m, {} support vectors{}\n", l,
+               l == 0 ? "coarse" : "fine, crease band", levels[l].sigma, p.C, p.epsilon, levels[l].coefficients.size(),
+               l == 0 ? "" : fmt::format(" ({} crease points)", s.crease_points));
+  }
+  if (o.preset == FieldPreset::kAuto && levels.size() == 1 && o.fine_levels) {
+    fmt::print("fit: no fine level (none beat the coarse field on the held-out points, or no crease)\n");
+  }
   fmt::print("fit: fit time {:.2f} s (total {:.2f} s, {} candidates), noise estimate {:.2f} mm\n", s.fit_time_s,
              s.total_time_s, s.candidates.size(), s.scale.noise * 1e3);
   if (!s.candidates.empty()) {
     fmt::print("fit: work {:.3g} of a budget of {:.3g} (libsvm iterations x samples; deterministic)\n",
-               s.search_work + s.final_work, s.work_budget);
+               s.search_work + s.final_work + s.fine_work, s.work_budget);
   }
   fmt::print("fit: validation RMS {:.3f} mm (max {:.3f} mm) on {} held-out probes, normal p95 {:.2f} deg, "
              "trusted {:.1f} %\n",
@@ -112,6 +125,9 @@ void RegisterFit(CLI::App& app) {
   sub->add_option("--sigma", args->sigma, "Kernel width [m] (overrides the preset)");
   sub->add_option("--C", args->C, "SVR penalty C (overrides the preset)");
   sub->add_option("--epsilon", args->epsilon, "SVR tube half-width [m] (overrides the preset)");
+  sub->add_option("--fine-sigma", args->fine_sigma,
+                  "auto: kernel width [m] of the fine level near creases (default: chosen by validation)");
+  sub->add_flag("--single-level", args->single_level, "auto: one level only, no fine level (paper: always)");
   sub->add_option("--offset", args->offsets, "Offset d [m] for samples at x +/- d n; repeat for several");
   sub->add_option("--shell", args->shell, "Far-field shell heights [m]; repeat for several (default 0.03 0.06 0.10)");
   sub->add_flag("--no-shell", args->no_shell, "No far-field shell");

@@ -31,9 +31,7 @@ nlohmann::json ProcessItem(const BatchItem& item, const fs::path& item_out, cons
   WriteFieldModel(item_out / "field.model", fit);
 
   report::FieldReportInputs inputs;
-  inputs.field_metadata = FieldModelJson(fit);
-  inputs.field_metadata.erase("support_vectors_m");
-  inputs.field_metadata.erase("coefficients");
+  inputs.field_metadata = FieldModelMetadata(FieldModelJson(fit));
   inputs.cloud = perceived.cloud;
   inputs.truth = truth;
   inputs.model_name = "field.model";

@@ -28,10 +28,17 @@ nlohmann::json WithoutTimes(nlohmann::json doc) {
 
 void ExpectIdentical(const FieldFit& a, const FieldFit& b) {
   ASSERT_EQ(a.field.size(), b.field.size());
-  EXPECT_TRUE((a.field.support_vectors().array() == b.field.support_vectors().array()).all());
-  EXPECT_TRUE((a.field.coefficients().array() == b.field.coefficients().array()).all());
+  ASSERT_EQ(a.field.level_count(), b.field.level_count());
+  for (std::size_t l = 0; l < a.field.level_count(); ++l) {
+    const FieldLevel& la = a.field.levels()[l];
+    const FieldLevel& lb = b.field.levels()[l];
+    ASSERT_EQ(la.coefficients.size(), lb.coefficients.size()) << "level " << l;
+    EXPECT_TRUE((la.support_vectors.array() == lb.support_vectors.array()).all()) << "level " << l;
+    EXPECT_TRUE((la.coefficients.array() == lb.coefficients.array()).all()) << "level " << l;
+    EXPECT_EQ(la.sigma, lb.sigma) << "level " << l;
+    EXPECT_EQ(la.b, lb.b) << "level " << l;
+  }
   EXPECT_EQ(a.field.b(), b.field.b());
-  EXPECT_EQ(a.field.sigma(), b.field.sigma());
   EXPECT_EQ(a.stats.candidates.size(), b.stats.candidates.size());
   EXPECT_EQ(a.stats.final_iterations, b.stats.final_iterations);
   EXPECT_EQ(WithoutTimes(FieldModelJson(a)).dump(), WithoutTimes(FieldModelJson(b)).dump());

@@ -7,6 +7,8 @@
 #include <cmath>
 #include <memory>
 #include <random>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -90,6 +92,134 @@ TEST(FieldEval, ReferenceMatchesLibsvmSvmPredictOnTheSameTrainedModel) {
   svm_free_and_destroy_model(&model);
 }
 
+// A random field of levels (n support vectors, sigma) each, coefficients shrinking with sigma
+// as a fine level's residual does.
+DistanceField RandomLevels(const std::vector<std::pair<int, double>>& levels, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-0.15, 0.15), a(-0.5, 0.5);
+  std::vector<FieldLevel> out;
+  for (const auto& [n, sigma] : levels) {
+    FieldLevel level;
+    level.support_vectors.resize(3, n);
+    level.coefficients.resize(n);
+    for (int i = 0; i < n; ++i) {
+      level.support_vectors.col(i) = Eigen::Vector3d(u(rng), u(rng), 0.3 + 0.3 * u(rng));
+      level.coefficients[i] = a(rng) * sigma;
+    }
+    level.sigma = sigma;
+    level.b = 0.01 * a(rng);
+    out.push_back(std::move(level));
+  }
+  return DistanceField(std::move(out), UnitBox());
+}
+
+svm_model* TrainLibsvm(const Eigen::Matrix3Xd& x, const Eigen::VectorXd& y, double sigma, double C, double epsilon,
+                       std::vector<svm_node>& nodes, std::vector<svm_node*>& rows, std::vector<double>& labels,
+                       svm_problem& problem) {
+  const auto n = static_cast<std::size_t>(x.cols());
+  nodes.resize(4 * n);
+  rows.resize(n);
+  labels.assign(y.data(), y.data() + n);
+  for (std::size_t i = 0; i < n; ++i) {
+    for (int c = 0; c < 3; ++c) nodes[4 * i + static_cast<std::size_t>(c)] = {c + 1, x(c, static_cast<Eigen::Index>(i))};
+    nodes[4 * i + 3] = {-1, 0.0};
+    rows[i] = &nodes[4 * i];
+  }
+  problem = svm_problem{static_cast<int>(n), labels.data(), rows.data()};
+  svm_parameter param{};
+  param.svm_type = EPSILON_SVR;
+  param.kernel_type = RBF;
+  param.gamma = 1.0 / (2.0 * sigma * sigma);
+  param.C = C;
+  param.p = epsilon;
+  param.eps = 1e-3;
+  param.cache_size = 100;
+  param.shrinking = 1;
+  svm_set_print_string_function(&Quiet);
+  EXPECT_EQ(svm_check_parameter(&problem, &param), nullptr);
+  return svm_train(&problem, &param);
+}
+
+TEST(FieldEval, EachLevelsReferenceMatchesLibsvmSvmPredictOfThatLevel) {
+  // A coarse level on the training set and a fine one on its residual, as the fit builds them.
+  const SurfaceCloud cloud = test::SampleShape(test::WaveShape(), 0.012, 0.001, 3u);
+  TrainingOptions options;
+  options.max_surface_points = 300;
+  const TrainingSet set = BuildTrainingSet(ValidatedSurface(cloud, "wave"), options);
+  std::vector<svm_node> nodes0, nodes1;
+  std::vector<svm_node*> rows0, rows1;
+  std::vector<double> labels0, labels1;
+  svm_problem problem0{}, problem1{};
+  svm_model* coarse = TrainLibsvm(set.x, set.y, 0.05, 100.0, 0.002, nodes0, rows0, labels0, problem0);
+  ASSERT_NE(coarse, nullptr);
+  const DistanceField coarse_field = internal::FieldFromLibsvmModel(*coarse, 0.05, set.region);
+  Eigen::VectorXd residual(set.x.cols());
+  for (Eigen::Index i = 0; i < set.x.cols(); ++i) residual[i] = set.y[i] - coarse_field.EvaluateReference(set.x.col(i)).gamma;
+  svm_model* fine = TrainLibsvm(set.x, residual, 0.015, 1.0, 0.0002, nodes1, rows1, labels1, problem1);
+  ASSERT_NE(fine, nullptr);
+  const DistanceField field({internal::LevelFromLibsvmModel(*coarse, 0.05), internal::LevelFromLibsvmModel(*fine, 0.015)},
+                            set.region);
+  ASSERT_EQ(field.level_count(), 2u);
+  ASSERT_GT(field.levels()[1].coefficients.size(), 20);
+  const internal::LibsvmModel wrapped0(field, 0), wrapped1(field, 1);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-0.2, 0.2);
+  double worst = 0.0;
+  for (int k = 0; k < 300; ++k) {
+    const Eigen::Vector3d x(u(rng), u(rng), 0.3 + 0.5 * u(rng));
+    const svm_node q[4] = {{1, x.x()}, {2, x.y()}, {3, x.z()}, {-1, 0.0}};
+    const double p0 = svm_predict(coarse, q), p1 = svm_predict(fine, q);
+    worst = std::max(worst, std::abs(field.LevelGammaReference(x, 0) - p0));
+    worst = std::max(worst, std::abs(field.LevelGammaReference(x, 1) - p1));
+    worst = std::max(worst, std::abs(field.EvaluateReference(x).gamma - (p0 + p1)));
+    worst = std::max(worst, std::abs(wrapped0.Predict(x) - p0));
+    worst = std::max(worst, std::abs(wrapped1.Predict(x) - p1));
+  }
+  EXPECT_LE(worst, 1e-9);
+  EXPECT_THROW(internal::LibsvmModel(field, 2), InputError);
+  svm_free_and_destroy_model(&coarse);
+  svm_free_and_destroy_model(&fine);
+}
+
+TEST(FieldEval, MultiLevelFastPathMatchesReferenceAndGradientMatchesCentralDifferences) {
+  for (const auto& spec : std::vector<std::vector<std::pair<int, double>>>{
+           {{300, 0.05}, {100, 0.01}}, {{1000, 0.08}, {7, 0.02}, {513, 0.006}}, {{0, 0.1}, {40, 0.01}}}) {
+    const DistanceField field = RandomLevels(spec, static_cast<unsigned>(spec.size() * 31 + spec[0].first));
+    std::mt19937 rng(2);
+    std::uniform_real_distribution<double> u(-0.15, 0.15);
+    const double bound = 1e-5 * field.sum_abs_coefficients();
+    // The gradient's scale: the narrowest level's 2 lambda times its half width.
+    double grad_scale = 0.0;
+    for (const FieldLevel& level : field.levels()) grad_scale = std::max(grad_scale, 0.5 / (level.sigma * level.sigma));
+    double worst_value = 0.0, worst_grad = 0.0, worst_fd = 0.0;
+    for (int k = 0; k < 200; ++k) {
+      // Near the support vectors, where every level matters.
+      const Eigen::Vector3d x(u(rng), u(rng), 0.3 + u(rng));
+      const FieldSample fast = field.Evaluate(x);
+      const FieldSample ref = field.EvaluateReference(x);
+      worst_value = std::max(worst_value, std::abs(fast.gamma - ref.gamma));
+      worst_value = std::max(worst_value, std::abs(field.Gamma(x) - ref.gamma));
+      worst_grad = std::max(worst_grad, (fast.gradient - ref.gradient).norm() / grad_scale);
+      EXPECT_EQ(fast.status, ref.status);
+      double sum = 0.0;
+      for (std::size_t l = 0; l < field.level_count(); ++l) sum += field.LevelGammaReference(x, l);
+      EXPECT_NEAR(sum, ref.gamma, 1e-12);
+      const double h = 1e-6;
+      Eigen::Vector3d numeric;
+      for (int c = 0; c < 3; ++c) {
+        Eigen::Vector3d e = Eigen::Vector3d::Zero();
+        e[c] = h;
+        numeric[c] = (field.EvaluateReference(x + e).gamma - field.EvaluateReference(x - e).gamma) / (2 * h);
+      }
+      worst_fd = std::max(worst_fd, (ref.gradient - numeric).norm() / std::max(1.0, numeric.norm()));
+    }
+    EXPECT_LE(worst_value, bound) << field.level_count() << " levels";
+    EXPECT_LE(worst_grad, bound) << field.level_count() << " levels";
+    EXPECT_LE(worst_fd, 1e-6) << field.level_count() << " levels";
+    EXPECT_GT(worst_value, 0.0);  // the fast path is float: a zero difference would mean it was not compared
+  }
+}
+
 TEST(FieldEval, FastPathMatchesReferenceWithinBoundOfSumAbsCoefficients) {
   for (int n : {1, 7, 100, 1000, 3001}) {
     const DistanceField field = RandomField(n, 0.08, 11u + static_cast<unsigned>(n));
@@ -103,7 +233,7 @@ TEST(FieldEval, FastPathMatchesReferenceWithinBoundOfSumAbsCoefficients) {
       const FieldSample ref = field.EvaluateReference(x);
       worst_value = std::max(worst_value, std::abs(fast.gamma - ref.gamma));
       // The gradient carries a factor 2 lambda (1/m^2 times m): compare it on its own scale.
-      worst_grad = std::max(worst_grad, (fast.gradient - ref.gradient).norm() / (2.0 * field.lambda() * 0.5));
+      worst_grad = std::max(worst_grad, (fast.gradient - ref.gradient).norm() / (0.5 / (0.08 * 0.08)));
       EXPECT_NEAR(field.Gamma(x), ref.gamma, bound);
       EXPECT_EQ(fast.status, ref.status);
     }
@@ -178,6 +308,19 @@ TEST(FieldEval, ConstructorRejectsBadInput) {
   EXPECT_THROW(DistanceField(sv, Eigen::VectorXd::Constant(2, NAN), 0.1, 0.0, UnitBox()), InputError);
   sv(1, 1) = INFINITY;
   EXPECT_THROW(DistanceField(sv, Eigen::VectorXd::Ones(2), 0.1, 0.0, UnitBox()), InputError);
+  EXPECT_THROW(DistanceField(std::vector<FieldLevel>{}, UnitBox()), InputError);
+  FieldLevel good{Eigen::Matrix3Xd::Zero(3, 2), Eigen::VectorXd::Ones(2), 0.1, 0.0};
+  FieldLevel bad = good;
+  bad.sigma = -0.01;
+  try {
+    (void)DistanceField({good, bad}, UnitBox());
+    ADD_FAILURE() << "accepted a level with sigma < 0";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("level 1"), std::string::npos) << e.what();
+  }
+  bad = good;
+  bad.b = NAN;
+  EXPECT_THROW((void)DistanceField({good, bad}, UnitBox()), InputError);
   TrustedRegion skew = UnitBox();
   skew.R_base_box(0, 1) = 0.5;
   EXPECT_THROW(DistanceField(Eigen::Matrix3Xd::Zero(3, 2), Eigen::VectorXd::Ones(2), 0.1, 0.0, skew), InputError);

@@ -1,5 +1,6 @@
 // The model file: round trip, and each kind of damage rejected with a clear InputError.
 
+#include <cmath>
 #include <fstream>
 #include <string>
 
@@ -45,8 +46,13 @@ TEST(FieldModel, RoundTripIsExactAndSelfDescribing) {
   EXPECT_EQ(loaded.field.size(), fit.field.size());
   EXPECT_EQ(loaded.field.sigma(), fit.field.sigma());
   EXPECT_EQ(loaded.field.b(), fit.field.b());
-  EXPECT_TRUE(loaded.field.support_vectors() == fit.field.support_vectors());
-  EXPECT_TRUE(loaded.field.coefficients() == fit.field.coefficients());
+  ASSERT_EQ(loaded.field.level_count(), fit.field.level_count());
+  for (std::size_t l = 0; l < fit.field.level_count(); ++l) {
+    EXPECT_TRUE(loaded.field.levels()[l].support_vectors == fit.field.levels()[l].support_vectors) << l;
+    EXPECT_TRUE(loaded.field.levels()[l].coefficients == fit.field.levels()[l].coefficients) << l;
+    EXPECT_EQ(loaded.field.levels()[l].sigma, fit.field.levels()[l].sigma) << l;
+    EXPECT_EQ(loaded.field.levels()[l].b, fit.field.levels()[l].b) << l;
+  }
   EXPECT_TRUE(loaded.field.trusted_region().half_extent == fit.field.trusted_region().half_extent);
   const Eigen::Vector3d x(0.01, 0.02, 0.31);
   EXPECT_EQ(loaded.field.Evaluate(x).gamma, fit.field.Evaluate(x).gamma);
@@ -58,33 +64,127 @@ TEST(FieldModel, RoundTripIsExactAndSelfDescribing) {
   EXPECT_EQ(loaded.metadata.at("training").at("preset"), "paper");
 }
 
+// A two-level fit: SmallFit's field plus a fine level of a few Gaussians near the data.
+FieldFit TwoLevelFit() {
+  FieldFit fit = SmallFit();
+  FieldLevel fine;
+  fine.support_vectors.resize(3, 4);
+  fine.support_vectors << 0.01, -0.02, 0.0, 0.03, 0.0, 0.01, -0.01, 0.02, 0.30, 0.31, 0.29, 0.30;
+  fine.coefficients.resize(4);
+  fine.coefficients << 0.002, -0.001, 0.0015, -0.0005;
+  fine.sigma = 0.01;
+  fine.b = 1e-4;
+  std::vector<FieldLevel> levels = fit.field.levels();
+  levels.push_back(fine);
+  fit.field = DistanceField(std::move(levels), fit.field.trusted_region());
+  fit.fine_params.push_back({0.01, 0.005, 0.0004});
+  return fit;
+}
+
+TEST(FieldModel, TwoLevelRoundTripIsExact) {
+  const FieldFit fit = TwoLevelFit();
+  test::TempDir dir;
+  const auto path = dir / "two.model";
+  WriteFieldModel(path, fit);
+  const FieldModel loaded = ReadFieldModel(path);
+  ASSERT_EQ(loaded.field.level_count(), 2u);
+  EXPECT_EQ(loaded.field.size(), fit.field.size());
+  for (std::size_t l = 0; l < 2; ++l) {
+    EXPECT_TRUE(loaded.field.levels()[l].support_vectors == fit.field.levels()[l].support_vectors) << l;
+    EXPECT_TRUE(loaded.field.levels()[l].coefficients == fit.field.levels()[l].coefficients) << l;
+    EXPECT_EQ(loaded.field.levels()[l].sigma, fit.field.levels()[l].sigma) << l;
+    EXPECT_EQ(loaded.field.levels()[l].b, fit.field.levels()[l].b) << l;
+  }
+  const Eigen::Vector3d x(0.01, 0.0, 0.305);
+  EXPECT_EQ(loaded.field.Evaluate(x).gamma, fit.field.Evaluate(x).gamma);
+  EXPECT_EQ(loaded.metadata.at("format_version"), kFieldModelVersion);
+  EXPECT_EQ(loaded.metadata.at("level_count"), 2);
+  // The metadata keeps each level's numbers but not its support vectors.
+  EXPECT_EQ(loaded.metadata.at("levels")[1].at("sigma_m"), 0.01);
+  EXPECT_FALSE(loaded.metadata.at("levels")[1].contains("support_vectors_m"));
+}
+
+TEST(FieldModel, Version1FilesStillLoadAsOneLevel) {
+  // A version 1 document: one level, its numbers at the top (the fuzz seed's layout).
+  const nlohmann::json v1 = nlohmann::json::parse(R"({
+    "format": "glide-distance-field", "format_version": 1, "units": "m", "frame": "base",
+    "kernel": {"type": "gaussian", "sigma_m": 0.02, "lambda_per_m2": 1250.0},
+    "b_m": -0.001, "support_vector_count": 2,
+    "trusted_region": {"R_base_box_row_major": [1, 0, 0, 0, 1, 0, 0, 0, 1], "center_m": [0, 0, 0.1],
+                       "half_extent_m": [0.1, 0.1, 0.05], "min_gradient_norm": 0.2},
+    "support_vectors_m": [[0.0, 0.0, 0.1], [0.01, -0.005, 0.102]], "coefficients": [0.5, -0.25]})");
+  const FieldModel model = ParseFieldModel(v1, "v1.model");
+  ASSERT_EQ(model.field.level_count(), 1u);
+  EXPECT_EQ(model.field.size(), 2);
+  EXPECT_EQ(model.field.sigma(), 0.02);
+  EXPECT_EQ(model.field.b(), -0.001);
+  const Eigen::Vector3d x(0.005, 0.0, 0.1);
+  const double expected = 0.5 * std::exp(-1250.0 * 0.005 * 0.005) -
+                          0.25 * std::exp(-1250.0 * (0.005 * 0.005 + 0.005 * 0.005 + 0.002 * 0.002)) - 0.001;
+  EXPECT_NEAR(model.field.EvaluateReference(x).gamma, expected, 1e-15);
+  EXPECT_FALSE(model.metadata.contains("coefficients"));
+  nlohmann::json bad = v1;
+  bad["coefficients"][1] = nullptr;
+  ExpectRejected(bad, "coefficients[1]");
+  bad = v1;
+  bad["kernel"]["sigma_m"] = 0.0;
+  ExpectRejected(bad, "kernel.sigma_m");
+}
+
 TEST(FieldModel, RejectsWrongVersionSizesNaNAndForeignFiles) {
-  const nlohmann::json good = FieldModelJson(SmallFit());
+  const nlohmann::json good = FieldModelJson(TwoLevelFit());
   ASSERT_NO_THROW((void)ParseFieldModel(good, "model.json"));
+  ASSERT_EQ(good.at("levels").size(), 2u);
 
   nlohmann::json doc = good;
-  doc["format_version"] = 2;
+  doc["format_version"] = 3;
+  ExpectRejected(doc, "version");
+  doc["format_version"] = "2";
   ExpectRejected(doc, "version");
 
-  doc = good;
-  doc["coefficients"].erase(0);
-  ExpectRejected(doc, "coefficients");
+  // Every level is checked, the fine one as well as the first.
+  for (int l = 0; l < 2; ++l) {
+    const std::string at = "levels[" + std::to_string(l) + "].";
+    doc = good;
+    doc["levels"][l]["coefficients"].erase(0);
+    ExpectRejected(doc, at + "coefficients");
+
+    doc = good;
+    doc["levels"][l]["support_vector_count"] = doc["levels"][l]["support_vector_count"].get<int>() + 1;
+    ExpectRejected(doc, at + "support_vector_count");
+
+    doc = good;
+    doc["levels"][l]["coefficients"][3] = nullptr;  // what a NaN becomes when JSON is written
+    ExpectRejected(doc, at + "coefficients[3]");
+
+    doc = good;
+    doc["levels"][l]["support_vectors_m"][1] = nlohmann::json::array({0.1, 0.2});
+    ExpectRejected(doc, at + "support_vectors_m[1]");
+
+    doc = good;
+    doc["levels"][l]["sigma_m"] = -0.1;
+    ExpectRejected(doc, at + "sigma_m");
+
+    doc = good;
+    doc["levels"][l].erase("b_m");
+    ExpectRejected(doc, "b_m");
+  }
 
   doc = good;
   doc["support_vector_count"] = doc["support_vector_count"].get<int>() + 1;
   ExpectRejected(doc, "support_vector_count");
 
   doc = good;
-  doc["coefficients"][3] = nullptr;  // what a NaN becomes when JSON is written
-  ExpectRejected(doc, "coefficients[3]");
+  doc["level_count"] = 3;
+  ExpectRejected(doc, "level_count");
 
   doc = good;
-  doc["support_vectors_m"][1] = nlohmann::json::array({0.1, 0.2});
-  ExpectRejected(doc, "support_vectors_m[1]");
+  doc["levels"] = nlohmann::json::array();
+  ExpectRejected(doc, "levels");
 
   doc = good;
-  doc["kernel"]["sigma_m"] = -0.1;
-  ExpectRejected(doc, "sigma");
+  doc["levels"][1] = 7;
+  ExpectRejected(doc, "levels[1]");
 
   doc = good;
   doc["format"] = "something-else";
@@ -95,6 +195,7 @@ TEST(FieldModel, RejectsWrongVersionSizesNaNAndForeignFiles) {
     std::ofstream out(dir / "nan.model");
     std::string text = good.dump();
     const auto at = text.find("\"b_m\":");
+    ASSERT_NE(at, std::string::npos);
     text.replace(at, text.find(',', at) - at, "\"b_m\":NaN");
     out << text;
   }

@@ -44,9 +44,10 @@ struct Probes {
 };
 
 // The workpieces are a face on a block or shell whose sides (walls, steeper than 60 deg) meet
-// the face in a sharp crease. A field with one Gaussian width rounds that crease off over
-// about a kernel width, so normals are also reported over the face at least this far from
-// the walls (about the 3 cm sigma auto chooses on these depth frames).
+// the face in a sharp crease. The coarse level of auto's field (sigma about 3 cm on these
+// depth frames) rounds that crease off over about a kernel width, and the fine level near the
+// crease (about 1 cm) only narrows that (docs/method.md, "Multi-scale field"), so normals are
+// also reported over the face at least this far from the walls.
 constexpr double kRimMargin = 0.03;  // [m]
 
 TriangleMesh Walls(const TriangleMesh& mesh) {
@@ -186,12 +187,16 @@ Accuracy Measure(const DistanceField& field, const Probes& probes, bool face_int
 }
 
 void Print(const std::string& name, const char* preset, const FieldFit& fit, const Accuracy& a, const Accuracy& face) {
-  std::printf("[ %s ] %s: sigma %.3f C %.3g eps %.4f | %ld SV, fit %.2f s (total %.2f s, %zu cand.) | RMS %.3f mm, "
+  std::string levels;
+  for (const FieldLevel& level : fit.field.levels()) {
+    levels += (levels.empty() ? "" : " + ") + std::to_string(level.coefficients.size()) + " SV at sigma " +
+              std::to_string(level.sigma).substr(0, 6);
+  }
+  std::printf("[ %s ] %s: sigma %.3f C %.3g eps %.4f | %s, fit %.2f s (total %.2f s, %zu cand.) | RMS %.3f mm, "
               "trusted %.1f %%, normal p95 %.2f deg | face >= 3 cm from walls: RMS %.3f mm, normal p95 %.2f deg\n",
-              name.c_str(), preset, fit.params.sigma, fit.params.C, fit.params.epsilon,
-              static_cast<long>(fit.field.size()), fit.stats.fit_time_s, fit.stats.total_time_s,
-              fit.stats.candidates.size(), a.rms_m * 1e3, a.trusted * 100.0, a.normal_p95_deg, face.rms_m * 1e3,
-              face.normal_p95_deg);
+              name.c_str(), preset, fit.params.sigma, fit.params.C, fit.params.epsilon, levels.c_str(),
+              fit.stats.fit_time_s, fit.stats.total_time_s, fit.stats.candidates.size(), a.rms_m * 1e3,
+              a.trusted * 100.0, a.normal_p95_deg, face.rms_m * 1e3, face.normal_p95_deg);
 }
 
 struct CaseResult {
@@ -265,13 +270,16 @@ TEST_P(FieldSynthAccuracySlow, AutoPresetMeetsIssueTargetsPaperPresetReportedBes
 
 // Known failing, kept disabled and reported to the lead (issue 4), not tuned away: from the
 // depth frame the normal p95 over the whole visible surface (walls the camera saw included)
-// is far above 5 deg. Measured with auto (seeds 41/42/43): mirror 25.7, wave 26.0, plane
-// 15.0 deg, while RMS (0.48 / 0.63 / 0.41 mm) and trust (100 %) meet their targets, and the
-// face at least 3 cm from the walls gives 3.0 / 4.1 / 2.4 deg. The
-// large errors sit within about 2 cm of the crease where a visible wall meets the face (and
-// on the wall itself): one Gaussian width (auto picks about 3 cm here) cannot turn 60-90 deg
-// within a few millimetres. Where the camera saw no wall, the face's border is fine (2.6 deg
-// on the mirror's far side).
+// is far above 5 deg. Measured with auto (seeds 41/42/43) and its two-level field (coarse
+// sigma 3.1 / 3.1 / 3.9 cm, fine level 1.0 / 1.0 / 1.3 cm on the crease band, offset labels
+// made consistent at creases): mirror 18.1, wave 16.8, plane 10.1 deg (one level, before:
+// 25.7-26.1, 25.8-26.0, 15.0), while RMS (0.55 / 0.56 / 0.52 mm) and trust (100 %) meet
+// their targets, and the face at least 3 cm from the walls gives 3.3 / 4.1 / 1.8 deg. The
+// large errors sit within about 1 cm of the crease where a visible wall meets the face and
+// on the wall itself. There the perceived normals are themselves wrong (p95 71-87 deg against
+// the truth within 1 cm of a seen crease on seeds 141-143), and inside the body near the
+// edge the truth's own gradient is the wall's normal rather than the face normal compared
+// here (1.4-2.2 % of the probes on seeds 141-143, a floor for any field).
 TEST(FieldSynthAccuracySlowKnown, DISABLED_DepthFrameNormalP95OverTheWholeVisibleSurface) {
   for (const SynthFieldCase& tc : {SynthFieldCase{"mirror", 41, Source::kDepth}, SynthFieldCase{"wave", 42, Source::kDepth},
                                    SynthFieldCase{"plane", 43, Source::kDepth}}) {
