@@ -92,20 +92,26 @@ TEST(OrganizedNormals, NoisyCreaseStaysWithinAFewDegrees) {
   EXPECT_GE(near_good, near_total * 85 / 100) << near_good << " of " << near_total << " pixels near the crease";
 }
 
-TEST(OrganizedNormals, SphereNormalsPointAtTheCamera) {
-  // A sphere of radius 0.3 m centred 1.3 m ahead: its front cap fills the image centre.
-  const Eigen::Vector3d centre(0.0, 0.0, 1.3);
-  constexpr double kRadius = 0.3;
+// The near side of a sphere, seen in the columns left of `columns` (NaN elsewhere).
+pcl::PointCloud<pcl::PointXYZ> Sphere(const Eigen::Vector3d& centre, double radius, int columns) {
   pcl::PointCloud<pcl::PointXYZ> cloud(kWidth, kHeight, pcl::PointXYZ(kNaN, kNaN, kNaN));
   for (int v = 0; v < kHeight; ++v) {
-    for (int u = 0; u < kWidth; ++u) {
+    for (int u = 0; u < columns; ++u) {
       const Eigen::Vector3d d = Ray(u, v).normalized();
       const double b = d.dot(centre);
-      const double disc = b * b - (centre.squaredNorm() - kRadius * kRadius);
+      const double disc = b * b - (centre.squaredNorm() - radius * radius);
       if (disc < 0.0) continue;
       cloud[static_cast<std::size_t>(v) * kWidth + u].getVector3fMap() = (d * (b - std::sqrt(disc))).cast<float>();
     }
   }
+  return cloud;
+}
+
+TEST(OrganizedNormals, SphereNormalsPointAtTheCamera) {
+  // A sphere of radius 0.3 m centred 1.3 m ahead: its front cap fills the image centre.
+  const Eigen::Vector3d centre(0.0, 0.0, 1.3);
+  constexpr double kRadius = 0.3;
+  const auto cloud = Sphere(centre, kRadius, kWidth);
   pcl::PointCloud<pcl::Normal> normals;
   EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals);
   // Away from the silhouette and the image border (every window on the sphere and in the
@@ -205,16 +211,7 @@ TEST(OrganizedNormals, ClippedWindowsOnACurvedSurfaceGiveThePixelsNormal) {
   const Eigen::Vector3d centre(0.0, 0.0, 1.1);
   constexpr double kRadius = 0.12;
   constexpr int kCut = kWidth / 2 + 10;
-  pcl::PointCloud<pcl::PointXYZ> cloud(kWidth, kHeight, pcl::PointXYZ(kNaN, kNaN, kNaN));
-  for (int v = 0; v < kHeight; ++v) {
-    for (int u = 0; u < kCut; ++u) {
-      const Eigen::Vector3d d = Ray(u, v).normalized();
-      const double b = d.dot(centre);
-      const double disc = b * b - (centre.squaredNorm() - kRadius * kRadius);
-      if (disc < 0.0) continue;
-      cloud[static_cast<std::size_t>(v) * kWidth + u].getVector3fMap() = (d * (b - std::sqrt(disc))).cast<float>();
-    }
-  }
+  const auto cloud = Sphere(centre, kRadius, kCut);
   pcl::PointCloud<pcl::Normal> normals;
   EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals);
   int checked = 0;
