@@ -425,6 +425,21 @@ FineChoice FineLevel(const DistanceField& coarse, const TrainingSet& set, double
     const auto t0 = std::chrono::steady_clock::now();
     TrainCost cost;
     FieldLevel level = TrainLevel(x, target, p, options.solver_tolerance, &cost);
+    {
+      // libsvm's b is set by the free support vectors in the crease band; away from it the
+      // level is b alone, a constant shift of the whole field. Re-centre it so the level
+      // averages 0 over the samples outside the band, where its target is 0.
+      const DistanceField alone(std::vector<FieldLevel>{level}, set.region);
+      double sum = 0.0;
+      Eigen::Index count = 0;
+      for (Eigen::Index i = 0; i < near; ++i) {
+        const Eigen::Index j = set.source[static_cast<std::size_t>(i)];
+        if (j >= 0 && crease[static_cast<std::size_t>(j)] < kCreaseReach * sigma) continue;
+        sum += alone.EvaluateReference(x.col(i)).gamma;
+        ++count;
+      }
+      if (count > 0) level.b -= sum / static_cast<double>(count);
+    }
     FitCandidate cand;
     cand.level = 1;
     cand.fit_time_s = Seconds(t0);
