@@ -10,6 +10,7 @@
 #include <vector>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Geometry>
 #include <pcl/common/eigen.h>
 #include <pcl/features/integral_image2D.h>
 
@@ -115,6 +116,7 @@ struct RayFit {
   double w_offset = 0.0;  // absolute w = fitted w + w_offset
   double scale = 1.0;
   double spread = 0.0;  // mean squared scaled offset from the centre, per axis
+  Eigen::Matrix3d to_sensor = Eigen::Matrix3d::Identity();  // the fit's (viewing) frame to the sensor frame
 
   double F() const { return CurvatureF(count, plane_residual, quadric_residual, floor); }
 
@@ -137,7 +139,7 @@ struct RayFit {
     const double wb = (q[2] + q[4] * da + 2.0 * q[5] * db) * scale;
     const double a = at.x() + da / scale;
     const double b = at.y() + db / scale;
-    return Eigen::Vector3d(wa, wb, w0 - wa * a - wb * b).normalized().cast<float>();
+    return (to_sensor * Eigen::Vector3d(wa, wb, w0 - wa * a - wb * b).normalized()).cast<float>();
   }
 };
 
@@ -145,8 +147,10 @@ struct RayFit {
 // `scale`); `at` holds the reading's absolute (a, b), `w_offset` what the moments' w lacks
 // of the absolute inverse depth. The normals are those of the tangent plane at the
 // reading: w = alpha a + beta b + gamma there is the plane (alpha, beta, gamma) . X = 1.
-RayFit FitRay(const Moments& c, const Eigen::Vector3d& at, double w_offset, double scale, bool with_quadric) {
+RayFit FitRay(const Moments& c, const Eigen::Vector3d& at, double w_offset, double scale, bool with_quadric,
+              const Eigen::Matrix3d& to_sensor) {
   RayFit f;
+  f.to_sensor = to_sensor;
   f.count = c[GeoIndex(0, 0)];
   if (!(f.count >= kMonomials)) return f;
   f.at = at;
@@ -160,7 +164,7 @@ RayFit FitRay(const Moments& c, const Eigen::Vector3d& at, double w_offset, doub
   const double ww = c[kMoments - 1];
   auto normal_at = [&](double w0, double wa, double wb) -> Eigen::Vector3f {
     const Eigen::Vector3d n(wa * scale, wb * scale, w0 + w_offset - wa * scale * at.x() - wb * scale * at.y());
-    return n.normalized().cast<float>();
+    return (to_sensor * n.normalized()).cast<float>();
   };
   Eigen::Matrix3d P;
   Eigen::Vector3d p;
@@ -192,15 +196,27 @@ RayFit FitRay(const Moments& c, const Eigen::Vector3d& at, double w_offset, doub
   return f;
 }
 
-// Summed-area table of the moments over an organized cloud, in (a, b, w) relative to the
-// cloud's mean ray and inverse depth (which keeps the raw fourth moments small).
+// Summed-area table of the moments over an organized cloud. The rays are taken in a frame
+// turned so that its z axis is the cloud's mean viewing direction (the sensor's axis for a
+// depth frame; any frame with the sensor at the origin works), and (a, b, w) relative to
+// the mean ray and inverse depth (which keeps the raw fourth moments small). Readings more
+// than about 85 degrees off that axis are left out.
 class MomentImage {
  public:
-  explicit MomentImage(const pcl::PointCloud<pcl::PointXYZ>& cloud) : w_(static_cast<int>(cloud.width)), h_(static_cast<int>(cloud.height)) {
+  explicit MomentImage(const pcl::PointCloud<pcl::PointXYZ>& cloud)
+      : w_(static_cast<int>(cloud.width)), h_(static_cast<int>(cloud.height)) {
+    Eigen::Vector3d axis = Eigen::Vector3d::Zero();
+    for (const auto& q : cloud) {
+      const Eigen::Vector3d d = q.getVector3fMap().cast<double>();
+      if (Finite(q) && d.norm() > 0.0) axis += d.normalized();
+    }
+    if (axis.norm() > 0.0) {
+      to_view_ = Eigen::Quaterniond::FromTwoVectors(axis.normalized(), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    }
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     double count = 0.0;
     for (const auto& q : cloud) {
-      if (!Finite(q)) continue;
+      if (!Viewable(q)) continue;
       sum += Raw(q);
       count += 1.0;
     }
@@ -210,7 +226,7 @@ class MomentImage {
       Moments row{};
       for (int u = 0; u < w_; ++u) {
         const auto& q = cloud[static_cast<std::size_t>(v) * w_ + u];
-        if (Finite(q)) {
+        if (Viewable(q)) {
           const Eigen::Vector3d c = Coordinates(q);
           AddMoments(row, c.x(), c.y(), c.z());
         }
@@ -221,12 +237,15 @@ class MomentImage {
     }
   }
 
-  static bool Finite(const pcl::PointXYZ& q) {
-    return std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.z) && q.z > 0.0f;
+  static bool Finite(const pcl::PointXYZ& q) { return std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.z); }
+  // Finite and within about 85 degrees of the viewing axis.
+  bool Viewable(const pcl::PointXYZ& q) const {
+    if (!Finite(q)) return false;
+    const Eigen::Vector3d p = q.getVector3fMap().cast<double>();
+    return (to_view_ * p).z() > 0.08 * p.norm();
   }
-  // (a, b, w) of a reading, relative to the reference.
+  // (a, b, w) of a viewable reading, relative to the reference.
   Eigen::Vector3d Coordinates(const pcl::PointXYZ& q) const { return Raw(q) - reference_; }
-  static Eigen::Vector3d Raw(const pcl::PointXYZ& q) { return {q.x / q.z, q.y / q.z, 1.0 / q.z}; }
   // Raw moments over the pixels [u0, u1] x [v0, v1] (inclusive, clipped by the caller).
   Moments Sum(int u0, int v0, int u1, int v1) const {
     Moments m;
@@ -240,14 +259,19 @@ class MomentImage {
   // Fit over the pixels [u0, u1] x [v0, v1] about the reading with coordinates `centre`.
   RayFit Fit(int u0, int v0, int u1, int v1, const Eigen::Vector3d& centre, double scale, bool with_quadric) const {
     return FitRay(Recentre(Sum(u0, v0, u1, v1), centre.x(), centre.y(), scale, with_quadric), Absolute(centre),
-                  reference_.z(), scale, with_quadric);
+                  reference_.z(), scale, with_quadric, to_view_.transpose());
   }
 
  private:
+  Eigen::Vector3d Raw(const pcl::PointXYZ& q) const {
+    const Eigen::Vector3d p = to_view_ * q.getVector3fMap().cast<double>();
+    return {p.x() / p.z(), p.y() / p.z(), 1.0 / p.z()};
+  }
   Eigen::Vector3d Absolute(const Eigen::Vector3d& c) const { return c + reference_; }
   Moments& At(int u, int v) { return table_[static_cast<std::size_t>(v) * (w_ + 1) + u]; }
   const Moments& At(int u, int v) const { return table_[static_cast<std::size_t>(v) * (w_ + 1) + u]; }
   int w_, h_;
+  Eigen::Matrix3d to_view_ = Eigen::Matrix3d::Identity();  // sensor frame -> viewing frame
   Eigen::Vector3d reference_ = Eigen::Vector3d::Zero();
   std::vector<Moments> table_;
 };
@@ -413,7 +437,8 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
       const pcl::PointXYZ& p = cloud[i];
       if (!MomentImage::Finite(p)) continue;
       const Eigen::Vector3d pixel = p.getVector3fMap().cast<double>();
-      const Eigen::Vector3d at = moments.Coordinates(p);
+      const bool viewable = moments.Viewable(p);
+      const Eigen::Vector3d at = viewable ? moments.Coordinates(p) : Eigen::Vector3d::Zero();
       const WindowFit centred = fit(u, v, pixel, true);
       // One-sided windows: shifted by half the window's half size (the pixel well inside) and
       // by the whole half size (the pixel on the border), toward each of the 8 directions.
@@ -437,7 +462,7 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
       // ... and a quadric over the centred window does not: a smooth surface curving within
       // the window also fits one-sided planes better, where it curves less, but a quadric
       // takes up its curvature; across a crease or a step a quadric stays as poor.
-      const RayFit curved = ray_fit(u, v, r, at, true);
+      const RayFit curved = viewable ? ray_fit(u, v, r, at, true) : RayFit{};
       if (fold && centred.ok && curved.ok) {
         double lowest_plane = std::numeric_limits<double>::infinity();
         for_each_side([&](int cu, int cv) {

@@ -226,6 +226,27 @@ TEST(OrganizedNormals, ClippedWindowsOnACurvedSurfaceGiveThePixelsNormal) {
   EXPECT_EQ(checked, 63);
 }
 
+// The fits take the rays about the cloud's mean viewing direction, so a cloud in any frame
+// with the sensor at the origin (here turned 120 degrees, most points behind the z = 0 plane)
+// gets the same normals, turned.
+TEST(OrganizedNormals, NormalsDoNotDependOnTheSensorFramesOrientation) {
+  const auto cloud = Corrugated(0.0015, 4);
+  const Eigen::Matrix3f turn = Eigen::AngleAxisf(2.0f * static_cast<float>(M_PI) / 3.0f, Eigen::Vector3f(1, 1, 0).normalized()).toRotationMatrix();
+  auto turned = cloud;
+  for (auto& p : turned) p.getVector3fMap() = turn * p.getVector3fMap();
+  pcl::PointCloud<pcl::Normal> normals;
+  pcl::PointCloud<pcl::Normal> turned_normals;
+  EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals);
+  EstimateOrganizedNormals(turned, OrganizedNormalOptions{5}, turned_normals);
+  int same = 0;
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const Eigen::Vector3f a = turn * normals[i].getNormalVector3fMap();
+    ASSERT_TRUE(turned_normals[i].getNormalVector3fMap().allFinite()) << i;
+    same += AngleDeg(turned_normals[i], a.cast<double>()) < 0.01;
+  }
+  EXPECT_GE(same, static_cast<int>(cloud.size()) * 999 / 1000);
+}
+
 TEST(OrganizedNormals, IsolatedReadingsGetNoNormal) {
   pcl::PointCloud<pcl::PointXYZ> cloud(kWidth, kHeight, pcl::PointXYZ(kNaN, kNaN, kNaN));
   // Three lone pixels: no window holds a quarter of its pixels.
