@@ -25,6 +25,12 @@ namespace hn = hwy::HWY_NAMESPACE;
 
 // Support vectors per float accumulation block before the lane sums go to double.
 constexpr std::size_t kBlock = 256;
+// Kernel exponents below this give 0: exp(-60) = 8.7e-27 is far below the fast path's error
+// bound (1e-5 of sum |a_i|), and a fine level's far support vectors (exponents down to -500)
+// would otherwise give denormal floats, which the CPU handles about 10x slower when the
+// caller's thread does not flush them to zero (measured: a two-level field at 2.9 ns per
+// support vector instead of 1).
+constexpr float kMinExponent = -60.0f;
 
 // out[0] = sum a_i K_i; out[1..3] = sum a_i K_i (q - s_i). soa = [x | y | z | a], each
 // `stride` floats; n (<= stride) is a multiple of 16 (the padding has a = 0).
@@ -40,6 +46,7 @@ void KernelValueGrad(const float* HWY_RESTRICT soa, std::size_t stride, std::siz
   const auto qy = hn::Set(d, q[1]);
   const auto qz = hn::Set(d, q[2]);
   const auto nl = hn::Set(d, neg_lambda);
+  const auto floor = hn::Set(d, kMinExponent);
   double total[4] = {0.0, 0.0, 0.0, 0.0};
   std::size_t i = 0;
   for (std::size_t block = 0; block < n; block += kBlock) {
@@ -53,7 +60,9 @@ void KernelValueGrad(const float* HWY_RESTRICT soa, std::size_t stride, std::siz
       const auto dy = hn::Sub(qy, hn::LoadU(d, sy + i));
       const auto dz = hn::Sub(qz, hn::LoadU(d, sz + i));
       const auto r2 = hn::MulAdd(dx, dx, hn::MulAdd(dy, dy, hn::Mul(dz, dz)));
-      const auto k = hn::Mul(hn::LoadU(d, sa + i), hn::Exp(d, hn::Mul(nl, r2)));
+      const auto arg = hn::Mul(nl, r2);
+      const auto e = hn::IfThenZeroElse(hn::Lt(arg, floor), hn::Exp(d, hn::Max(arg, floor)));
+      const auto k = hn::Mul(hn::LoadU(d, sa + i), e);
       s0 = hn::Add(s0, k);
       s1 = hn::MulAdd(k, dx, s1);
       s2 = hn::MulAdd(k, dy, s2);
@@ -66,7 +75,8 @@ void KernelValueGrad(const float* HWY_RESTRICT soa, std::size_t stride, std::siz
     // Scalar tail, only when the vector length does not divide the block (not on x86).
     for (; i < end; ++i) {
       const double dx = q[0] - sx[i], dy = q[1] - sy[i], dz = q[2] - sz[i];
-      const double k = sa[i] * std::exp(neg_lambda * (dx * dx + dy * dy + dz * dz));
+      const double arg = neg_lambda * (dx * dx + dy * dy + dz * dz);
+      const double k = arg < kMinExponent ? 0.0 : sa[i] * std::exp(arg);
       total[0] += k;
       total[1] += k * dx;
       total[2] += k * dy;
@@ -89,6 +99,7 @@ double KernelValue(const float* HWY_RESTRICT soa, std::size_t stride, std::size_
   const auto qy = hn::Set(d, q[1]);
   const auto qz = hn::Set(d, q[2]);
   const auto nl = hn::Set(d, neg_lambda);
+  const auto floor = hn::Set(d, kMinExponent);
   double total = 0.0;
   std::size_t i = 0;
   for (std::size_t block = 0; block < n; block += kBlock) {
@@ -99,12 +110,15 @@ double KernelValue(const float* HWY_RESTRICT soa, std::size_t stride, std::size_
       const auto dy = hn::Sub(qy, hn::LoadU(d, sy + i));
       const auto dz = hn::Sub(qz, hn::LoadU(d, sz + i));
       const auto r2 = hn::MulAdd(dx, dx, hn::MulAdd(dy, dy, hn::Mul(dz, dz)));
-      s0 = hn::MulAdd(hn::LoadU(d, sa + i), hn::Exp(d, hn::Mul(nl, r2)), s0);
+      const auto arg = hn::Mul(nl, r2);
+      const auto e = hn::IfThenZeroElse(hn::Lt(arg, floor), hn::Exp(d, hn::Max(arg, floor)));
+      s0 = hn::MulAdd(hn::LoadU(d, sa + i), e, s0);
     }
     total += static_cast<double>(hn::GetLane(hn::SumOfLanes(d, s0)));
     for (; i < end; ++i) {
       const double dx = q[0] - sx[i], dy = q[1] - sy[i], dz = q[2] - sz[i];
-      total += sa[i] * std::exp(neg_lambda * (dx * dx + dy * dy + dz * dz));
+      const double arg = neg_lambda * (dx * dx + dy * dy + dz * dz);
+      if (arg >= kMinExponent) total += sa[i] * std::exp(arg);
     }
   }
   return total;

@@ -220,6 +220,25 @@ TEST(FieldEval, MultiLevelFastPathMatchesReferenceAndGradientMatchesCentralDiffe
   }
 }
 
+TEST(FieldEval, FarSupportVectorsOfANarrowLevelAddExactlyNothingOnTheFastPath) {
+  // exp(-lambda r^2) below exp(-60) counts as 0 (no denormal floats): 11 sigmas away a 1 cm
+  // level's support vectors give exactly 0, value and gradient (without the cut they would
+  // give about 1e-25); 5 sigmas away (exponent -12.5) they still count.
+  FieldLevel fine{Eigen::Matrix3Xd::Zero(3, 32), Eigen::VectorXd::Constant(32, 0.5), 0.01, 0.0};
+  for (int i = 0; i < 32; ++i) fine.support_vectors.col(i) = Eigen::Vector3d(0.11, 0.001 * i, 0.3);
+  const DistanceField field({fine}, UnitBox());
+  const Eigen::Vector3d far(0.0, 0.0, 0.3);
+  EXPECT_EQ(field.Gamma(far), 0.0);
+  const FieldSample s = field.Evaluate(far);
+  EXPECT_EQ(s.gamma, 0.0);
+  EXPECT_EQ(s.gradient, Eigen::Vector3d::Zero());
+  EXPECT_EQ(s.status, FieldStatus::kWeakGradient);
+  EXPECT_GT(field.EvaluateReference(far).gamma, 0.0);  // the double reference keeps it (1e-26)
+  const Eigen::Vector3d near(0.06, 0.0, 0.3);
+  EXPECT_GT(field.Gamma(near), 1e-7);
+  EXPECT_NEAR(field.Evaluate(near).gamma, field.EvaluateReference(near).gamma, 1e-5 * field.sum_abs_coefficients());
+}
+
 TEST(FieldEval, FastPathMatchesReferenceWithinBoundOfSumAbsCoefficients) {
   for (int n : {1, 7, 100, 1000, 3001}) {
     const DistanceField field = RandomField(n, 0.08, 11u + static_cast<unsigned>(n));
@@ -233,7 +252,7 @@ TEST(FieldEval, FastPathMatchesReferenceWithinBoundOfSumAbsCoefficients) {
       const FieldSample ref = field.EvaluateReference(x);
       worst_value = std::max(worst_value, std::abs(fast.gamma - ref.gamma));
       // The gradient carries a factor 2 lambda (1/m^2 times m): compare it on its own scale.
-      worst_grad = std::max(worst_grad, (fast.gradient - ref.gradient).norm() / (0.5 / (0.08 * 0.08)));
+      worst_grad = std::max(worst_grad, (fast.gradient - ref.gradient).norm() / (2.0 * (1.0 / (2.0 * 0.08 * 0.08)) * 0.5));
       EXPECT_NEAR(field.Gamma(x), ref.gamma, bound);
       EXPECT_EQ(fast.status, ref.status);
     }

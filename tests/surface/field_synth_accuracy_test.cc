@@ -270,16 +270,17 @@ TEST_P(FieldSynthAccuracySlow, AutoPresetMeetsIssueTargetsPaperPresetReportedBes
 
 // Known failing, kept disabled and reported to the lead (issue 4), not tuned away: from the
 // depth frame the normal p95 over the whole visible surface (walls the camera saw included)
-// is far above 5 deg. Measured with auto (seeds 41/42/43; perception as of commit 7199efe)
+// is far above 5 deg. Measured with auto (seeds 41/42/43; perception as of commit 2659c13)
 // and its two-level field (coarse sigma 3.1 / 3.1 / 3.9 cm, fine level 1.0 / 1.0 / 1.3 cm on
-// the crease band, offset labels made consistent at creases): mirror 19.1, wave 17.6, plane
-// 10.3 deg (one level, same perception: 26.4, 26.0, 15.5), while RMS (0.42 / 0.54 / 0.38 mm)
-// and trust (100 %) meet their targets, and the face at least 3 cm from the walls gives
-// 3.7 / 4.3 / 2.1 deg (one level: 3.2 / 4.1 / 2.1). The large errors sit within about 1 cm
-// of the crease where a visible wall meets the face and on the wall itself. There the perceived normals are themselves wrong (p95 73-89 deg against
-// the truth within 1 cm of a seen crease on seeds 141-143), and inside the body near the
-// edge the truth's own gradient is the wall's normal rather than the face normal compared
-// here (1.4-2.2 % of the probes on seeds 141-143, a floor for any field).
+// the crease band, offset labels made consistent at creases): mirror 18.1, wave 16.0, plane
+// 10.6 deg (one level, perception at 7199efe: 26.4, 26.0, 15.5), while RMS (0.44 / 0.52 /
+// 0.36 mm) and trust (100 %) meet their targets, and the face at least 3 cm from the walls
+// gives 3.6 / 4.1 / 2.0 deg (one level at 7199efe: 3.2 / 4.1 / 2.1). The large errors sit
+// within about 1 cm of the crease where a visible wall meets the face and on the wall
+// itself. There the perceived normals are themselves wrong (p95 73-89 deg against the truth
+// within 1 cm of a seen crease on seeds 141-143), and inside the body near the edge the
+// truth's own gradient is the wall's normal rather than the face normal compared here
+// (1.4-2.2 % of the probes on seeds 141-143, a floor for any field).
 TEST(FieldSynthAccuracySlowKnown, DISABLED_DepthFrameNormalP95OverTheWholeVisibleSurface) {
   for (const SynthFieldCase& tc : {SynthFieldCase{"mirror", 41, Source::kDepth}, SynthFieldCase{"wave", 42, Source::kDepth},
                                    SynthFieldCase{"plane", 43, Source::kDepth}}) {
