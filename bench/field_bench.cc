@@ -63,9 +63,8 @@ void SetCounters(benchmark::State& state, int n) {
       static_cast<double>(state.iterations()) * n * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 
-void Glide(benchmark::State& state) {
-  const int n = static_cast<int>(state.range(0));
-  const glide::DistanceField field = MakeField(n);
+// Single-point Evaluate over 64 queries in turn.
+void EvaluateLoop(benchmark::State& state, const glide::DistanceField& field, int n) {
   const Eigen::Matrix3Xd q = Queries();
   Eigen::Index k = 0;
   for (auto _ : state) {
@@ -76,18 +75,15 @@ void Glide(benchmark::State& state) {
   SetCounters(state, n);
 }
 
+void Glide(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  EvaluateLoop(state, MakeField(n), n);
+}
+
 // The same N split over two levels: the per-level loop's overhead.
 void GlideTwoLevels(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
-  const glide::DistanceField field = MakeTwoLevelField(n);
-  const Eigen::Matrix3Xd q = Queries();
-  Eigen::Index k = 0;
-  for (auto _ : state) {
-    const glide::FieldSample s = field.Evaluate(q.col(k));
-    benchmark::DoNotOptimize(s);
-    k = (k + 1) & 63;
-  }
-  SetCounters(state, n);
+  EvaluateLoop(state, MakeTwoLevelField(n), n);
 }
 
 void Libsvm(benchmark::State& state) {

@@ -14,6 +14,7 @@
 
 #include "io/error.h"
 #include "surface/svr_fit.h"
+#include "tests/surface/field_test_shapes.h"
 
 namespace glide {
 namespace {
@@ -55,16 +56,7 @@ SurfaceCloud EdgeCloud(unsigned seed) {
       n.push_back(Eigen::Vector3d::UnitX());
     }
   }
-  SurfaceCloud cloud;
-  cloud.points.resize(3, static_cast<Eigen::Index>(p.size()));
-  cloud.normals.resize(3, static_cast<Eigen::Index>(p.size()));
-  for (std::size_t i = 0; i < p.size(); ++i) {
-    cloud.points.col(static_cast<Eigen::Index>(i)) = p[i];
-    cloud.normals.col(static_cast<Eigen::Index>(i)) = n[i];
-  }
-  cloud.width = static_cast<int>(p.size());
-  cloud.height = 1;
-  return cloud;
+  return test::CloudFromPoints(p, n);
 }
 
 struct NormalErrors {

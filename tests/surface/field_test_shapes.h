@@ -68,6 +68,20 @@ inline AnalyticShape WaveShape() {
   return s;
 }
 
+// An unorganized cloud of the points `p` with the normals `n`.
+inline SurfaceCloud CloudFromPoints(const std::vector<Eigen::Vector3d>& p, const std::vector<Eigen::Vector3d>& n) {
+  SurfaceCloud cloud;
+  cloud.points.resize(3, static_cast<Eigen::Index>(p.size()));
+  cloud.normals.resize(3, static_cast<Eigen::Index>(p.size()));
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    cloud.points.col(static_cast<Eigen::Index>(i)) = p[i];
+    cloud.normals.col(static_cast<Eigen::Index>(i)) = n[i];
+  }
+  cloud.width = static_cast<int>(p.size());
+  cloud.height = 1;
+  return cloud;
+}
+
 /// Jittered-grid samples (spacing [m]) with Gaussian noise along z (sigma [m]) and normals from
 /// k = 15 nearest-neighbour plane fits, oriented to +z.
 inline SurfaceCloud SampleShape(const AnalyticShape& shape, double spacing, double noise, unsigned seed) {

@@ -11,6 +11,7 @@
 
 #include "io/error.h"
 #include "tests/support/test_support.h"
+#include "tests/surface/field_test_shapes.h"
 
 namespace glide {
 namespace {
@@ -42,15 +43,7 @@ SurfaceCloud SampleSurface(const std::function<Eigen::Vector3d(double, double)>&
       n.push_back((normal(s) + Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)) * 0.05).normalized());
     }
   }
-  SurfaceCloud cloud;
-  cloud.points.resize(3, static_cast<Eigen::Index>(p.size()));
-  cloud.normals.resize(3, static_cast<Eigen::Index>(p.size()));
-  for (std::size_t i = 0; i < p.size(); ++i) {
-    cloud.points.col(static_cast<Eigen::Index>(i)) = p[i];
-    cloud.normals.col(static_cast<Eigen::Index>(i)) = n[i];
-  }
-  cloud.width = static_cast<int>(p.size());
-  return cloud;
+  return test::CloudFromPoints(p, n);
 }
 
 struct MeshError {
