@@ -474,7 +474,7 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
         }
       }
 
-      const WindowFit* chosen = &centred;
+      double variation = centred.variation;  // of the plane window the normal comes from
       Eigen::Vector3f n = centred.normal;
       if (!fold) {
         // The quadric's tangent plane at the pixel where the curvature is significant; the
@@ -495,7 +495,7 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
           }
         });
         if (!best_side.ok) continue;
-        chosen = &best_side;
+        variation = best_side.variation;
         n = best_side.normal;
         // That window's plane is the face about its own centroid, up to r pixels away. Refit
         // around the pixel, over the pixels of a slightly wider centred window that lie on
@@ -529,7 +529,7 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
       out.normal_x = n.x();
       out.normal_y = n.y();
       out.normal_z = n.z();
-      out.curvature = static_cast<float>(chosen->variation);
+      out.curvature = static_cast<float>(variation);
     }
   }
 }
