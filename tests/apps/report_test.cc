@@ -20,6 +20,7 @@
 #include "surface/field_model.h"
 #include "tests/support/browser.h"
 #include "tests/support/test_support.h"
+#include "tests/surface/field_test_shapes.h"
 
 namespace glide {
 namespace {
@@ -53,13 +54,7 @@ struct Fixture {
         nrm.push_back(n);
       }
     }
-    cap.points.resize(3, static_cast<Eigen::Index>(pts.size()));
-    cap.normals.resize(3, static_cast<Eigen::Index>(pts.size()));
-    for (std::size_t i = 0; i < pts.size(); ++i) {
-      cap.points.col(static_cast<Eigen::Index>(i)) = pts[i];
-      cap.normals.col(static_cast<Eigen::Index>(i)) = nrm[i];
-    }
-    cap.width = static_cast<int>(pts.size());
+    cap = test::CloudFromPoints(pts, nrm);
     // Truth: a UV sphere, fine enough (1.3 mm chords) that its sagitta is negligible.
     const int n_theta = 120, n_phi = 240;
     truth.vertices.resize(3, 2 + (n_theta - 1) * n_phi);

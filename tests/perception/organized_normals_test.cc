@@ -26,21 +26,27 @@ double AngleDeg(const pcl::Normal& n, const Eigen::Vector3d& truth) {
   return std::acos(std::clamp(e.normalized().dot(truth.normalized()), -1.0, 1.0)) * 180.0 / M_PI;
 }
 
-// A roof toward the camera: z = 1 + |x| (45 degree faces, the crease along y at x = 0).
-// Range noise of `sigma` metres along the ray.
-pcl::PointCloud<pcl::PointXYZ> Roof(double sigma, unsigned seed) {
+// Every pixel's reading on a surface given as the depth along ray d = (x, y, 1) (the point
+// is d times it), with Gaussian range noise of `sigma` metres along the ray.
+template <typename Depth>
+pcl::PointCloud<pcl::PointXYZ> AlongRays(Depth&& depth, double sigma, unsigned seed) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> noise(0.0, sigma);
   pcl::PointCloud<pcl::PointXYZ> cloud(kWidth, kHeight);
   for (int v = 0; v < kHeight; ++v) {
     for (int u = 0; u < kWidth; ++u) {
       const Eigen::Vector3d d = Ray(u, v);
-      const double z = 1.0 / (1.0 - std::abs(d.x()));
-      const Eigen::Vector3d p = d * z + (sigma > 0.0 ? noise(rng) : 0.0) * d.normalized();
+      const Eigen::Vector3d p = d * depth(d) + (sigma > 0.0 ? noise(rng) : 0.0) * d.normalized();
       cloud[static_cast<std::size_t>(v) * kWidth + u].getVector3fMap() = p.cast<float>();
     }
   }
   return cloud;
+}
+
+// A roof toward the camera: z = 1 + |x| (45 degree faces, the crease along y at x = 0).
+// Range noise of `sigma` metres along the ray.
+pcl::PointCloud<pcl::PointXYZ> Roof(double sigma, unsigned seed) {
+  return AlongRays([](const Eigen::Vector3d& d) { return 1.0 / (1.0 - std::abs(d.x())); }, sigma, seed);
 }
 
 Eigen::Vector3d RoofNormal(int u, int v) {
@@ -160,20 +166,14 @@ TEST(OrganizedNormals, SphereNormalsPointAtTheCamera) {
 // quadric takes that curvature up, so no pixel is taken for a fold.
 pcl::PointCloud<pcl::PointXYZ> Corrugated(double sigma, unsigned seed) {
   constexpr double kAmplitude = 0.012, kWavelength = 0.12;
-  std::mt19937 rng(seed);
-  std::normal_distribution<double> noise(0.0, sigma);
-  pcl::PointCloud<pcl::PointXYZ> cloud(kWidth, kHeight);
-  for (int v = 0; v < kHeight; ++v) {
-    for (int u = 0; u < kWidth; ++u) {
-      const Eigen::Vector3d d = Ray(u, v);
-      // The ray's depth t on the sheet: t = 1 + A sin(k t d.x), by fixed-point iteration.
-      double t = 1.0;
-      for (int it = 0; it < 50; ++it) t = 1.0 + kAmplitude * std::sin(2.0 * M_PI * t * d.x() / kWavelength);
-      const Eigen::Vector3d p = d * t + (sigma > 0.0 ? noise(rng) : 0.0) * d.normalized();
-      cloud[static_cast<std::size_t>(v) * kWidth + u].getVector3fMap() = p.cast<float>();
-    }
-  }
-  return cloud;
+  return AlongRays(
+      [](const Eigen::Vector3d& d) {
+        // The ray's depth t on the sheet: t = 1 + A sin(k t d.x), by fixed-point iteration.
+        double t = 1.0;
+        for (int it = 0; it < 50; ++it) t = 1.0 + kAmplitude * std::sin(2.0 * M_PI * t * d.x() / kWavelength);
+        return t;
+      },
+      sigma, seed);
 }
 
 Eigen::Vector3d CorrugatedNormal(const pcl::PointXYZ& p) {

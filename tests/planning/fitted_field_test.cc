@@ -22,6 +22,7 @@
 #include "surface/svr_fit.h"
 #include "tests/planning/mesh_fixtures.h"
 #include "tests/support/test_support.h"
+#include "tests/surface/field_test_shapes.h"
 
 namespace glide {
 namespace {
@@ -44,7 +45,6 @@ double CapDistance(const Eigen::Vector3d& x) { return (x - kCapCentre).norm() - 
 class FittedField : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    SurfaceCloud cloud;
     std::mt19937 rng(31);
     std::normal_distribution<double> noise(0.0, 0.0005);
     std::vector<Eigen::Vector3d> points, normals;
@@ -56,13 +56,7 @@ class FittedField : public ::testing::Test {
         normals.push_back(n);
       }
     }
-    cloud.points.resize(3, static_cast<Eigen::Index>(points.size()));
-    cloud.normals.resize(3, static_cast<Eigen::Index>(points.size()));
-    for (std::size_t i = 0; i < points.size(); ++i) {
-      cloud.points.col(static_cast<Eigen::Index>(i)) = points[i];
-      cloud.normals.col(static_cast<Eigen::Index>(i)) = normals[i];
-    }
-    cloud.width = static_cast<int>(points.size());
+    const SurfaceCloud cloud = test::CloudFromPoints(points, normals);
     FitOptions options;
     options.sigma = 0.1;
     options.C = 10.0;
