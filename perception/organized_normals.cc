@@ -32,9 +32,9 @@ Eigen::Matrix3f Covariance(const Eigen::Vector3d& mean, const Eigen::Matrix3d& s
 }
 
 // ---- Fits of inverse depth over the image plane ----------------------------------------
-// A pixel's reading is the point z (a, b, 1) on its ray, (a, b) = (x / z, y / z). A plane
-// n . X = 1 has inverse depth w = 1 / z = n . (a, b, 1), linear in (a, b); a smooth surface
-// is, to second order, a quadric w(a, b). Range noise lies along the rays, so it is noise in
+// In the viewing frame (MomentImage), a pixel's reading is the point z (a, b, 1) on its ray,
+// (a, b) = (x / z, y / z). A plane n . X = 1 has inverse depth w = 1 / z = n . (a, b, 1),
+// linear in (a, b); a smooth surface is, to second order, a quadric w(a, b). Range noise lies along the rays, so it is noise in
 // w alone and ordinary least squares in w is the right fit. Moments are sums over pixels of
 // a^i b^j (i + j <= 4), w a^i b^j (i + j <= 2) and w^2.
 
@@ -166,12 +166,17 @@ RayFit FitRay(const Moments& c, const Eigen::Vector3d& at, double w_offset, doub
     const Eigen::Vector3d n(wa * scale, wb * scale, w0 + w_offset - wa * scale * at.x() - wb * scale * at.y());
     return (to_sensor * n.normalized()).cast<float>();
   };
-  Eigen::Matrix3d P;
-  Eigen::Vector3d p;
-  for (int r = 0; r < 3; ++r) {
-    for (int s = 0; s < 3; ++s) P(r, s) = c[GeoIndex(kExpA[r] + kExpA[s], kExpB[r] + kExpB[s])];
-    p[r] = c[kGeo + GeoIndex(kExpA[r], kExpB[r])];
+  // Normal equations over the six monomials; the plane's are their leading 3 x 3 block
+  // (only degree 2 moments, all a plane's Recentre filled in).
+  const int terms = with_quadric ? kMonomials : 3;
+  Eigen::Matrix<double, kMonomials, kMonomials> Q = Eigen::Matrix<double, kMonomials, kMonomials>::Zero();
+  Eigen::Matrix<double, kMonomials, 1> q = Eigen::Matrix<double, kMonomials, 1>::Zero();
+  for (int r = 0; r < terms; ++r) {
+    for (int s = 0; s < terms; ++s) Q(r, s) = c[GeoIndex(kExpA[r] + kExpA[s], kExpB[r] + kExpB[s])];
+    q[r] = c[kGeo + GeoIndex(kExpA[r], kExpB[r])];
   }
+  const Eigen::Matrix3d P = Q.topLeftCorner<3, 3>();
+  const Eigen::Vector3d p = q.head<3>();
   const Eigen::LDLT<Eigen::Matrix3d> plane(P);
   if (plane.info() != Eigen::Success) return f;
   const Eigen::Vector3d theta = plane.solve(p);
@@ -179,12 +184,6 @@ RayFit FitRay(const Moments& c, const Eigen::Vector3d& at, double w_offset, doub
   f.plane_residual = std::max(0.0, (ww - theta.dot(p)) / f.count);
   f.plane_normal = normal_at(theta[0], theta[1], theta[2]);
   if (with_quadric) {
-    Eigen::Matrix<double, kMonomials, kMonomials> Q;
-    Eigen::Matrix<double, kMonomials, 1> q;
-    for (int r = 0; r < kMonomials; ++r) {
-      for (int s = 0; s < kMonomials; ++s) Q(r, s) = c[GeoIndex(kExpA[r] + kExpA[s], kExpB[r] + kExpB[s])];
-      q[r] = c[kGeo + GeoIndex(kExpA[r], kExpB[r])];
-    }
     const Eigen::LDLT<Eigen::Matrix<double, kMonomials, kMonomials>> quadric(Q);
     if (quadric.info() != Eigen::Success) return f;
     f.quadric = quadric.solve(q);
