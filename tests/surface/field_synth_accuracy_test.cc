@@ -280,7 +280,12 @@ TEST_P(FieldSynthAccuracySlow, AutoPresetMeetsIssueTargetsPaperPresetReportedBes
 // itself. There the perceived normals are themselves wrong (p95 73-89 deg against the truth
 // within 1 cm of a seen crease on seeds 141-143), and inside the body near the edge the
 // truth's own gradient is the wall's normal rather than the face normal compared here
-// (1.4-2.2 % of the probes on seeds 141-143, a floor for any field).
+// (1.4-2.2 % of the probes on seeds 141-143, a floor for any field). Re-measured with
+// perception as of 9b6bd27: 18.1 / 16.0 / 10.6 deg, unchanged. On seeds 141-143 the same fit
+// to the perceived points snapped onto the truth with the truth's normals gives 15.3 / 13.5 /
+// 5.4 deg (perceived: 18.2 / 15.7 / 7.8), so the field's representation is most of the gap;
+// a third level of 3.5-5 mm near the creases helps only on such idealised clouds and fits the
+// ~1 mm noise of the perceived ones (docs/method.md, "Multi-scale field").
 TEST(FieldSynthAccuracySlowKnown, DISABLED_DepthFrameNormalP95OverTheWholeVisibleSurface) {
   for (const SynthFieldCase& tc : {SynthFieldCase{"mirror", 41, Source::kDepth}, SynthFieldCase{"wave", 42, Source::kDepth},
                                    SynthFieldCase{"plane", 43, Source::kDepth}}) {
