@@ -285,7 +285,9 @@ TEST_P(FieldSynthAccuracySlow, AutoPresetMeetsIssueTargetsPaperPresetReportedBes
 // to the perceived points snapped onto the truth with the truth's normals gives 15.3 / 13.5 /
 // 5.4 deg (perceived: 18.2 / 15.7 / 7.8), so the field's representation is most of the gap;
 // a third level of 3.5-5 mm near the creases helps only on such idealised clouds and fits the
-// ~1 mm noise of the perceived ones (docs/method.md, "Multi-scale field").
+// ~1 mm noise of the perceived ones. One field per piece (face, each seen wall side) joined by
+// a max, tried outside glide, gives 1.5 / 5.1 / 1.0 deg on seeds 141-143 and 1.6 / 4.9 / 1.0
+// on 241-243 from the perceived clouds (docs/method.md, "Multi-scale field").
 TEST(FieldSynthAccuracySlowKnown, DISABLED_DepthFrameNormalP95OverTheWholeVisibleSurface) {
   for (const SynthFieldCase& tc : {SynthFieldCase{"mirror", 41, Source::kDepth}, SynthFieldCase{"wave", 42, Source::kDepth},
                                    SynthFieldCase{"plane", 43, Source::kDepth}}) {
