@@ -1,11 +1,12 @@
-// Organized normals: least-squares planes over pixel windows, quadrics where the surface
-// curves, one-sided windows at folds.
+// Organized normals: least-squares planes over pixel windows shrunk toward quadrics where
+// the surface curves, a third-order correction, one-sided windows at folds.
 
 #include "perception/organized_normals.h"
 
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <vector>
 
@@ -103,6 +104,40 @@ double CurvatureF(double count, double plane_residual, double quadric_residual, 
   return ((plane_residual - quadric_residual) / 3.0) / ((quadric_residual + floor) / (count - kMonomials));
 }
 
+// Normal (in the sensor frame) of the plane w = w0 + wa da + wb db about `at`, the absolute
+// (a, b) of the centre, with da, db its offsets scaled by `scale`: w = alpha a + beta b + gamma
+// is the plane (alpha, beta, gamma) . X = 1 of the viewing frame.
+Eigen::Vector3f InverseDepthNormal(const Eigen::Vector3d& at, double w_offset, double scale, double w0, double wa,
+                                   double wb, const Eigen::Matrix3d& to_sensor) {
+  const Eigen::Vector3d n(wa * scale, wb * scale, w0 + w_offset - wa * scale * at.x() - wb * scale * at.y());
+  return (to_sensor * n.normalized()).cast<float>();
+}
+
+// The plane's (constant, slope, slope) shrunk toward the quadric's at the centre, with the
+// positive-part Stein factor lambda = max(0, 1 - tr(V_d) / |d|^2): d is the difference of the
+// two slopes, V_d its covariance were the plane exact (for nested least-squares fits
+// V_quadric - V_plane, Hausman). Where the window is symmetric about the centre the two
+// slopes agree (the curvature terms are even); where it is clipped, or the pixels sit
+// unevenly, the plane's slope is that of its centroid, off the centre by the curvature times
+// the distance, while the quadric's, extrapolated to the centre, is unbiased but noisier:
+// lambda weighs the measured gap against the noise it could be.
+template <typename QuadricLdlt, typename PlaneLdlt>
+Eigen::Vector3d ShrinkTowardQuadric(const QuadricLdlt& quadric_ldlt, const PlaneLdlt& plane_ldlt,
+                                    const Eigen::Matrix<double, kMonomials, 1>& quadric, const Eigen::Vector3d& plane,
+                                    double count, double noise) {
+  const Eigen::Vector2d d = quadric.segment<2>(1) - plane.segment<2>(1);
+  const double gap2 = d.squaredNorm();
+  if (!(gap2 > 0.0)) return plane;
+  double trace = 0.0;
+  for (int k = 1; k <= 2; ++k) {
+    trace += quadric_ldlt.solve(Eigen::Matrix<double, kMonomials, 1>::Unit(k))[k];
+    trace -= plane_ldlt.solve(Eigen::Vector3d::Unit(k))[k];
+  }
+  const double sigma2 = count > kMonomials ? noise * count / (count - kMonomials) : noise;
+  const double lambda = std::max(0.0, 1.0 - sigma2 * std::max(0.0, trace) / gap2);
+  return plane + lambda * (quadric.head<3>() - plane);
+}
+
 struct RayFit {
   bool ok = false;
   double count = 0.0;
@@ -110,7 +145,9 @@ struct RayFit {
   double plane_residual = 0.0;
   Eigen::Vector3f quadric_normal = Eigen::Vector3f::Zero();  // at the centre (a0, b0); not oriented
   Eigen::Vector3f plane_normal = Eigen::Vector3f::Zero();
+  Eigen::Vector3f shrunk_normal = Eigen::Vector3f::Zero();  // of `shrunk`, at the centre
   Eigen::Matrix<double, kMonomials, 1> quadric = Eigen::Matrix<double, kMonomials, 1>::Zero();  // in scaled offsets
+  Eigen::Vector3d shrunk = Eigen::Vector3d::Zero();  // (w0, wa, wb): the plane shrunk toward the quadric
   double floor = 0.0;  // the readings' precision [1/m^2]
   Eigen::Vector3d at = Eigen::Vector3d::Zero();  // absolute (a, b) of the centre
   double w_offset = 0.0;  // absolute w = fitted w + w_offset
@@ -162,9 +199,8 @@ RayFit FitRay(const Moments& c, const Eigen::Vector3d& at, double w_offset, doub
     f.floor = (kReadingPrecision * w_mean) * (kReadingPrecision * w_mean);
   }
   const double ww = c[kMoments - 1];
-  auto normal_at = [&](double w0, double wa, double wb) -> Eigen::Vector3f {
-    const Eigen::Vector3d n(wa * scale, wb * scale, w0 + w_offset - wa * scale * at.x() - wb * scale * at.y());
-    return (to_sensor * n.normalized()).cast<float>();
+  auto normal_at = [&](double w0, double wa, double wb) {
+    return InverseDepthNormal(at, w_offset, scale, w0, wa, wb, to_sensor);
   };
   // Normal equations over the six monomials; the plane's are their leading 3 x 3 block
   // (only degree 2 moments, all a plane's Recentre filled in).
@@ -183,6 +219,8 @@ RayFit FitRay(const Moments& c, const Eigen::Vector3d& at, double w_offset, doub
   if (!theta.allFinite()) return f;
   f.plane_residual = std::max(0.0, (ww - theta.dot(p)) / f.count);
   f.plane_normal = normal_at(theta[0], theta[1], theta[2]);
+  f.shrunk = theta;
+  f.shrunk_normal = f.plane_normal;
   if (with_quadric) {
     const Eigen::LDLT<Eigen::Matrix<double, kMonomials, kMonomials>> quadric(Q);
     if (quadric.info() != Eigen::Success) return f;
@@ -190,8 +228,10 @@ RayFit FitRay(const Moments& c, const Eigen::Vector3d& at, double w_offset, doub
     if (!f.quadric.allFinite()) return f;
     f.quadric_residual = std::max(0.0, (ww - f.quadric.dot(q)) / f.count);
     f.quadric_normal = normal_at(f.quadric[0], f.quadric[1], f.quadric[2]);
+    f.shrunk = ShrinkTowardQuadric(quadric, plane, f.quadric, theta, f.count, f.quadric_residual + f.floor);
+    f.shrunk_normal = normal_at(f.shrunk[0], f.shrunk[1], f.shrunk[2]);
   }
-  f.ok = f.plane_normal.allFinite() && (!with_quadric || f.quadric_normal.allFinite());
+  f.ok = f.plane_normal.allFinite() && (!with_quadric || (f.quadric_normal.allFinite() && f.shrunk_normal.allFinite()));
   return f;
 }
 
@@ -261,6 +301,12 @@ class MomentImage {
                   reference_.z(), scale, with_quadric, to_view_.transpose());
   }
 
+  // Sensor-frame normal of the plane w = w0 + wa da + wb db, offsets scaled by `scale` from
+  // the reading with coordinates `centre` (as Fit's).
+  Eigen::Vector3f NormalAt(const Eigen::Vector3d& centre, double scale, double w0, double wa, double wb) const {
+    return InverseDepthNormal(Absolute(centre), reference_.z(), scale, w0, wa, wb, to_view_.transpose());
+  }
+
  private:
   Eigen::Vector3d Raw(const pcl::PointXYZ& q) const {
     const Eigen::Vector3d p = to_view_ * q.getVector3fMap().cast<double>();
@@ -308,6 +354,7 @@ class LocalFit {
     double floor = 0.0;             // the readings' own precision [m^2]
     Eigen::Vector3f quadric_normal = Eigen::Vector3f::Zero();  // at the origin
     Eigen::Vector3f plane_normal = Eigen::Vector3f::Zero();
+    Eigen::Vector3f shrunk_normal = Eigen::Vector3f::Zero();  // the plane shrunk toward the quadric
     Eigen::Matrix<double, kMonomials, 1> quadric = Eigen::Matrix<double, kMonomials, 1>::Zero();
 
     double F() const { return CurvatureF(count, plane_residual, quadric_residual, floor); }
@@ -324,14 +371,16 @@ class LocalFit {
     if (!r.quadric.allFinite()) return r;
     r.quadric_residual = std::max(0.0, (zz_ - r.quadric.dot(rhs_)) / count_);
     r.quadric_normal = NormalOf(r.quadric[1], r.quadric[2]);
-    const Eigen::Matrix3d P = A.topLeftCorner<3, 3>();
-    const Eigen::Vector3d plane = P.ldlt().solve(rhs_.head<3>());
+    const Eigen::LDLT<Eigen::Matrix3d> plane_ldlt(A.topLeftCorner<3, 3>());
+    const Eigen::Vector3d plane = plane_ldlt.solve(rhs_.head<3>());
     if (!plane.allFinite()) return r;
     r.plane_residual = std::max(0.0, (zz_ - plane.dot(rhs_.head<3>())) / count_);
     r.plane_normal = NormalOf(plane[1], plane[2]);
     const double precision = kReadingPrecision * origin_.norm();
     r.floor = precision * precision;
-    r.ok = r.quadric_normal.allFinite() && r.plane_normal.allFinite();
+    const Eigen::Vector3d shrunk = ShrinkTowardQuadric(ldlt, plane_ldlt, r.quadric, plane, count_, r.quadric_residual + r.floor);
+    r.shrunk_normal = NormalOf(shrunk[1], shrunk[2]);
+    r.ok = r.quadric_normal.allFinite() && r.plane_normal.allFinite() && r.shrunk_normal.allFinite();
     return r;
   }
   // Signed height of q above the quadric `quadric` of this frame.
@@ -353,15 +402,73 @@ class LocalFit {
   unsigned count_ = 0;
 };
 
+// ---- Third-order correction --------------------------------------------------------
+// A least-squares slope over a window symmetric about the pixel takes up the surface's odd
+// terms: with x, y the window's pixel offsets, w_a comes out too large by
+//   <x^4> / (6 <x^2>) w_aaa + <y^2> / 2 w_abb
+// (w_b alike, a and b swapped), which on the wave scene's 3 cm crests is most of the normal
+// error away from its edges. Those third derivatives are second derivatives of the slope
+// field, taken here as second differences of the fitted slopes over kThirdOrderSpacing half
+// windows (one where the face ends sooner: fold pixels and other faces have no slope), and
+// the bias is removed. Pixels without both neighbours on each axis are left as they are.
+void CorrectThirdOrder(const pcl::PointCloud<pcl::PointXYZ>& cloud, const MomentImage& moments, int r, double scale,
+                       float cos_same_face, const std::vector<Eigen::Vector3d>& slopes,
+                       const std::vector<std::uint8_t>& has_slope, pcl::PointCloud<pcl::Normal>& normals) {
+  const int w = static_cast<int>(cloud.width);
+  const int h = static_cast<int>(cloud.height);
+  // Moments of the discrete offsets -r..r: <x^2> = r (r + 1) / 3, <x^4> = r (r + 1) (3 r^2 + 3 r - 1) / 15.
+  const double rr = r;
+  const double x2 = rr * (rr + 1.0) / 3.0;
+  const double x4 = rr * (rr + 1.0) * (3.0 * rr * rr + 3.0 * rr - 1.0) / 15.0;
+  const double along = x4 / (6.0 * x2);  // times the slope's second difference along its own axis / spacing^2
+  const double across = x2 / 2.0;       // ... across it
+  const pcl::PointCloud<pcl::Normal> first = normals;
+  auto same_face = [&](std::size_t i, std::size_t k) {
+    return has_slope[k] && first[k].getNormalVector3fMap().dot(first[i].getNormalVector3fMap()) > cos_same_face;
+  };
+  for (int v = 0; v < h; ++v) {
+    for (int u = 0; u < w; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * w + u;
+      if (!has_slope[i]) continue;
+      std::array<std::size_t, 4> nb{};  // u - d, u + d, v - d, v + d
+      int spacing = 0;
+      for (const int d : {kThirdOrderSpacing * r, r}) {
+        if (u < d || v < d || u + d >= w || v + d >= h) continue;
+        const std::size_t row = static_cast<std::size_t>(d) * w;
+        const std::array<std::size_t, 4> c = {i - d, i + d, i - row, i + row};
+        if (std::all_of(c.begin(), c.end(), [&](std::size_t k) { return same_face(i, k); })) {
+          nb = c;
+          spacing = d;
+          break;
+        }
+      }
+      if (spacing == 0) continue;
+      const double inv2 = 1.0 / (static_cast<double>(spacing) * spacing);
+      const Eigen::Vector3d& s0 = slopes[i];
+      const Eigen::Vector3d duu = (slopes[nb[0]] + slopes[nb[1]] - 2.0 * s0) * inv2;
+      const Eigen::Vector3d dvv = (slopes[nb[2]] + slopes[nb[3]] - 2.0 * s0) * inv2;
+      const double wa = s0[1] - (along * duu[1] + across * dvv[1]);
+      const double wb = s0[2] - (along * dvv[2] + across * duu[2]);
+      Eigen::Vector3f n = moments.NormalAt(moments.Coordinates(cloud[i]), scale, s0[0], wa, wb);
+      if (!n.allFinite()) continue;
+      if (n.dot(-cloud[i].getVector3fMap()) < 0.0f) n = -n;
+      normals[i].normal_x = n.x();
+      normals[i].normal_y = n.y();
+      normals[i].normal_z = n.z();
+    }
+  }
+}
+
 }  // namespace
 
 void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const OrganizedNormalOptions& options,
-                              pcl::PointCloud<pcl::Normal>& normals) {
+                              pcl::PointCloud<pcl::Normal>& normals, std::vector<std::uint8_t>* at_crease) {
   const int w = static_cast<int>(cloud.width);
   const int h = static_cast<int>(cloud.height);
   constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
   normals = pcl::PointCloud<pcl::Normal>(cloud.width, cloud.height, pcl::Normal(kNaN, kNaN, kNaN, kNaN));
   normals.is_dense = false;
+  if (at_crease) at_crease->assign(cloud.size(), 0);
   if (w == 0 || h == 0) return;
 
   // PointXYZ is 4 floats (x, y, z, padding); the integral image counts finite elements only.
@@ -377,6 +484,11 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
   const int refit_r = r + kRefitMarginPx;
   // Offsets along the image plane are scaled to about one per window (conditioning only).
   constexpr double kScale = 100.0;
+  const float cos_other_face = static_cast<float>(std::cos(kOtherFaceTurnDeg * M_PI / 180.0));
+  // Per pixel, the (w0, wa, wb) of the centred window's fit where the surface is smooth there,
+  // for the third-order correction below.
+  std::vector<Eigen::Vector3d> slopes(cloud.size(), Eigen::Vector3d::Zero());
+  std::vector<std::uint8_t> has_slope(cloud.size(), 0);
 
   // Plane fit over the window of half size r centred at (cu, cv), clipped to the image.
   // Without `with_normal` only the residual (the smallest eigenvalue) is computed.
@@ -476,30 +588,59 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
       double variation = centred.variation;  // of the plane window the normal comes from
       Eigen::Vector3f n = centred.normal;
       if (!fold) {
-        // The quadric's tangent plane at the pixel where the curvature is significant; the
-        // plane's normal is that of its centroid, off the pixel where the window is clipped.
-        if (curved.ok && curved.F() > kCurvatureF) n = curved.quadric_normal;
+        // The inverse-depth plane shrunk toward the quadric at the pixel (ShrinkTowardQuadric):
+        // a plane's normal is that of its centroid, off the pixel where the window is clipped.
+        if (curved.ok) {
+          n = curved.shrunk_normal;
+          slopes[i] = curved.shrunk;
+          has_slope[i] = 1;
+        }
       } else {
         // The one-sided window with the smallest residual plus squared distance of the pixel
         // from its plane: the pixel's own face.
-        WindowFit best_side;
-        int best_u = u;
-        int best_v = v;
+        std::array<WindowFit, 16> sides;
+        std::array<std::pair<int, int>, 16> side_at;
+        int count_sides = 0;
+        int best = -1;
         for_each_side([&](int cu, int cv) {
           const WindowFit f = fit(cu, cv, pixel, true);
-          if (f.ok && (!best_side.ok || f.residual + f.offset2 < best_side.residual + best_side.offset2)) {
-            best_side = f;
-            best_u = cu;
-            best_v = cv;
-          }
+          if (!f.ok) return;
+          sides[count_sides] = f;
+          side_at[count_sides] = {cu, cv};
+          if (best < 0 || f.residual + f.offset2 < sides[best].residual + sides[best].offset2) best = count_sides;
+          ++count_sides;
         });
-        if (!best_side.ok) continue;
+        if (best < 0) continue;
+        const WindowFit& best_side = sides[best];
+        const auto [best_u, best_v] = side_at[best];
+        const double precision2 = (kReadingPrecision * pixel.norm()) * (kReadingPrecision * pixel.norm());
+        // The other face: the best-fitting one-sided window whose plane turns from the
+        // pixel's face by more than kOtherFaceTurnDeg and that fits as cleanly as the face's
+        // (its residual within kFoldResidualRatio of it; windows across the crease do not).
+        // Readings within kInlierSigmas rms residuals of its plane could lie on either face:
+        // the refit leaves them out, and the pixel itself that close lies on the crease, where
+        // the surface has no normal.
+        int other = -1;
+        for (int k = 0; k < count_sides; ++k) {
+          if (std::abs(sides[k].normal.dot(best_side.normal)) > cos_other_face) continue;
+          if (sides[k].residual > kFoldResidualRatio * best_side.residual + precision2) continue;
+          if (other < 0 || sides[k].residual < sides[other].residual) other = k;
+        }
+        auto near_other_face = [&](const Eigen::Vector3d& q) {
+          if (other < 0) return false;
+          const WindowFit& o = sides[other];
+          return std::abs(o.normal.cast<double>().dot(q - o.mean)) <= kInlierSigmas * std::sqrt(o.residual + precision2);
+        };
+        if (near_other_face(pixel)) {
+          if (at_crease) (*at_crease)[i] = 1;
+          continue;
+        }
         variation = best_side.variation;
         n = best_side.normal;
         // That window's plane is the face about its own centroid, up to r pixels away. Refit
         // around the pixel, over the pixels of a slightly wider centred window that lie on
         // the face: within kInlierSigmas rms residuals of the one-sided window's fit (its
-        // quadric where the face curves, its plane otherwise).
+        // quadric where the face curves, its plane otherwise), and not as close to the other.
         auto for_each_pixel = [&](int cu, int cv, int half, auto&& visit) {
           for (int y = std::max(0, cv - half); y <= std::min(h - 1, cv + half); ++y) {
             for (int x = std::max(0, cu - half); x <= std::min(w - 1, cu + half); ++x) {
@@ -514,13 +655,15 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
         const LocalFit::Result face = side_fit.Solve(min_count);
         const bool face_curves = face.ok && face.F() > kCurvatureF;
         const double band = kInlierSigmas * std::sqrt((face_curves ? face.quadric_residual : best_side.residual) + face.floor);
+        auto off_face = [&](const Eigen::Vector3d& q) {
+          return face_curves ? side_fit.Height(face.quadric, q) : side_normal.dot(q - best_side.mean);
+        };
         LocalFit refit(pixel, side_normal);
         for_each_pixel(u, v, refit_r, [&](const Eigen::Vector3d& q) {
-          const double off = face_curves ? side_fit.Height(face.quadric, q) : side_normal.dot(q - best_side.mean);
-          if (std::abs(off) <= band) refit.Add(q);
+          if (std::abs(off_face(q)) <= band && !near_other_face(q)) refit.Add(q);
         });
         const LocalFit::Result own = refit.Solve(min_count);
-        if (own.ok) n = own.F() > kCurvatureF ? own.quadric_normal : own.plane_normal;
+        if (own.ok) n = own.shrunk_normal;
       }
       n.normalize();
       if (n.dot(-p.getVector3fMap()) < 0.0f) n = -n;  // toward the sensor at the origin
@@ -531,6 +674,7 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
       out.curvature = static_cast<float>(variation);
     }
   }
+  CorrectThirdOrder(cloud, moments, r, kScale, cos_other_face, slopes, has_slope, normals);
 }
 
 }  // namespace glide::internal

@@ -591,6 +591,11 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
   const auto max_variation = static_cast<float>(o.max_surface_variation);
   pcl::PointCloud<pcl::Normal> normals(cloud.width, cloud.height,
                                        pcl::Normal(kNaN, kNaN, kNaN));
+  // Pixels not output: at a crease (no normal there) or on the rim, within rim_px 4-steps of
+  // the workpiece's silhouette (the image border included): their windows are half empty,
+  // so their normals are the least certain, and a time-of-flight pixel there mixes the
+  // workpiece with what lies behind it. They still count in their neighbours' windows.
+  std::vector<std::uint8_t> not_output(cloud.size(), 0);
   {
     int u0 = w, u1 = -1, v0 = h, v1 = -1;
     for (int i : chosen) {
@@ -618,10 +623,27 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
     internal::OrganizedNormalOptions normal_options;
     normal_options.half_window = std::max(1, static_cast<int>(o.normal_smoothing_px / 2.0));
     pcl::PointCloud<pcl::Normal> window_normals;
-    internal::EstimateOrganizedNormals(*window, normal_options, window_normals);
+    std::vector<std::uint8_t> at_crease;
+    internal::EstimateOrganizedNormals(*window, normal_options, window_normals, &at_crease);
+    // Rim: erode the window's finite pixels rim_px times (4-neighbourhood; outside = not finite).
+    std::vector<std::uint8_t> inside(window->size(), 0);
+    for (std::size_t k = 0; k < window->size(); ++k) inside[k] = Finite((*window)[k]) ? 1 : 0;
+    for (int step = 0; step < o.rim_px; ++step) {
+      std::vector<std::uint8_t> eroded(inside.size(), 0);
+      for (int v = 1; v + 1 < bh; ++v) {
+        for (int u = 1; u + 1 < bw; ++u) {
+          const std::size_t k = static_cast<std::size_t>(v) * bw + u;
+          eroded[k] = inside[k] && inside[k - 1] && inside[k + 1] && inside[k - bw] && inside[k + bw];
+        }
+      }
+      inside.swap(eroded);
+    }
     for (int v = 0; v < bh; ++v) {
       for (int u = 0; u < bw; ++u) {
-        normals[static_cast<std::size_t>(v + v0) * w + (u + u0)] = window_normals[static_cast<std::size_t>(v) * bw + u];
+        const std::size_t k = static_cast<std::size_t>(v) * bw + u;
+        const std::size_t i = static_cast<std::size_t>(v + v0) * w + (u + u0);
+        normals[i] = window_normals[k];
+        not_output[i] = !inside[k] ? 1 : at_crease[k] ? 2 : 0;
       }
     }
   }
@@ -634,6 +656,7 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
   auto points = std::make_shared<CloudPN>();
   points->reserve(chosen.size());
   for (int i : chosen) {
+    if (not_output[static_cast<std::size_t>(i)]) continue;
     const auto& p = cloud[static_cast<std::size_t>(i)];
     const auto& nn = normals[static_cast<std::size_t>(i)];
     pcl::PointNormal q;
@@ -654,6 +677,7 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
     }
     points->push_back(q);
   }
+  rec("rim_and_creases", static_cast<long long>(points->size()));
   auto voxels = std::make_shared<CloudPN>(VoxelizeByFace(*points, o.voxel_size));
   rec("voxel_grid", static_cast<long long>(voxels->size()));
   CloudPN inliers = RemoveOutliers(voxels, o);

@@ -44,6 +44,9 @@ struct PerceptionOptions {
 
   // --- normals
   double normal_smoothing_px = 10.0;        // organized: plane-fit window [px] (half size = floor(this / 2))
+  int rim_px = 1;                           // organized: pixels this close (4-steps) to the workpiece's
+                                            // silhouette are not output (half-empty windows; mixed
+                                            // pixels); 0 keeps them
   int normal_neighbours = 20;               // unorganized: k of the k-NN PCA
   double max_surface_variation = 0.05;      // lambda0 / sum(lambda) of the fitted window (organized) or the
                                             // k-NN PCA (unorganized) above this: unreliable

@@ -48,6 +48,7 @@ void ValidatePerceptionOptions(const PerceptionOptions& o) {
     throw InputError(fmt::format("perception option voxel_size = {} is too small (expected 0 or at least 1e-4 m)", o.voxel_size));
   }
   RequireRange(o.normal_smoothing_px, 1.0, 200.0, "normal_smoothing_px", "1 to 200 px");
+  RequireRange(o.rim_px, 0, 20, "rim_px", "0 (keep the rim) to 20 px");
   RequireRange(o.normal_neighbours, 3, 1000, "normal_neighbours", "3 to 1000");
   RequireRange(o.max_surface_variation, 0.0, 1.0 / 3.0, "max_surface_variation", "0 to 1/3");
   RequireRange(o.max_view_angle_deg, 0.0, 90.0, "max_view_angle_deg", "0 to 90 degrees");

@@ -101,6 +101,8 @@ void RegisterPerceive(CLI::App& app) {
   sub->add_option("--voxel-size", o.voxel_size, "Output spacing [m] (0 = no downsampling)")->capture_default_str();
   sub->add_option("--normal-smoothing", o.normal_smoothing_px, "Organized normals: plane-fit window [px]")
       ->capture_default_str();
+  sub->add_option("--rim", o.rim_px, "Organized: pixels within this many of the silhouette are not output [px]")
+      ->capture_default_str();
   sub->add_option("--normal-neighbours", o.normal_neighbours, "k-NN PCA normals: k")->capture_default_str();
   sub->add_option("--max-surface-variation", o.max_surface_variation,
                   "Surface variation of the normal's fit above this flags it unreliable")
