@@ -11,6 +11,7 @@
 #include <vector>
 
 #include <Eigen/Cholesky>
+#include <Eigen/LU>
 #include <Eigen/Geometry>
 #include <pcl/common/eigen.h>
 #include <pcl/features/integral_image2D.h>
@@ -443,12 +444,24 @@ void CorrectThirdOrder(const pcl::PointCloud<pcl::PointXYZ>& cloud, const Moment
         }
       }
       if (spacing == 0) continue;
+      // The window is square in pixels: work with the slopes per pixel along u and v,
+      // g = J^T (w_a, w_b), J the Jacobian of the scaled (a, b) over (u, v) (from the rays).
       const double inv2 = 1.0 / (static_cast<double>(spacing) * spacing);
+      auto ray = [&](std::size_t k) -> Eigen::Vector2d { return moments.Coordinates(cloud[k]).head<2>(); };
+      Eigen::Matrix2d J;
+      J.col(0) = (ray(nb[1]) - ray(nb[0])) * (scale / (2.0 * spacing));
+      J.col(1) = (ray(nb[3]) - ray(nb[2])) * (scale / (2.0 * spacing));
+      const Eigen::Matrix2d Jt = J.transpose();
+      auto g = [&](std::size_t k) -> Eigen::Vector2d { return Jt * slopes[k].tail<2>(); };
+      const Eigen::Vector2d g0 = g(i);
+      const Eigen::Vector2d duu = (g(nb[0]) + g(nb[1]) - 2.0 * g0) * inv2;
+      const Eigen::Vector2d dvv = (g(nb[2]) + g(nb[3]) - 2.0 * g0) * inv2;
+      const Eigen::Vector2d corrected(g0[0] - (along * duu[0] + across * dvv[0]), g0[1] - (along * dvv[1] + across * duu[1]));
+      const Eigen::Vector2d theta = Jt.partialPivLu().solve(corrected);
+      if (!theta.allFinite()) continue;
       const Eigen::Vector3d& s0 = slopes[i];
-      const Eigen::Vector3d duu = (slopes[nb[0]] + slopes[nb[1]] - 2.0 * s0) * inv2;
-      const Eigen::Vector3d dvv = (slopes[nb[2]] + slopes[nb[3]] - 2.0 * s0) * inv2;
-      const double wa = s0[1] - (along * duu[1] + across * dvv[1]);
-      const double wb = s0[2] - (along * dvv[2] + across * duu[2]);
+      const double wa = theta[0];
+      const double wb = theta[1];
       Eigen::Vector3f n = moments.NormalAt(moments.Coordinates(cloud[i]), scale, s0[0], wa, wb);
       if (!n.allFinite()) continue;
       if (n.dot(-cloud[i].getVector3fMap()) < 0.0f) n = -n;

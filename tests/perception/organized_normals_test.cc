@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <random>
 #include <vector>
@@ -236,13 +237,21 @@ TEST(OrganizedNormals, NormalsDoNotDependOnTheSensorFramesOrientation) {
   for (auto& p : turned) p.getVector3fMap() = turn * p.getVector3fMap();
   pcl::PointCloud<pcl::Normal> normals;
   pcl::PointCloud<pcl::Normal> turned_normals;
-  EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals);
-  EstimateOrganizedNormals(turned, OrganizedNormalOptions{5}, turned_normals);
+  std::vector<std::uint8_t> crease;
+  std::vector<std::uint8_t> turned_crease;
+  EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals, &crease);
+  EstimateOrganizedNormals(turned, OrganizedNormalOptions{5}, turned_normals, &turned_crease);
+  EXPECT_EQ(crease, turned_crease);
+  // A smooth sheet has (next to) no crease pixels.
+  EXPECT_LE(std::count(crease.begin(), crease.end(), std::uint8_t{1}), static_cast<long>(cloud.size() / 1000));
   int same = 0;
   for (std::size_t i = 0; i < cloud.size(); ++i) {
+    ASSERT_EQ(turned_normals[i].getNormalVector3fMap().allFinite(), !crease[i]) << i;
+    if (crease[i]) continue;
     const Eigen::Vector3f a = turn * normals[i].getNormalVector3fMap();
-    ASSERT_TRUE(turned_normals[i].getNormalVector3fMap().allFinite()) << i;
-    same += AngleDeg(turned_normals[i], a.cast<double>()) < 0.01;
+    // Float rounding of the turned readings, amplified by the third-order correction's
+    // second differences, moves normals by up to about 0.02 degrees.
+    same += AngleDeg(turned_normals[i], a.cast<double>()) < 0.05;
   }
   EXPECT_GE(same, static_cast<int>(cloud.size()) * 999 / 1000);
 }

@@ -71,11 +71,13 @@ TEST(PerceiveCapture, TopFaceHasNoHolesLargerThanThreeVoxels) {
   const Capture capture = RenderBoxCapture(scene, LookDown(0.8, 0.0), 0.001, 11);
   const PerceptionResult r = PerceiveCapture(capture, options);
   // A hole wider than 3 voxels would leave some point of the face farther than 1.5 voxels
-  // from every output point: probe the face (inset by one voxel) on a 1 mm grid.
+  // from every output point: probe the face on a 1 mm grid, inset by one voxel and by the
+  // rim that is not output (rim_px pixels at the face's depth).
   const double s = options.voxel_size;
+  const double inset = s + options.rim_px * (0.8 - scene.box_max.z()) / capture.camera.fx;
   double worst = 0.0;
-  for (double x = scene.box_min.x() + s; x <= scene.box_max.x() - s; x += 0.001) {
-    for (double y = scene.box_min.y() + s; y <= scene.box_max.y() - s; y += 0.001) {
+  for (double x = scene.box_min.x() + inset; x <= scene.box_max.x() - inset; x += 0.001) {
+    for (double y = scene.box_min.y() + inset; y <= scene.box_max.y() - inset; y += 0.001) {
       const Eigen::Vector3d probe(x, y, scene.box_max.z());
       double nearest = 1e9;
       for (Eigen::Index i = 0; i < r.cloud.size(); ++i) {
