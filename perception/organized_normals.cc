@@ -403,6 +403,65 @@ class LocalFit {
   unsigned count_ = 0;
 };
 
+// ---- Smooth pixels beside another face ---------------------------------------------
+// A pixel that was not taken for a fold can still have a few pixels of another face in its
+// window (a crease just inside its reach, which the centred quadric partly explains): they
+// tilt its fit toward that face. Such pixels (their window holds a pixel whose normal turns
+// from a 4-neighbour's by more than kOtherFaceTurnDeg) are refitted over the window's pixels
+// whose first-pass normals are within kOtherFaceTurnDeg of theirs, in a metric frame, plane
+// shrunk toward quadric. They then have no inverse-depth slope for the third-order pass.
+void RefitBesideOtherFaces(const pcl::PointCloud<pcl::PointXYZ>& cloud, int r, unsigned min_count, float cos_same_face,
+                           const std::vector<std::uint8_t>& folds, pcl::PointCloud<pcl::Normal>& normals,
+                           std::vector<std::uint8_t>& has_slope) {
+  const int w = static_cast<int>(cloud.width);
+  const int h = static_cast<int>(cloud.height);
+  const pcl::PointCloud<pcl::Normal> first = normals;
+  auto has = [&](std::size_t k) { return std::isfinite(first[k].normal_x); };
+  auto normal = [&](std::size_t k) { return first[k].getNormalVector3fMap(); };
+  // Summed-area table of the pixels where the normal turns (against a 4-neighbour).
+  std::vector<int> turns(static_cast<std::size_t>(w + 1) * (h + 1), 0);
+  auto turns_at = [&](int u, int v) -> int& { return turns[static_cast<std::size_t>(v) * (w + 1) + u]; };
+  for (int v = 0; v < h; ++v) {
+    int row = 0;
+    for (int u = 0; u < w; ++u) {
+      const std::size_t k = static_cast<std::size_t>(v) * w + u;
+      if (has(k)) {
+        const std::array<std::size_t, 4> nb = {u > 0 ? k - 1 : k, u + 1 < w ? k + 1 : k, v > 0 ? k - w : k,
+                                               v + 1 < h ? k + w : k};
+        row += std::any_of(nb.begin(), nb.end(), [&](std::size_t j) { return has(j) && normal(j).dot(normal(k)) < cos_same_face; });
+      }
+      turns_at(u + 1, v + 1) = turns_at(u + 1, v) + row;
+    }
+  }
+  for (int v = 0; v < h; ++v) {
+    for (int u = 0; u < w; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * w + u;
+      if (!has(i) || folds[i]) continue;
+      const int u0 = std::max(0, u - r);
+      const int v0 = std::max(0, v - r);
+      const int u1 = std::min(w - 1, u + r);
+      const int v1 = std::min(h - 1, v + r);
+      if (turns_at(u1 + 1, v1 + 1) - turns_at(u0, v1 + 1) - turns_at(u1 + 1, v0) + turns_at(u0, v0) == 0) continue;
+      const Eigen::Vector3f ni = normal(i);
+      LocalFit refit(cloud[i].getVector3fMap().cast<double>(), ni.cast<double>());
+      for (int y = v0; y <= v1; ++y) {
+        for (int x = u0; x <= u1; ++x) {
+          const std::size_t k = static_cast<std::size_t>(y) * w + x;
+          if (has(k) && normal(k).dot(ni) >= cos_same_face) refit.Add(cloud[k].getVector3fMap().cast<double>());
+        }
+      }
+      const LocalFit::Result own = refit.Solve(min_count);
+      if (!own.ok) continue;
+      Eigen::Vector3f n = own.shrunk_normal;
+      if (n.dot(-cloud[i].getVector3fMap()) < 0.0f) n = -n;
+      normals[i].normal_x = n.x();
+      normals[i].normal_y = n.y();
+      normals[i].normal_z = n.z();
+      has_slope[i] = 0;
+    }
+  }
+}
+
 // ---- Third-order correction --------------------------------------------------------
 // A least-squares slope over a window symmetric about the pixel takes up the surface's odd
 // terms: with x, y the window's pixel offsets, w_a comes out too large by
@@ -502,6 +561,7 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
   // for the third-order correction below.
   std::vector<Eigen::Vector3d> slopes(cloud.size(), Eigen::Vector3d::Zero());
   std::vector<std::uint8_t> has_slope(cloud.size(), 0);
+  std::vector<std::uint8_t> folds(cloud.size(), 0);
 
   // Plane fit over the window of half size r centred at (cu, cv), clipped to the image.
   // Without `with_normal` only the residual (the smallest eigenvalue) is computed.
@@ -628,15 +688,18 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
         const auto [best_u, best_v] = side_at[best];
         const double precision2 = (kReadingPrecision * pixel.norm()) * (kReadingPrecision * pixel.norm());
         // The other face: the best-fitting one-sided window whose plane turns from the
-        // pixel's face by more than kOtherFaceTurnDeg and that fits as cleanly as the face's
-        // (its residual within kFoldResidualRatio of it; windows across the crease do not).
+        // pixel's face by more than kOtherFaceTurnDeg and that lies on one face: it fits
+        // about as cleanly as the pixel's face window (residual within kFoldResidualRatio of
+        // it) or kFoldResidualRatio times better than the centred window across the crease.
         // Readings within kInlierSigmas rms residuals of its plane could lie on either face:
         // the refit leaves them out, and the pixel itself that close lies on the crease, where
         // the surface has no normal.
         int other = -1;
         for (int k = 0; k < count_sides; ++k) {
           if (std::abs(sides[k].normal.dot(best_side.normal)) > cos_other_face) continue;
-          if (sides[k].residual > kFoldResidualRatio * best_side.residual + precision2) continue;
+          const bool as_clean = sides[k].residual <= kFoldResidualRatio * best_side.residual + precision2;
+          const bool beats_centred = centred.ok && kFoldResidualRatio * sides[k].residual <= centred.residual;
+          if (!as_clean && !beats_centred) continue;
           if (other < 0 || sides[k].residual < sides[other].residual) other = k;
         }
         auto near_other_face = [&](const Eigen::Vector3d& q) {
@@ -685,8 +748,10 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
       out.normal_y = n.y();
       out.normal_z = n.z();
       out.curvature = static_cast<float>(variation);
+      folds[i] = fold ? 1 : 0;
     }
   }
+  RefitBesideOtherFaces(cloud, r, min_count, cos_other_face, folds, normals, has_slope);
   CorrectThirdOrder(cloud, moments, r, kScale, cos_other_face, slopes, has_slope, normals);
 }
 

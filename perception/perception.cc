@@ -332,6 +332,12 @@ CloudPN VoxelizeByFace(const CloudPN& input, double voxel_size) {
   return out;
 }
 
+// A point SOR flags is kept if at least this many others lie within kSurfaceRadiusVoxels
+// voxels: half of the ~12 a full patch of voxel spacing holds within 2 voxels, more than a
+// lone pixel's or a short streak's.
+constexpr int kSurfaceNeighbours = 6;
+constexpr double kSurfaceRadiusVoxels = 2.0;
+
 CloudPN RemoveOutliers(const std::shared_ptr<CloudPN>& input, const PerceptionOptions& o) {
   if (o.outlier_neighbours <= 0 || input->size() <= static_cast<std::size_t>(o.outlier_neighbours)) return *input;
   CloudPN out;
@@ -339,7 +345,26 @@ CloudPN RemoveOutliers(const std::shared_ptr<CloudPN>& input, const PerceptionOp
   sor.setInputCloud(input);
   sor.setMeanK(o.outlier_neighbours);
   sor.setStddevMulThresh(o.outlier_stddev);
-  sor.filter(out);
+  pcl::Indices kept;
+  sor.filter(kept);
+  std::vector<std::uint8_t> keep(input->size(), 0);
+  for (int k : kept) keep[static_cast<std::size_t>(k)] = 1;
+  // SOR flags points whose mean distance to their k nearest is far above the rest's; on a
+  // wall seen at a grazing angle the points form a strip a few voxels high, and its points
+  // are flagged too. A flagged point with kSurfaceNeighbours points within
+  // kSurfaceRadiusVoxels voxels lies on a surface patch, not off it, and stays.
+  pcl::search::KdTree<pcl::PointNormal> tree;
+  tree.setInputCloud(input);
+  pcl::Indices found;
+  std::vector<float> distances;
+  const auto radius = static_cast<float>(kSurfaceRadiusVoxels * o.voxel_size);
+  for (std::size_t i = 0; i < input->size(); ++i) {
+    if (keep[i] || !(radius > 0.0f)) continue;
+    if (tree.radiusSearch((*input)[i], radius, found, distances) > kSurfaceNeighbours) keep[i] = 1;  // (itself counted)
+  }
+  for (std::size_t i = 0; i < input->size(); ++i) {
+    if (keep[i]) out.push_back((*input)[i]);
+  }
   return out;
 }
 
