@@ -99,6 +99,33 @@ TEST(OrganizedNormals, NoisyCreaseStaysWithinAFewDegrees) {
   EXPECT_GE(near_good, near_total * 85 / 100) << near_good << " of " << near_total << " pixels near the crease";
 }
 
+// On the crease itself the surface has no normal: the pixels there (as close to the other
+// face's plane as its own readings lie) are marked and get none; all others keep theirs.
+TEST(OrganizedNormals, PixelsOnTheCreaseGetNoNormal) {
+  const auto cloud = Roof(0.0015, 5);
+  pcl::PointCloud<pcl::Normal> normals;
+  std::vector<std::uint8_t> at_crease;
+  EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals, &at_crease);
+  ASSERT_EQ(at_crease.size(), cloud.size());
+  std::vector<int> per_column(kWidth, 0);
+  for (int v = 0; v < kHeight; ++v) {
+    for (int u = 0; u < kWidth; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * kWidth + u;
+      EXPECT_EQ(std::isfinite(normals[i].normal_x), !at_crease[i]) << u << ", " << v;
+      per_column[static_cast<std::size_t>(u)] += at_crease[i];
+    }
+  }
+  for (int u = 0; u < kWidth; ++u) {
+    const double from_crease = std::abs(u - kWidth / 2 + 0.5);  // [px]
+    const int marked = per_column[static_cast<std::size_t>(u)];
+    if (from_crease > 2.0) {
+      EXPECT_EQ(marked, 0) << "column " << u;
+    } else if (from_crease < 1.0) {
+      EXPECT_GE(marked, kHeight / 2) << "column " << u;  // 1.5 mm of noise: most, not all
+    }
+  }
+}
+
 // The near side of a sphere, seen in the columns left of `columns` (NaN elsewhere).
 pcl::PointCloud<pcl::PointXYZ> Sphere(const Eigen::Vector3d& centre, double radius, int columns) {
   pcl::PointCloud<pcl::PointXYZ> cloud(kWidth, kHeight, pcl::PointXYZ(kNaN, kNaN, kNaN));
@@ -203,6 +230,26 @@ TEST(OrganizedNormals, CurvedSheetIsNotTakenForAFold) {
     EXPECT_LT(p95, sigma > 0.0 ? 4.0 : 2.5) << "sigma " << sigma;
     EXPECT_LT(worst, sigma > 0.0 ? 8.0 : 3.0) << "sigma " << sigma;
   }
+}
+
+// Noise-free, a window's least-squares slope still takes up the sheet's third derivative (on
+// this sheet up to 2 degrees where the slope is steepest, 32 degrees); the third-order
+// correction takes it out wherever the slope field reaches two half windows each way.
+TEST(OrganizedNormals, ThirdOrderCorrectionRemovesTheWindowsSmoothingOfTheSlope) {
+  const auto cloud = Corrugated(0.0, 3);
+  pcl::PointCloud<pcl::Normal> normals;
+  EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals);
+  std::vector<double> errors;
+  constexpr int kMargin = 2 * 5 + 5;  // the correction's reach plus a window
+  for (int v = kMargin; v < kHeight - kMargin; ++v) {
+    for (int u = kMargin; u < kWidth - kMargin; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * kWidth + u;
+      errors.push_back(AngleDeg(normals[i], CorrugatedNormal(cloud[i])));
+    }
+  }
+  std::sort(errors.begin(), errors.end());
+  EXPECT_LT(errors[errors.size() * 95 / 100], 0.4);  // 1.7 without the correction
+  EXPECT_LT(errors.back(), 0.8);                     // 1.9 without
 }
 
 // A sphere's cap cut off along a vertical line: next to the cut every window is clipped to

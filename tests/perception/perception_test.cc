@@ -209,6 +209,36 @@ TEST(PerceiveCapture, BadOptionsAreRejected) {
   options = {};
   options.roi_min = Eigen::Vector3d(0, 0, 0);
   EXPECT_THROW(PerceiveCapture(capture, options), InputError);
+  options = {};
+  options.rim_px = -1;
+  EXPECT_THROW(PerceiveCapture(capture, options), InputError);
+}
+
+// The pixels within rim_px of the workpiece's silhouette are not output (their windows are
+// half empty); with rim_px = 0 they are, and the face then reaches about a pixel farther.
+TEST(PerceiveCapture, RimPixelsAreNotOutputUnlessAsked) {
+  const BoxOnTable scene;
+  const Capture capture = RenderBoxCapture(scene, LookDown(0.8, 0.0), 0.001, 11);
+  PerceptionOptions options;
+  ASSERT_EQ(options.rim_px, 1);
+  const PerceptionResult trimmed = PerceiveCapture(capture, options);
+  options.rim_px = 0;
+  const PerceptionResult full = PerceiveCapture(capture, options);
+  auto kept = [](const PerceptionResult& r, const std::string& stage) {
+    for (const StageCount& s : r.stages) {
+      if (s.stage == stage) return s.kept;
+    }
+    return -1LL;
+  };
+  // The top face is 12 x 10 cm at 0.75 m: its rim is about 2 x (12 + 10) cm / 2 mm = 220 pixels.
+  const long long dropped = kept(full, "rim_and_creases") - kept(trimmed, "rim_and_creases");
+  EXPECT_GT(dropped, 150);
+  EXPECT_LT(dropped, 400);
+  EXPECT_LT(trimmed.cloud.size(), full.cloud.size());
+  // Farthest reach of the output along x: about a pixel (2 mm) less with the rim left out.
+  auto reach = [](const PerceptionResult& r) { return r.cloud.points.row(0).maxCoeff() - r.cloud.points.row(0).minCoeff(); };
+  EXPECT_GT(reach(full) - reach(trimmed), 0.001);
+  EXPECT_LT(reach(full) - reach(trimmed), 0.008);
 }
 
 TEST(PerceiveCloud, OrganizedCloudMatchesTheCaptureChain) {
