@@ -50,6 +50,19 @@ glide::DistanceField MakeTwoLevelField(int n) {
   return glide::DistanceField(std::move(levels), coarse.trusted_region());
 }
 
+// N support vectors over two pieces as auto's split fits have them: 7/8 in the face piece,
+// 1/8 in a gated side piece whose gate holds half of the queries (x > 0), so the cost of the
+// gate test and of evaluating the second piece where it applies shows.
+glide::DistanceField MakeTwoPieceField(int n) {
+  const glide::DistanceField face = MakeField(n - n / 8);
+  const glide::DistanceField side = MakeField(n / 8);
+  glide::FieldPiece piece;
+  piece.levels = side.levels();
+  piece.gate.center = Eigen::Vector3d(0.1, 0.0, 0.3);
+  piece.gate.half_extent = Eigen::Vector3d(0.1, 0.2, 0.2);
+  return glide::DistanceField(face.levels(), face.trusted_region(), {piece});
+}
+
 Eigen::Matrix3Xd Queries() {
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(-0.15, 0.15);
@@ -84,6 +97,12 @@ void Glide(benchmark::State& state) {
 void GlideTwoLevels(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   EvaluateLoop(state, MakeTwoLevelField(n), n);
+}
+
+// The same N split over two pieces (a face and a gated side).
+void GlideTwoPieces(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  EvaluateLoop(state, MakeTwoPieceField(n), n);
 }
 
 void Libsvm(benchmark::State& state) {
@@ -165,6 +184,7 @@ void FitAuto(benchmark::State& state) {
 
 BENCHMARK(Glide)->Name("FieldEval/glide")->Arg(100)->Arg(300)->Arg(1000)->Arg(3000);
 BENCHMARK(GlideTwoLevels)->Name("FieldEval/glide_two_levels")->Arg(100)->Arg(300)->Arg(1000)->Arg(3000);
+BENCHMARK(GlideTwoPieces)->Name("FieldEval/glide_two_pieces")->Arg(100)->Arg(300)->Arg(1000)->Arg(3000);
 BENCHMARK(Libsvm)->Name("FieldEval/libsvm")->Arg(100)->Arg(300)->Arg(1000)->Arg(3000);
 BENCHMARK(EigenLoop)->Name("FieldEval/eigen")->Arg(100)->Arg(300)->Arg(1000)->Arg(3000);
 BENCHMARK(Fit)->Name("FieldFit/surface_points")->Arg(250)->Arg(500)->Arg(1000)->Arg(1500)->Unit(benchmark::kMillisecond)->Iterations(1);

@@ -130,6 +130,7 @@ HWY_AFTER_NAMESPACE();
 
 #if HWY_ONCE
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <utility>
@@ -231,7 +232,32 @@ DistanceField::DistanceField(std::vector<FieldLevel> levels, TrustedRegion regio
   }
 }
 
+DistanceField::DistanceField(std::vector<FieldLevel> levels, TrustedRegion region, std::vector<FieldPiece> gated)
+    : DistanceField(std::move(levels), std::move(region)) {
+  gated_.reserve(gated.size());
+  for (std::size_t k = 0; k < gated.size(); ++k) {
+    try {
+      gated_.emplace_back(std::move(gated[k].levels), std::move(gated[k].gate));
+    } catch (const InputError& e) {
+      // e.what() starts with "DistanceField"; name the piece (pieces count from 0, the ungated one).
+      const std::string message = e.what();
+      throw InputError(fmt::format("DistanceField piece {}{}", k + 1,
+                                   message.rfind("DistanceField", 0) == 0 ? message.substr(13) : ": " + message));
+    }
+    size_ += gated_.back().size_;
+    sum_abs_coefficients_ += gated_.back().sum_abs_coefficients_;
+  }
+}
+
 bool DistanceField::InTrustedRegion(const Eigen::Vector3d& x) const noexcept {
+  if (InOwnRegion(x)) return true;
+  for (const DistanceField& piece : gated_) {
+    if (piece.InOwnRegion(x)) return true;
+  }
+  return false;
+}
+
+bool DistanceField::InOwnRegion(const Eigen::Vector3d& x) const noexcept {
   const Eigen::Vector3d local = region_.R_base_box.transpose() * (x - region_.center);
   // Written so that NaN is outside.
   return local.x() >= -region_.half_extent.x() && local.x() <= region_.half_extent.x() &&
@@ -240,6 +266,18 @@ bool DistanceField::InTrustedRegion(const Eigen::Vector3d& x) const noexcept {
 }
 
 FieldSample DistanceField::Evaluate(const Eigen::Vector3d& x) const noexcept {
+  if (gated_.empty()) return EvaluateOwn(x);
+  FieldSample best = EvaluateOwn(x);
+  for (const DistanceField& piece : gated_) {
+    if (!piece.InOwnRegion(x)) continue;
+    const FieldSample s = piece.EvaluateOwn(x);
+    if (s.gamma > best.gamma) best = s;
+  }
+  best.status = StatusFor(InTrustedRegion(x), best.gradient.norm(), region_.min_gradient_norm);
+  return best;
+}
+
+FieldSample DistanceField::EvaluateOwn(const Eigen::Vector3d& x) const noexcept {
   FieldSample s;
   const Eigen::Vector3d rel = x - origin_;
   const float q[3] = {static_cast<float>(rel.x()), static_cast<float>(rel.y()), static_cast<float>(rel.z())};
@@ -256,11 +294,19 @@ FieldSample DistanceField::Evaluate(const Eigen::Vector3d& x) const noexcept {
   s.gradient = gradient;
   const double norm = s.gradient.norm();
   if (norm > 0.0 && std::isfinite(norm)) s.normal = s.gradient / norm;
-  s.status = StatusFor(InTrustedRegion(x), norm, region_.min_gradient_norm);
+  s.status = StatusFor(InOwnRegion(x), norm, region_.min_gradient_norm);
   return s;
 }
 
 double DistanceField::Gamma(const Eigen::Vector3d& x) const noexcept {
+  double value = GammaOwn(x);
+  for (const DistanceField& piece : gated_) {
+    if (piece.InOwnRegion(x)) value = std::max(value, piece.GammaOwn(x));
+  }
+  return value;
+}
+
+double DistanceField::GammaOwn(const Eigen::Vector3d& x) const noexcept {
   const Eigen::Vector3d rel = x - origin_;
   const float q[3] = {static_cast<float>(rel.x()), static_cast<float>(rel.y()), static_cast<float>(rel.z())};
   double value = b_;
@@ -298,6 +344,18 @@ double LevelSums(const FieldLevel& level, const Eigen::Vector3d& x, Eigen::Vecto
 }  // namespace
 
 FieldSample DistanceField::EvaluateReference(const Eigen::Vector3d& x) const noexcept {
+  FieldSample best = EvaluateReferenceOwn(x);
+  if (gated_.empty()) return best;
+  for (const DistanceField& piece : gated_) {
+    if (!piece.InOwnRegion(x)) continue;
+    const FieldSample s = piece.EvaluateReferenceOwn(x);
+    if (s.gamma > best.gamma) best = s;
+  }
+  best.status = StatusFor(InTrustedRegion(x), best.gradient.norm(), region_.min_gradient_norm);
+  return best;
+}
+
+FieldSample DistanceField::EvaluateReferenceOwn(const Eigen::Vector3d& x) const noexcept {
   FieldSample s;
   double value = 0.0;
   Eigen::Vector3d gradient = Eigen::Vector3d::Zero();
@@ -311,7 +369,7 @@ FieldSample DistanceField::EvaluateReference(const Eigen::Vector3d& x) const noe
   s.gradient = gradient;
   const double norm = s.gradient.norm();
   if (norm > 0.0 && std::isfinite(norm)) s.normal = s.gradient / norm;
-  s.status = StatusFor(InTrustedRegion(x), norm, region_.min_gradient_norm);
+  s.status = StatusFor(InOwnRegion(x), norm, region_.min_gradient_norm);
   return s;
 }
 

@@ -4,7 +4,9 @@
 // Gamma(x) = sum_l [ sum_i a_li exp(-lambda_l |x - x_li|^2) + b_l ],
 // grad Gamma(x) = sum_l sum_i a_li (-2 lambda_l) exp(-lambda_l |x - x_li|^2) (x - x_li)   (Eq. 11-12
 // per level). The paper's field is one level; glide's auto preset adds finer levels fitted to
-// the residual near the surface (docs/method.md, "Multi-scale field").
+// the residual near the surface (docs/method.md, "Multi-scale field"). A pieced field
+// (docs/method.md, "Pieced field") is the max over pieces, each such a sum of levels: piece 0
+// everywhere, every further piece only where its gate box holds x.
 // Positions in the base frame [m]; Gamma > 0 above the surface; n = grad Gamma / |grad Gamma| outward.
 
 #include <cstddef>
@@ -45,6 +47,13 @@ struct FieldLevel {
   double b = 0.0;                    // [m] the level's constant (libsvm's -rho)
 };
 
+/// A gated piece of a pieced field: its levels and its gate, the box in which it takes part
+/// in the max (in glide's fits the trusted box of the piece's own data).
+struct FieldPiece {
+  std::vector<FieldLevel> levels;
+  TrustedRegion gate;  // min_gradient_norm unused: the field's own (piece 0's) applies
+};
+
 class DistanceField {
  public:
   DistanceField() = default;
@@ -55,6 +64,15 @@ class DistanceField {
   /// Several levels, summed (the first is the coarsest by convention, not required).
   /// @throws InputError on no level, or any level as above (the message names the level).
   DistanceField(std::vector<FieldLevel> levels, TrustedRegion region);
+  /// A pieced field: Gamma(x) = max(Gamma_0(x), max over gated pieces k whose gate holds x of
+  /// Gamma_k(x)), Gamma_0 the sum of `levels`; grad Gamma and n are the winning piece's. Right
+  /// for a body whose creases between the pieces are convex (the body the intersection of the
+  /// pieces' insides, docs/method.md "Pieced field"); a concave crease needs a min, which this
+  /// field does not represent (the fit then keeps one piece). The trusted region is `region`
+  /// together with every gate. No gated piece: exactly the field above.
+  /// @throws InputError as above (the message names the piece), or a gate with non-finite
+  /// numbers, a negative half extent or axes that are not orthonormal.
+  DistanceField(std::vector<FieldLevel> levels, TrustedRegion region, std::vector<FieldPiece> gated);
 
   /// Gamma, gradient, normal and status at x. Allocates nothing.
   [[nodiscard]] FieldSample Evaluate(const Eigen::Vector3d& x) const noexcept;
@@ -63,28 +81,41 @@ class DistanceField {
   /// Batch: x 3 x M; outputs resized to M.
   void EvaluateBatch(const Eigen::Matrix3Xd& x, std::vector<FieldSample>& out) const;
 
-  /// Double-precision reference evaluation (one SV at a time, every level), for tests.
+  /// Double-precision reference evaluation (one SV at a time, every level and piece), for tests.
   [[nodiscard]] FieldSample EvaluateReference(const Eigen::Vector3d& x) const noexcept;
-  /// The reference value of level `level` alone (its b included): what libsvm's svm_predict
-  /// gives for that level's model. level < level_count().
+  /// The reference value of piece 0's level `level` alone (its b included): what libsvm's
+  /// svm_predict gives for that level's model. level < level_count().
   [[nodiscard]] double LevelGammaReference(const Eigen::Vector3d& x, std::size_t level) const noexcept;
 
+  /// In piece 0's trusted region or in any gate.
   [[nodiscard]] bool InTrustedRegion(const Eigen::Vector3d& x) const noexcept;
 
+  /// Piece 0's levels.
   [[nodiscard]] const std::vector<FieldLevel>& levels() const { return levels_; }
   [[nodiscard]] std::size_t level_count() const { return levels_.size(); }
   /// The first level's sigma [m] (the coarsest in glide's fits).
   [[nodiscard]] double sigma() const { return levels_.empty() ? 1.0 : levels_.front().sigma; }
-  /// sum_l b_l [m].
+  /// Piece 0's sum_l b_l [m].
   [[nodiscard]] double b() const { return b_; }
+  /// Piece 0's trusted region (its min_gradient_norm is the field's).
   [[nodiscard]] const TrustedRegion& trusted_region() const { return region_; }
-  /// Support vectors over all levels.
+  /// The gated pieces (pieces 1..), each a one-piece field whose trusted region is its gate.
+  [[nodiscard]] const std::vector<DistanceField>& gated_pieces() const { return gated_; }
+  /// 1 + the gated pieces.
+  [[nodiscard]] std::size_t piece_count() const { return 1 + gated_.size(); }
+  /// Support vectors over all levels of all pieces.
   [[nodiscard]] Eigen::Index size() const { return size_; }
-  /// sum over every level of sum_i |a_i| [m]: the scale of the fast path's error bound
-  /// (|fast - reference| <= 1e-5 of it).
+  /// sum over every level of every piece of sum_i |a_i| [m]: the scale of the fast path's
+  /// error bound (|fast - reference| <= 1e-5 of it; a max is off by at most its worst piece).
   [[nodiscard]] double sum_abs_coefficients() const { return sum_abs_coefficients_; }
 
  private:
+  // Piece 0 alone (status against its own region).
+  [[nodiscard]] FieldSample EvaluateOwn(const Eigen::Vector3d& x) const noexcept;
+  [[nodiscard]] double GammaOwn(const Eigen::Vector3d& x) const noexcept;
+  [[nodiscard]] FieldSample EvaluateReferenceOwn(const Eigen::Vector3d& x) const noexcept;
+  [[nodiscard]] bool InOwnRegion(const Eigen::Vector3d& x) const noexcept;
+
   // A level's slice of the fast path's arrays.
   struct Block {
     std::size_t offset = 0;  // first float of the block in soa_
@@ -103,6 +134,7 @@ class DistanceField {
   Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();
   std::vector<Block> blocks_;
   std::vector<float> soa_;
+  std::vector<DistanceField> gated_;  // pieces 1..; each has no gated pieces of its own
 };
 
 }  // namespace glide

@@ -7,6 +7,7 @@
 #include <iomanip>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include <fmt/format.h>
 
@@ -53,15 +54,36 @@ Eigen::Vector3d Vector3(const nlohmann::json& value, const std::string& name, co
           Number(value[2], name + "[2]", what)};
 }
 
+// An oriented box: rotation row-major, centre, half extents.
+nlohmann::json BoxJson(const TrustedRegion& r) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) rows.push_back(r.R_base_box(i, j));
+  }
+  return {{"R_base_box_row_major", rows}, {"center_m", Vector(r.center)}, {"half_extent_m", Vector(r.half_extent)}};
+}
+
+nlohmann::json LevelsJson(const std::vector<FieldLevel>& field_levels) {
+  nlohmann::json levels = nlohmann::json::array();
+  for (const FieldLevel& level : field_levels) {
+    nlohmann::json sv = nlohmann::json::array();
+    for (Eigen::Index i = 0; i < level.support_vectors.cols(); ++i) sv.push_back(Vector(level.support_vectors.col(i)));
+    const auto n = static_cast<std::size_t>(level.coefficients.size());
+    levels.push_back({{"sigma_m", level.sigma},
+                      {"lambda_per_m2", 1.0 / (2.0 * level.sigma * level.sigma)},
+                      {"b_m", level.b},
+                      {"support_vector_count", level.coefficients.size()},
+                      {"support_vectors_m", std::move(sv)},
+                      {"coefficients", std::vector<double>(level.coefficients.data(), level.coefficients.data() + n)}});
+  }
+  return levels;
+}
+
 }  // namespace
 
 nlohmann::json FieldModelJson(const FieldFit& fit) {
   const DistanceField& f = fit.field;
   const TrustedRegion& r = f.trusted_region();
-  nlohmann::json rows = nlohmann::json::array();
-  for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) rows.push_back(r.R_base_box(i, j));
-  }
   nlohmann::json candidates = nlohmann::json::array();
   for (const FitCandidate& c : fit.stats.candidates) {
     candidates.push_back({{"level", c.level},
@@ -88,12 +110,10 @@ nlohmann::json FieldModelJson(const FieldFit& fit) {
   doc["kernel"] = {{"type", "gaussian"},
                    {"formula",
                     "Gamma(x) = sum_l [ sum_i a_li exp(-lambda_l |x - x_li|^2) + b_l ], lambda_l = 1 / (2 sigma_l^2)"}};
-  doc["level_count"] = f.level_count();
+  doc["level_count"] = f.level_count();  // piece 0's
   doc["support_vector_count"] = f.size();
-  doc["trusted_region"] = {{"R_base_box_row_major", rows},
-                           {"center_m", Vector(r.center)},
-                           {"half_extent_m", Vector(r.half_extent)},
-                           {"min_gradient_norm", r.min_gradient_norm}};
+  doc["trusted_region"] = BoxJson(r);
+  doc["trusted_region"]["min_gradient_norm"] = r.min_gradient_norm;
   doc["training"] = fit.options;
   doc["fit"] = {{"fit_time_s", fit.stats.fit_time_s},
                 {"total_time_s", fit.stats.total_time_s},
@@ -116,19 +136,17 @@ nlohmann::json FieldModelJson(const FieldFit& fit) {
                 {"validation", ValidationJson(fit.stats.validation)},
                 {"candidates", candidates}};
   doc["provenance"] = Provenance(fit.options, {{"seed", fit.options.value("seed", 0ULL)}});
-  nlohmann::json levels = nlohmann::json::array();
-  for (const FieldLevel& level : f.levels()) {
-    nlohmann::json sv = nlohmann::json::array();
-    for (Eigen::Index i = 0; i < level.support_vectors.cols(); ++i) sv.push_back(Vector(level.support_vectors.col(i)));
-    const auto n = static_cast<std::size_t>(level.coefficients.size());
-    levels.push_back({{"sigma_m", level.sigma},
-                      {"lambda_per_m2", 1.0 / (2.0 * level.sigma * level.sigma)},
-                      {"b_m", level.b},
-                      {"support_vector_count", level.coefficients.size()},
-                      {"support_vectors_m", std::move(sv)},
-                      {"coefficients", std::vector<double>(level.coefficients.data(), level.coefficients.data() + n)}});
+  doc["levels"] = LevelsJson(f.levels());
+  // Version 3: the gated pieces (docs/model-format.md, "Pieces").
+  nlohmann::json pieces = nlohmann::json::array();
+  for (const DistanceField& piece : f.gated_pieces()) {
+    pieces.push_back({{"level_count", piece.level_count()},
+                      {"support_vector_count", piece.size()},
+                      {"gate", BoxJson(piece.trusted_region())},
+                      {"levels", LevelsJson(piece.levels())}});
   }
-  doc["levels"] = std::move(levels);
+  doc["piece_count"] = f.piece_count();
+  doc["pieces"] = std::move(pieces);
   return doc;
 }
 
@@ -140,6 +158,16 @@ nlohmann::json FieldModelMetadata(nlohmann::json doc) {
       if (!level.is_object()) continue;
       level.erase("support_vectors_m");
       level.erase("coefficients");
+    }
+  }
+  if (doc.contains("pieces") && doc.at("pieces").is_array()) {
+    for (nlohmann::json& piece : doc.at("pieces")) {
+      if (!piece.is_object() || !piece.contains("levels") || !piece.at("levels").is_array()) continue;
+      for (nlohmann::json& level : piece.at("levels")) {
+        if (!level.is_object()) continue;
+        level.erase("support_vectors_m");
+        level.erase("coefficients");
+      }
     }
   }
   return doc;
@@ -187,6 +215,55 @@ FieldLevel ParseLevel(const nlohmann::json& object, const nlohmann::json& sigma_
   return level;
 }
 
+// A list of levels under `object`'s "levels" and "level_count"; `prefix` names where
+// ("" or "pieces[0]."). Adds the levels' support vectors to `total`.
+std::vector<FieldLevel> ParseLevels(const nlohmann::json& object, const std::string& prefix, long long& total,
+                                    const std::string& what) {
+  const nlohmann::json& list = Member(object, "levels", what);
+  if (!list.is_array() || list.empty()) {
+    throw InputError(fmt::format("{}: {}levels must be a non-empty array of field levels", what, prefix));
+  }
+  const nlohmann::json& level_count = Member(object, "level_count", what);
+  if (!level_count.is_number_integer() || level_count.get<long long>() != static_cast<long long>(list.size())) {
+    throw InputError(fmt::format("{}: {}level_count is {} but {}levels has {} entries", what, prefix,
+                                 level_count.dump(), prefix, list.size()));
+  }
+  std::vector<FieldLevel> levels;
+  for (std::size_t l = 0; l < list.size(); ++l) {
+    const std::string level_prefix = fmt::format("{}levels[{}].", prefix, l);
+    if (!list[l].is_object()) {
+      throw InputError(fmt::format("{}: {} is not an object", what, level_prefix.substr(0, level_prefix.size() - 1)));
+    }
+    levels.push_back(ParseLevel(list[l], Member(list[l], "sigma_m", what), "sigma_m", level_prefix, what));
+    total += levels.back().coefficients.size();
+  }
+  return levels;
+}
+
+// An oriented box (rotation, centre, half extents) under `object`; `prefix` names it.
+TrustedRegion ParseBox(const nlohmann::json& object, const std::string& prefix, const std::string& what) {
+  TrustedRegion box;
+  const nlohmann::json& rows = Member(object, "R_base_box_row_major", what);
+  if (!rows.is_array() || rows.size() != 9) {
+    throw InputError(fmt::format("{}: {}R_base_box_row_major must hold 9 numbers", what, prefix));
+  }
+  for (int i = 0; i < 9; ++i) {
+    box.R_base_box(i / 3, i % 3) =
+        Number(rows[static_cast<std::size_t>(i)], fmt::format("{}R_base_box_row_major[{}]", prefix, i), what);
+  }
+  box.center = Vector3(Member(object, "center_m", what), prefix + "center_m", what);
+  box.half_extent = Vector3(Member(object, "half_extent_m", what), prefix + "half_extent_m", what);
+  for (int c = 0; c < 3; ++c) {
+    if (box.half_extent[c] < 0.0) {
+      throw InputError(fmt::format("{}: {}half_extent_m[{}] = {}; expected >= 0", what, prefix, c, box.half_extent[c]));
+    }
+  }
+  if ((box.R_base_box.transpose() * box.R_base_box - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-6) {
+    throw InputError(fmt::format("{}: {}R_base_box_row_major is not an orthonormal rotation", what, prefix));
+  }
+  return box;
+}
+
 }  // namespace
 
 FieldModel ParseFieldModel(const nlohmann::json& doc, const std::string& what) {
@@ -196,8 +273,8 @@ FieldModel ParseFieldModel(const nlohmann::json& doc, const std::string& what) {
   }
   const nlohmann::json& version_json = Member(doc, "format_version", what);
   const long long version = version_json.is_number_integer() ? version_json.get<long long>() : -1;
-  if (version != 1 && version != kFieldModelVersion) {
-    throw InputError(fmt::format("{}: model format version {}; this glide reads versions 1 and {}", what,
+  if (version != 1 && version != 2 && version != kFieldModelVersion) {
+    throw InputError(fmt::format("{}: model format version {}; this glide reads versions 1 to {}", what,
                                  version_json.dump(), kFieldModelVersion));
   }
   if (Member(doc, "units", what) != "m" || Member(doc, "frame", what) != "base") {
@@ -208,47 +285,52 @@ FieldModel ParseFieldModel(const nlohmann::json& doc, const std::string& what) {
     throw InputError(fmt::format("{}: kernel type {}; expected \"gaussian\"", what, kernel.at("type").dump()));
   }
   std::vector<FieldLevel> levels;
+  std::vector<FieldPiece> pieces;
   if (version == 1) {
     // Version 1: one level, its numbers at the top of the document.
     levels.push_back(ParseLevel(doc, Member(kernel, "sigma_m", what), "kernel.sigma_m", "", what));
   } else {
-    const nlohmann::json& list = Member(doc, "levels", what);
-    if (!list.is_array() || list.empty()) {
-      throw InputError(fmt::format("{}: levels must be a non-empty array of field levels", what));
-    }
-    const nlohmann::json& level_count = Member(doc, "level_count", what);
-    if (!level_count.is_number_integer() || level_count.get<long long>() != static_cast<long long>(list.size())) {
-      throw InputError(fmt::format("{}: level_count is {} but levels has {} entries", what, level_count.dump(),
-                                   list.size()));
-    }
     long long total = 0;
-    for (std::size_t l = 0; l < list.size(); ++l) {
-      const std::string prefix = fmt::format("levels[{}].", l);
-      if (!list[l].is_object()) throw InputError(fmt::format("{}: {} is not an object", what, prefix.substr(0, prefix.size() - 1)));
-      levels.push_back(ParseLevel(list[l], Member(list[l], "sigma_m", what), "sigma_m", prefix, what));
-      total += levels.back().coefficients.size();
+    levels = ParseLevels(doc, "", total, what);
+    if (version >= 3) {
+      const nlohmann::json& list = Member(doc, "pieces", what);
+      if (!list.is_array()) throw InputError(fmt::format("{}: pieces must be an array of field pieces", what));
+      const nlohmann::json& piece_count = Member(doc, "piece_count", what);
+      if (!piece_count.is_number_integer() ||
+          piece_count.get<long long>() != static_cast<long long>(list.size()) + 1) {
+        throw InputError(fmt::format("{}: piece_count is {} but pieces has {} entries (expected 1 + their number)",
+                                     what, piece_count.dump(), list.size()));
+      }
+      for (std::size_t k = 0; k < list.size(); ++k) {
+        const std::string prefix = fmt::format("pieces[{}].", k);
+        if (!list[k].is_object()) throw InputError(fmt::format("{}: pieces[{}] is not an object", what, k));
+        long long piece_total = 0;
+        FieldPiece piece;
+        piece.levels = ParseLevels(list[k], prefix, piece_total, what);
+        piece.gate = ParseBox(Member(list[k], "gate", what), prefix + "gate.", what);
+        const nlohmann::json& count_json = Member(list[k], "support_vector_count", what);
+        if (!count_json.is_number_integer() || count_json.get<long long>() != piece_total) {
+          throw InputError(fmt::format("{}: {}support_vector_count is {} but its levels hold {} support vectors", what,
+                                       prefix, count_json.dump(), piece_total));
+        }
+        total += piece_total;
+        pieces.push_back(std::move(piece));
+      }
     }
     const nlohmann::json& count_json = Member(doc, "support_vector_count", what);
     if (!count_json.is_number_integer() || count_json.get<long long>() != total) {
-      throw InputError(fmt::format("{}: support_vector_count is {} but the levels hold {} support vectors", what,
-                                   count_json.dump(), total));
+      throw InputError(fmt::format("{}: support_vector_count is {} but the {} hold {} support vectors", what,
+                                   count_json.dump(), version >= 3 ? "pieces" : "levels", total));
     }
   }
   const nlohmann::json& region_json = Member(doc, "trusted_region", what);
-  TrustedRegion region;
-  const nlohmann::json& rows = Member(region_json, "R_base_box_row_major", what);
-  if (!rows.is_array() || rows.size() != 9) {
-    throw InputError(fmt::format("{}: trusted_region.R_base_box_row_major must hold 9 numbers", what));
-  }
-  for (int i = 0; i < 9; ++i) region.R_base_box(i / 3, i % 3) = Number(rows[static_cast<std::size_t>(i)], "R_base_box", what);
-  region.center = Vector3(Member(region_json, "center_m", what), "trusted_region.center_m", what);
-  region.half_extent = Vector3(Member(region_json, "half_extent_m", what), "trusted_region.half_extent_m", what);
+  TrustedRegion region = ParseBox(region_json, "trusted_region.", what);
   region.min_gradient_norm =
       Number(Member(region_json, "min_gradient_norm", what), "trusted_region.min_gradient_norm", what);
 
   FieldModel model;
   try {
-    model.field = DistanceField(std::move(levels), region);
+    model.field = DistanceField(std::move(levels), region, std::move(pieces));
   } catch (const InputError& e) {
     throw InputError(fmt::format("{}: {}", what, e.what()));
   }

@@ -261,6 +261,124 @@ TEST(FieldEval, FastPathMatchesReferenceWithinBoundOfSumAbsCoefficients) {
   }
 }
 
+// A pieced field: RandomField as piece 0 and one gated piece, a narrower random field in a box
+// that covers part of piece 0's region and reaches beyond it (+x).
+DistanceField RandomPieced(unsigned seed) {
+  const DistanceField base = RandomField(300, 0.05, seed);
+  const DistanceField side = RandomField(200, 0.03, seed + 1);
+  FieldPiece piece;
+  piece.levels = side.levels();
+  piece.levels[0].b = 0.2;  // so that the side wins in a good part of its gate
+  piece.gate.center = Eigen::Vector3d(0.15, 0.0, 0.3);
+  piece.gate.half_extent = Eigen::Vector3d(0.1, 0.1, 0.1);
+  return DistanceField(base.levels(), base.trusted_region(), {piece});
+}
+
+TEST(FieldEval, PiecedFieldIsTheMaxOfTheGatedPiecesWithTheWinnersGradient) {
+  const DistanceField field = RandomPieced(5u);
+  ASSERT_EQ(field.piece_count(), 2u);
+  const DistanceField& side = field.gated_pieces()[0];
+  const DistanceField base(field.levels(), field.trusted_region());
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> u(-0.15, 0.25), v(-0.15, 0.15);
+  const double bound = 1e-5 * field.sum_abs_coefficients();
+  EXPECT_EQ(field.size(), base.size() + side.size());
+  int side_wins = 0, base_wins_in_gate = 0, outside_gate = 0;
+  double worst_value = 0.0, worst_fd = 0.0;
+  for (int k = 0; k < 400; ++k) {
+    const Eigen::Vector3d x(u(rng), v(rng), 0.3 + v(rng));
+    const FieldSample ref = field.EvaluateReference(x);
+    const FieldSample ref0 = base.EvaluateReference(x);
+    const bool in_gate = side.InTrustedRegion(x);
+    const FieldSample ref1 = side.EvaluateReference(x);
+    const bool side_wins_here = in_gate && ref1.gamma > ref0.gamma;
+    const FieldSample& winner = side_wins_here ? ref1 : ref0;
+    side_wins += side_wins_here;
+    base_wins_in_gate += in_gate && !side_wins_here;
+    outside_gate += !in_gate;
+    EXPECT_EQ(ref.gamma, winner.gamma) << k;
+    EXPECT_TRUE(ref.gradient == winner.gradient) << k;
+    EXPECT_EQ(field.InTrustedRegion(x), base.InTrustedRegion(x) || in_gate) << k;
+    const FieldSample fast = field.Evaluate(x);
+    worst_value = std::max(worst_value, std::abs(fast.gamma - ref.gamma));
+    worst_value = std::max(worst_value, std::abs(field.Gamma(x) - ref.gamma));
+    // Away from where the pieces swap (and from the gate's faces), the gradient is the
+    // derivative of the max.
+    if (std::abs(ref1.gamma - ref0.gamma) > 5.0 * bound && (side.InTrustedRegion(x + Eigen::Vector3d::Constant(1e-4)) == in_gate) &&
+        (side.InTrustedRegion(x - Eigen::Vector3d::Constant(1e-4)) == in_gate)) {
+      const double h = 1e-6;
+      Eigen::Vector3d numeric;
+      for (int c = 0; c < 3; ++c) {
+        Eigen::Vector3d e = Eigen::Vector3d::Zero();
+        e[c] = h;
+        numeric[c] = (field.EvaluateReference(x + e).gamma - field.EvaluateReference(x - e).gamma) / (2 * h);
+      }
+      worst_fd = std::max(worst_fd, (ref.gradient - numeric).norm() / std::max(1.0, numeric.norm()));
+      // The fast path picks the same winner there: its gradient is that piece's, within the
+      // bound scaled by the narrower piece's 2 lambda times its half width.
+      EXPECT_LE((fast.gradient - ref.gradient).norm() / (0.5 / (0.03 * 0.03)), bound) << k;
+    }
+  }
+  EXPECT_GT(side_wins, 20);
+  EXPECT_GT(base_wins_in_gate, 20);
+  EXPECT_GT(outside_gate, 20);
+  EXPECT_LE(worst_value, bound);
+  EXPECT_GT(worst_value, 0.0);
+  EXPECT_LE(worst_fd, 1e-6);
+  // Beyond piece 0's region but inside the gate: trusted (the gate belongs to the region).
+  const Eigen::Vector3d beyond(0.22, 0.0, 0.3);
+  EXPECT_FALSE(base.InTrustedRegion(beyond));
+  EXPECT_TRUE(field.InTrustedRegion(beyond));
+  EXPECT_NE(field.Evaluate(beyond).status, FieldStatus::kOutsideTrustedRegion);
+  EXPECT_EQ(field.Evaluate(Eigen::Vector3d(0.3, 0.0, 0.3)).status, FieldStatus::kOutsideTrustedRegion);
+}
+
+TEST(FieldEval, OnePieceThroughThePiecesConstructorIsBitIdentical) {
+  const DistanceField one = RandomField(300, 0.05, 11u);
+  const DistanceField same(one.levels(), one.trusted_region(), {});
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<double> u(-0.2, 0.2);
+  for (int k = 0; k < 50; ++k) {
+    const Eigen::Vector3d x(u(rng), u(rng), 0.3 + u(rng));
+    const FieldSample a = one.Evaluate(x), b = same.Evaluate(x);
+    EXPECT_EQ(a.gamma, b.gamma);
+    EXPECT_TRUE(a.gradient == b.gradient);
+    EXPECT_EQ(a.status, b.status);
+    EXPECT_EQ(one.Gamma(x), same.Gamma(x));
+  }
+}
+
+TEST(FieldEval, PiecesConstructorRejectsABadGateOrPiece) {
+  const DistanceField base = RandomField(20, 0.05, 3u);
+  FieldPiece good;
+  good.levels = base.levels();
+  good.gate = UnitBox();
+  auto expect_rejected = [&](FieldPiece piece, const std::string& fragment) {
+    try {
+      (void)DistanceField(base.levels(), base.trusted_region(), {good, piece});
+      ADD_FAILURE() << "accepted a bad piece: " << fragment;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("piece 2"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  };
+  FieldPiece bad = good;
+  bad.gate.half_extent.y() = -0.01;
+  expect_rejected(bad, "half extent");
+  bad = good;
+  bad.gate.center.x() = NAN;
+  expect_rejected(bad, "non-finite");
+  bad = good;
+  bad.gate.R_base_box(0, 1) = 0.5;
+  expect_rejected(bad, "orthonormal");
+  bad = good;
+  bad.levels[0].sigma = 0.0;
+  expect_rejected(bad, "sigma");
+  bad = good;
+  bad.levels.clear();
+  expect_rejected(bad, "no level");
+}
+
 TEST(FieldEval, GradientMatchesCentralDifferencesOfReference) {
   const DistanceField field = RandomField(200, 0.06, 4u);
   std::mt19937 rng(8);

@@ -104,6 +104,124 @@ TEST(FieldModel, TwoLevelRoundTripIsExact) {
   EXPECT_FALSE(loaded.metadata.at("levels")[1].contains("support_vectors_m"));
 }
 
+// A pieced fit: TwoLevelFit's field as piece 0 plus one gated piece (a wall-like field of two
+// Gaussians) whose gate is a box beside the data.
+FieldFit PiecedFit() {
+  FieldFit fit = TwoLevelFit();
+  FieldPiece side;
+  FieldLevel level;
+  level.support_vectors.resize(3, 2);
+  level.support_vectors << 0.06, 0.07, 0.0, 0.01, 0.28, 0.29;
+  level.coefficients.resize(2);
+  level.coefficients << 0.004, -0.003;
+  level.sigma = 0.02;
+  level.b = -2e-4;
+  side.levels = {level};
+  side.gate.center = Eigen::Vector3d(0.065, 0.0, 0.285);
+  side.gate.half_extent = Eigen::Vector3d(0.01, 0.05, 0.03);
+  fit.field = DistanceField(fit.field.levels(), fit.field.trusted_region(), {side});
+  return fit;
+}
+
+TEST(FieldModel, PiecedRoundTripIsExact) {
+  const FieldFit fit = PiecedFit();
+  ASSERT_EQ(fit.field.piece_count(), 2u);
+  test::TempDir dir;
+  const auto path = dir / "pieces.model";
+  WriteFieldModel(path, fit);
+  const FieldModel loaded = ReadFieldModel(path);
+  ASSERT_EQ(loaded.field.piece_count(), 2u);
+  EXPECT_EQ(loaded.field.size(), fit.field.size());
+  const DistanceField& a = loaded.field.gated_pieces()[0];
+  const DistanceField& b = fit.field.gated_pieces()[0];
+  ASSERT_EQ(a.level_count(), 1u);
+  EXPECT_TRUE(a.levels()[0].support_vectors == b.levels()[0].support_vectors);
+  EXPECT_TRUE(a.levels()[0].coefficients == b.levels()[0].coefficients);
+  EXPECT_EQ(a.levels()[0].sigma, b.levels()[0].sigma);
+  EXPECT_EQ(a.levels()[0].b, b.levels()[0].b);
+  EXPECT_TRUE(a.trusted_region().center == b.trusted_region().center);
+  EXPECT_TRUE(a.trusted_region().half_extent == b.trusted_region().half_extent);
+  EXPECT_TRUE(a.trusted_region().R_base_box == b.trusted_region().R_base_box);
+  // Inside the gate and outside it, the loaded field gives the same numbers bit for bit.
+  for (const Eigen::Vector3d& x : {Eigen::Vector3d(0.06, 0.0, 0.29), Eigen::Vector3d(0.01, 0.0, 0.305)}) {
+    EXPECT_EQ(loaded.field.Evaluate(x).gamma, fit.field.Evaluate(x).gamma);
+    EXPECT_TRUE(loaded.field.Evaluate(x).gradient == fit.field.Evaluate(x).gradient);
+  }
+  EXPECT_EQ(loaded.metadata.at("format_version"), 3);
+  EXPECT_EQ(loaded.metadata.at("piece_count"), 2);
+  EXPECT_FALSE(loaded.metadata.at("pieces")[0].at("levels")[0].contains("support_vectors_m"));
+}
+
+TEST(FieldModel, Version2FilesStillLoadAsOnePiece) {
+  // A version 2 document (the fuzz seed two-levels.model): levels, no pieces.
+  const nlohmann::json v2 = nlohmann::json::parse(R"({
+    "format": "glide-distance-field", "format_version": 2, "units": "m", "frame": "base",
+    "kernel": {"type": "gaussian"}, "level_count": 2, "support_vector_count": 3,
+    "trusted_region": {"R_base_box_row_major": [1, 0, 0, 0, 1, 0, 0, 0, 1], "center_m": [0, 0, 0.1],
+                       "half_extent_m": [0.1, 0.1, 0.05], "min_gradient_norm": 0.2},
+    "levels": [
+      {"sigma_m": 0.03, "b_m": -0.001, "support_vector_count": 2,
+       "support_vectors_m": [[0.0, 0.0, 0.1], [0.01, -0.005, 0.102]], "coefficients": [0.5, -0.25]},
+      {"sigma_m": 0.01, "b_m": 0.0001, "support_vector_count": 1,
+       "support_vectors_m": [[0.005, 0.0, 0.1]], "coefficients": [0.002]}]})");
+  const FieldModel model = ParseFieldModel(v2, "v2.model");
+  EXPECT_EQ(model.field.piece_count(), 1u);
+  EXPECT_EQ(model.field.level_count(), 2u);
+  EXPECT_EQ(model.field.size(), 3);
+  // Version 3 requires the pieces: the same document labelled 3 is rejected.
+  nlohmann::json v3 = v2;
+  v3["format_version"] = 3;
+  ExpectRejected(v3, "pieces");
+}
+
+TEST(FieldModel, RejectsBadPieces) {
+  const nlohmann::json good = FieldModelJson(PiecedFit());
+  ASSERT_NO_THROW((void)ParseFieldModel(good, "model.json"));
+  ASSERT_EQ(good.at("pieces").size(), 1u);
+  nlohmann::json doc = good;
+  doc["piece_count"] = 1;
+  ExpectRejected(doc, "piece_count");
+  doc = good;
+  doc["pieces"] = 7;
+  ExpectRejected(doc, "pieces");
+  doc = good;
+  doc["pieces"][0] = "side";
+  ExpectRejected(doc, "pieces[0]");
+  doc = good;
+  doc["pieces"][0]["support_vector_count"] = 3;
+  ExpectRejected(doc, "pieces[0].support_vector_count");
+  doc = good;
+  doc["pieces"][0]["level_count"] = 2;
+  ExpectRejected(doc, "pieces[0].level_count");
+  doc = good;
+  doc["pieces"][0]["levels"][0]["coefficients"][1] = nullptr;
+  ExpectRejected(doc, "pieces[0].levels[0].coefficients[1]");
+  doc = good;
+  doc["pieces"][0]["levels"][0]["sigma_m"] = 0.0;
+  ExpectRejected(doc, "pieces[0].levels[0].sigma_m");
+  doc = good;
+  doc["pieces"][0]["levels"][0]["support_vectors_m"][0] = nlohmann::json::array({0.1});
+  ExpectRejected(doc, "pieces[0].levels[0].support_vectors_m[0]");
+  doc = good;
+  doc["pieces"][0].erase("gate");
+  ExpectRejected(doc, "gate");
+  doc = good;
+  doc["pieces"][0]["gate"]["half_extent_m"][1] = -0.01;  // a box whose bounds are out of order
+  ExpectRejected(doc, "pieces[0].gate.half_extent_m[1]");
+  doc = good;
+  doc["pieces"][0]["gate"]["center_m"][2] = nullptr;
+  ExpectRejected(doc, "pieces[0].gate.center_m[2]");
+  doc = good;
+  doc["pieces"][0]["gate"]["R_base_box_row_major"][0] = 2.0;
+  ExpectRejected(doc, "pieces[0].gate.R_base_box_row_major");
+  doc = good;
+  doc["pieces"][0]["gate"]["R_base_box_row_major"].erase(8);
+  ExpectRejected(doc, "pieces[0].gate.R_base_box_row_major");
+  doc = good;
+  doc["support_vector_count"] = doc["support_vector_count"].get<int>() - 2;  // the pieces' not counted
+  ExpectRejected(doc, "support_vector_count");
+}
+
 TEST(FieldModel, Version1FilesStillLoadAsOneLevel) {
   // A version 1 document: one level, its numbers at the top (the fuzz seed's layout).
   const nlohmann::json v1 = nlohmann::json::parse(R"({
@@ -137,7 +255,7 @@ TEST(FieldModel, RejectsWrongVersionSizesNaNAndForeignFiles) {
   ASSERT_EQ(good.at("levels").size(), 2u);
 
   nlohmann::json doc = good;
-  doc["format_version"] = 3;
+  doc["format_version"] = 4;
   ExpectRejected(doc, "version");
   doc["format_version"] = "2";
   ExpectRejected(doc, "version");
