@@ -100,6 +100,19 @@ nlohmann::json FieldModelJson(const FieldFit& fit) {
                           {"score", c.score},
                           {"validation", ValidationJson(c.validation)}});
   }
+  nlohmann::json pieces = nlohmann::json::array();
+  for (const PieceSummary& p : fit.pieces) {
+    pieces.push_back({{"name", p.name},
+                      {"input_points", p.input_points},
+                      {"sigma_m", p.params.sigma},
+                      {"C", p.params.C},
+                      {"epsilon_m", p.params.epsilon},
+                      {"levels", p.levels},
+                      {"support_vectors", p.support_vectors},
+                      {"total_time_s", p.total_time_s},
+                      {"work", p.work},
+                      {"validation", ValidationJson(p.validation)}});
+  }
   std::vector<Eigen::Index> level_counts;
   for (const FieldLevel& level : f.levels()) level_counts.push_back(level.coefficients.size());
   nlohmann::json doc;
@@ -134,19 +147,25 @@ nlohmann::json FieldModelJson(const FieldFit& fit) {
                 {"spacing_m", fit.stats.scale.spacing},
                 {"extent_m", fit.stats.scale.extent},
                 {"validation", ValidationJson(fit.stats.validation)},
-                {"candidates", candidates}};
+                {"candidates", candidates},
+                {"split", {{"outcome", fit.stats.split_outcome},
+                           {"relabelled_points", fit.stats.split_relabelled},
+                           {"dropped_points", fit.stats.split_dropped},
+                           {"one_piece_validation", ValidationJson(fit.stats.one_piece_validation)},
+                           {"pieced_validation", ValidationJson(fit.stats.pieced_validation)},
+                           {"fits", pieces}}}};
   doc["provenance"] = Provenance(fit.options, {{"seed", fit.options.value("seed", 0ULL)}});
   doc["levels"] = LevelsJson(f.levels());
   // Version 3: the gated pieces (docs/model-format.md, "Pieces").
-  nlohmann::json pieces = nlohmann::json::array();
+  nlohmann::json gated = nlohmann::json::array();
   for (const DistanceField& piece : f.gated_pieces()) {
-    pieces.push_back({{"level_count", piece.level_count()},
+    gated.push_back({{"level_count", piece.level_count()},
                       {"support_vector_count", piece.size()},
                       {"gate", BoxJson(piece.trusted_region())},
                       {"levels", LevelsJson(piece.levels())}});
   }
   doc["piece_count"] = f.piece_count();
-  doc["pieces"] = std::move(pieces);
+  doc["pieces"] = std::move(gated);
   return doc;
 }
 

@@ -11,7 +11,10 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <string>
 #include <tuple>
+#include <utility>
+#include <vector>
 #include <memory>
 #include <numbers>
 
@@ -264,10 +267,16 @@ DistanceField TrainField(const TrainingSet& set, const SvrParameters& params, do
   return DistanceField(std::vector<FieldLevel>{TrainLevel(set.x, set.y, params, solver_tolerance, cost)}, set.region);
 }
 
-ValidationError Validate(const DistanceField& field, const TrainingSet& set) {
+namespace {
+constexpr double kAllProbes[] = {-0.01, -0.005, 0.0, 0.005, 0.01};  // [m]
+// Outside and on the surface only: a probe p + t n with t > 0 off a convex body is exactly t
+// from it, while inside (t < 0) near a convex crease the other piece is nearer than |t|.
+constexpr double kOutsideProbes[] = {0.0, 0.005, 0.01};  // [m]
+
+template <std::size_t N>
+ValidationError ValidateAt(const DistanceField& field, const TrainingSet& set, const double (&kProbes)[N]) {
   const FixedFloatingPointMode fp_mode;
   ValidationError v;
-  static constexpr double kProbes[] = {-0.01, -0.005, 0.0, 0.005, 0.01};
   double sum2 = 0.0;
   Eigen::Index ok = 0;
   std::vector<double> angles;
@@ -297,6 +306,9 @@ ValidationError Validate(const DistanceField& field, const TrainingSet& set) {
   if (!angles.empty()) v.normal_rms_deg = std::sqrt(a2 / static_cast<double>(angles.size()));
   return v;
 }
+}  // namespace
+
+ValidationError Validate(const DistanceField& field, const TrainingSet& set) { return ValidateAt(field, set, kAllProbes); }
 
 double ValidationScore(const ValidationError& v) {
   constexpr double kDistanceTarget = 0.001;  // [m] issue 4: RMS within 1 cm of the surface
@@ -474,7 +486,12 @@ FineChoice FineLevel(const DistanceField& coarse, const TrainingSet& set, double
 
 }  // namespace
 
-FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, const std::string& what) {
+namespace {
+
+// One piece: the whole fit as it was before pieced fields. `held_out` (optional) receives the
+// final training set's held-out points and normals.
+FieldFit FitOnePiece(const SurfaceCloud& cloud, const FitOptions& options, const std::string& what,
+                     TrainingSet* held_out) {
   const auto start = std::chrono::steady_clock::now();
   const FixedFloatingPointMode fp_mode;
   if (!(std::isfinite(options.time_budget_s) && options.time_budget_s > 0.0)) {
@@ -706,6 +723,10 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
   fit.stats.support_vectors = fit.field.size();
   fit.stats.validation = Validate(fit.field, set);
   fit.stats.total_time_s = Seconds(start);
+  if (held_out != nullptr) {
+    held_out->validation_points = set.validation_points;
+    held_out->validation_normals = set.validation_normals;
+  }
 
   fit.options = {{"preset", ToString(options.preset)},
                  {"sigma_m", params.sigma},
@@ -721,13 +742,359 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
                  {"solver_tolerance", options.solver_tolerance},
                  {"consistent_offset_labels", training.consistent_offset_labels},
                  {"fine_levels", options.preset == FieldPreset::kAuto && options.fine_levels},
-                 {"fine_sigma_m", options.fine_sigma ? nlohmann::json(*options.fine_sigma) : nlohmann::json(nullptr)}};
+                 {"fine_sigma_m", options.fine_sigma ? nlohmann::json(*options.fine_sigma) : nlohmann::json(nullptr)},
+                 {"split_pieces", options.preset == FieldPreset::kAuto && options.split_pieces}};
   nlohmann::json levels = nlohmann::json::array();
   levels.push_back({{"sigma_m", params.sigma}, {"C", params.C}, {"epsilon_m", params.epsilon}});
   for (const SvrParameters& p : fit.fine_params) {
     levels.push_back({{"sigma_m", p.sigma}, {"C", p.C}, {"epsilon_m", p.epsilon}});
   }
   fit.options["levels"] = std::move(levels);
+  return fit;
+}
+
+}  // namespace
+
+namespace {
+
+// The split of docs/method.md, "Pieced field". The rule is the accuracy test's and the
+// workpieces': a wall is a surface steeper than 60 deg against the face.
+constexpr double kFaceConeDeg = 60.0;  // [deg] a normal within this of the face direction is the face's
+// A steep-normal point that lies on the face (a perceived normal bent near the crease, not a
+// wall): more face than steep neighbours within kRelabelRadius, at least kRelabelMinNeighbours
+// of them, and within kRelabelPlaneTolerance of their plane. The radius is about two point
+// spacings of a depth frame (2.4-2.9 mm), the tolerance about twice its noise (1 mm).
+constexpr double kRelabelRadius = 0.006;         // [m]
+constexpr int kRelabelMinNeighbours = 5;
+constexpr double kRelabelPlaneTolerance = 0.002;  // [m]
+// Wall sides by the azimuth of their normals about the face direction: a new side after a gap
+// of kSideGapDeg or once a side spans kSideSpanDeg (a block's sides are 90 deg apart; the
+// perceived normals of one flat side spread over about +/-10 deg).
+constexpr double kSideGapDeg = 20.0;
+constexpr double kSideSpanDeg = 45.0;
+// A side with fewer points is too small to fit its own SVR (held-out points, a sigma search):
+// its points go into no piece.
+constexpr int kMinSidePoints = 30;
+constexpr int kMinFacePoints = 100;
+// The one-piece fit the split is compared with is today's fit, with the whole work budget (so
+// that the model is exactly today's when the split is not kept); the pieces share one more
+// budget of the same size, each side kMinSideShare of it at least, the face the rest.
+constexpr double kMinSideShare = 0.1;
+// Convexity: a convex crease puts each piece's data on the inside (Gamma <= 0) of the other
+// pieces. More than kConcaveFraction of a piece's points beyond kConvexTolerance (3 noise
+// estimates, at least 1 mm) outside another piece's field, within its gate, means a concave
+// crease, where the max is wrong: one piece is kept.
+constexpr double kConcaveFraction = 0.25;
+// [m] a side's gate reaches this far beyond its outermost points (about two point spacings of
+// a depth frame), so that its edge points are inside it and not on its boundary, where the
+// face's field, extrapolated down the wall, would answer for them.
+constexpr double kGateMargin = 0.005;
+
+double Deg(double rad) { return rad * 180.0 / std::numbers::pi; }
+
+struct NormalSplit {
+  std::vector<Eigen::Index> face;
+  std::vector<std::vector<Eigen::Index>> sides;
+  Eigen::Matrix3Xd normals;  // the surface's, relabelled points given their face neighbours' normal
+  Eigen::Index relabelled = 0;
+  Eigen::Index dropped = 0;
+};
+
+// Every point of `surface` goes to the face, a side or (a side too small) nowhere.
+NormalSplit SplitByNormals(const SurfaceCloud& surface) {
+  NormalSplit split;
+  split.normals = surface.normals;
+  const Eigen::Index n = surface.size();
+  Eigen::Vector3d up = surface.normals.rowwise().sum();
+  if (!(up.norm() > 0.0)) return split;
+  up.normalize();
+  const double cos_face = std::cos(kFaceConeDeg * std::numbers::pi / 180.0);
+  std::vector<bool> is_face(static_cast<std::size_t>(n));
+  for (Eigen::Index i = 0; i < n; ++i) is_face[static_cast<std::size_t>(i)] = surface.normals.col(i).dot(up) >= cos_face;
+  std::vector<bool> to_face = is_face;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (is_face[static_cast<std::size_t>(i)]) continue;
+    const Eigen::Vector3d p = surface.points.col(i);
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero(), normal_sum = Eigen::Vector3d::Zero();
+    int face_neighbours = 0, steep_neighbours = 0;
+    for (Eigen::Index j = 0; j < n; ++j) {
+      if (j == i || (surface.points.col(j) - p).squaredNorm() > kRelabelRadius * kRelabelRadius) continue;
+      if (is_face[static_cast<std::size_t>(j)]) {
+        ++face_neighbours;
+        centroid += surface.points.col(j);
+        normal_sum += surface.normals.col(j);
+      } else {
+        ++steep_neighbours;
+      }
+    }
+    if (face_neighbours < kRelabelMinNeighbours || face_neighbours <= steep_neighbours) continue;
+    centroid /= face_neighbours;
+    const Eigen::Vector3d plane_normal = normal_sum.normalized();
+    if (std::abs(plane_normal.dot(p - centroid)) < kRelabelPlaneTolerance) {
+      to_face[static_cast<std::size_t>(i)] = true;
+      split.normals.col(i) = plane_normal;
+      ++split.relabelled;
+    }
+  }
+  const Eigen::Vector3d t1 = up.unitOrthogonal();
+  const Eigen::Vector3d t2 = up.cross(t1);
+  std::vector<std::pair<double, Eigen::Index>> azimuth;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (to_face[static_cast<std::size_t>(i)]) {
+      split.face.push_back(i);
+    } else {
+      const Eigen::Vector3d m = split.normals.col(i);
+      azimuth.emplace_back(Deg(std::atan2(m.dot(t2), m.dot(t1))), i);
+    }
+  }
+  if (azimuth.empty()) return split;
+  std::sort(azimuth.begin(), azimuth.end());
+  // Start after the largest gap, so that no side is cut at +/-180 deg.
+  std::size_t start = 0;
+  double largest = -1.0;
+  for (std::size_t k = 0; k < azimuth.size(); ++k) {
+    const double gap = k == 0 ? azimuth[0].first + 360.0 - azimuth.back().first : azimuth[k].first - azimuth[k - 1].first;
+    if (gap > largest) {
+      largest = gap;
+      start = k;
+    }
+  }
+  std::vector<Eigen::Index> current;
+  double first = 0.0, previous = 0.0;
+  auto close = [&] {
+    if (static_cast<int>(current.size()) >= kMinSidePoints) {
+      split.sides.push_back(current);
+    } else {
+      split.dropped += static_cast<Eigen::Index>(current.size());
+    }
+    current.clear();
+  };
+  for (std::size_t k = 0; k < azimuth.size(); ++k) {
+    const auto& [a, i] = azimuth[(start + k) % azimuth.size()];
+    const auto wrap = [](double d) { return d < 0.0 ? d + 360.0 : d; };
+    if (k > 0 && (wrap(a - previous) > kSideGapDeg || wrap(a - first) > kSideSpanDeg)) close();
+    if (current.empty()) first = a;
+    current.push_back(i);
+    previous = a;
+  }
+  close();
+  return split;
+}
+
+SurfaceCloud Subcloud(const SurfaceCloud& surface, const Eigen::Matrix3Xd& normals,
+                      const std::vector<Eigen::Index>& indices) {
+  SurfaceCloud c;
+  const auto m = static_cast<Eigen::Index>(indices.size());
+  c.points.resize(3, m);
+  c.normals.resize(3, m);
+  c.reliable.resize(indices.size(), 1);
+  for (Eigen::Index k = 0; k < m; ++k) {
+    const Eigen::Index i = indices[static_cast<std::size_t>(k)];
+    c.points.col(k) = surface.points.col(i);
+    c.normals.col(k) = normals.col(i);
+    if (!surface.reliable.empty()) c.reliable[static_cast<std::size_t>(k)] = surface.reliable[static_cast<std::size_t>(i)];
+  }
+  c.width = static_cast<int>(m);
+  c.height = 1;
+  return c;
+}
+
+PieceSummary Summary(const std::string& name, Eigen::Index points, const FieldFit& fit) {
+  PieceSummary p;
+  p.name = name;
+  p.input_points = points;
+  p.params = fit.params;
+  p.levels = fit.field.level_count();
+  p.support_vectors = fit.field.size();
+  p.total_time_s = fit.stats.total_time_s;
+  p.work = fit.stats.search_work + fit.stats.final_work + fit.stats.fine_work;
+  p.validation = fit.stats.validation;
+  return p;
+}
+
+// `box` grown (along its own axes) to hold `points`.
+TrustedRegion Enclosing(TrustedRegion box, const Eigen::Matrix3Xd& points) {
+  Eigen::Vector3d lo = -box.half_extent, hi = box.half_extent;
+  for (Eigen::Index i = 0; i < points.cols(); ++i) {
+    const Eigen::Vector3d local = box.R_base_box.transpose() * (points.col(i) - box.center);
+    lo = lo.cwiseMin(local);
+    hi = hi.cwiseMax(local);
+  }
+  box.center += box.R_base_box * (0.5 * (lo + hi));
+  box.half_extent = 0.5 * (hi - lo) + Eigen::Vector3d::Constant(kGateMargin);
+  return box;
+}
+
+double Work(const FieldFit& fit) { return fit.stats.search_work + fit.stats.final_work + fit.stats.fine_work; }
+
+// Fraction of `points` inside `gate` where `field` is above kConvexTolerance.
+double OutsideFraction(const DistanceField& field, const Eigen::Matrix3Xd& points, double tolerance) {
+  Eigen::Index inside = 0, outside = 0;
+  for (Eigen::Index i = 0; i < points.cols(); ++i) {
+    if (!field.InTrustedRegion(points.col(i))) continue;
+    ++inside;
+    outside += field.Gamma(points.col(i)) > tolerance;
+  }
+  return inside == 0 ? 0.0 : static_cast<double>(outside) / static_cast<double>(inside);
+}
+
+}  // namespace
+
+FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, const std::string& what) {
+  if (options.preset != FieldPreset::kAuto || !options.split_pieces) return FitOnePiece(cloud, options, what, nullptr);
+  const auto start = std::chrono::steady_clock::now();
+  if (!(std::isfinite(options.time_budget_s) && options.time_budget_s > 0.0)) {
+    throw InputError(fmt::format("--time-budget {} s; expected a positive number", options.time_budget_s));
+  }
+  const SurfaceCloud surface = ValidatedSurface(cloud, what);
+  const double work_budget = options.time_budget_s * kReferenceWorkPerSecond;
+
+  // The one-piece fit the split is compared with, on its held-out points.
+  FitOptions one = options;
+  one.split_pieces = false;
+  TrainingSet held_out;
+  FieldFit single = FitOnePiece(cloud, one, what, &held_out);
+  single.options["split_pieces"] = true;
+  single.pieces.push_back(Summary("one piece", surface.size(), single));
+  double left = work_budget;
+  auto finish_single = [&](const std::string& outcome) {
+    single.stats.split_outcome = outcome;
+    single.stats.total_time_s = Seconds(start);
+    return single;
+  };
+
+  // Held-out points of the one-piece fit are left out of every piece, so both are judged on
+  // points neither trained on.
+  std::vector<bool> excluded(static_cast<std::size_t>(surface.size()), false);
+  {
+    std::map<std::tuple<double, double, double>, bool> held;
+    for (Eigen::Index j = 0; j < held_out.validation_points.cols(); ++j) {
+      const Eigen::Vector3d p = held_out.validation_points.col(j);
+      held.emplace(std::make_tuple(p.x(), p.y(), p.z()), true);
+    }
+    for (Eigen::Index i = 0; i < surface.size(); ++i) {
+      const Eigen::Vector3d p = surface.points.col(i);
+      excluded[static_cast<std::size_t>(i)] = held.count(std::make_tuple(p.x(), p.y(), p.z())) > 0;
+    }
+  }
+  const NormalSplit split = SplitByNormals(surface);
+  // A piece trains on its points that are not held out; a side's gate covers all of its points.
+  auto training = [&](const std::vector<Eigen::Index>& indices) {
+    std::vector<Eigen::Index> kept;
+    for (Eigen::Index i : indices) {
+      if (!excluded[static_cast<std::size_t>(i)]) kept.push_back(i);
+    }
+    return kept;
+  };
+  std::vector<std::vector<Eigen::Index>> side_training;
+  for (const auto& side : split.sides) {
+    if (static_cast<int>(training(side).size()) >= kMinSidePoints) side_training.push_back(training(side));
+  }
+  const std::vector<Eigen::Index> face_training = training(split.face);
+  single.stats.split_relabelled = split.relabelled;
+  single.stats.split_dropped = split.dropped;
+  // Both fields are judged on the held-out points with the split's normals: a steep perceived
+  // normal on the face's plane is a crease artefact, and probing along it would score the
+  // rounded one-piece crease as the better fit.
+  TrainingSet judged = held_out;
+  {
+    std::map<std::tuple<double, double, double>, Eigen::Index> index;
+    for (Eigen::Index i = 0; i < surface.size(); ++i) {
+      const Eigen::Vector3d p = surface.points.col(i);
+      index.emplace(std::make_tuple(p.x(), p.y(), p.z()), i);
+    }
+    for (Eigen::Index j = 0; j < judged.validation_points.cols(); ++j) {
+      const Eigen::Vector3d p = judged.validation_points.col(j);
+      const auto it = index.find(std::make_tuple(p.x(), p.y(), p.z()));
+      if (it != index.end()) judged.validation_normals.col(j) = split.normals.col(it->second);
+    }
+  }
+  single.stats.one_piece_validation = ValidateAt(single.field, judged, kOutsideProbes);
+  if (side_training.empty() || static_cast<int>(face_training.size()) < kMinFacePoints) {
+    return finish_single("no wall side");
+  }
+
+  FitOptions piece_options = options;
+  piece_options.split_pieces = false;
+  Eigen::Index piece_points = static_cast<Eigen::Index>(face_training.size());
+  for (const auto& side : side_training) piece_points += static_cast<Eigen::Index>(side.size());
+  // Sides first (small), each with its share of what is left; the face gets the rest.
+  std::vector<FieldFit> side_fits;
+  std::vector<PieceSummary> summaries;
+  const double pieces_work = std::max(0.0, left);
+  for (std::size_t k = 0; k < side_training.size(); ++k) {
+    const double share = std::max(kMinSideShare, static_cast<double>(side_training[k].size()) / static_cast<double>(piece_points));
+    piece_options.time_budget_s = std::max(1e-3, share * pieces_work / kReferenceWorkPerSecond);
+    const std::string name = fmt::format("side {}", k + 1);
+    side_fits.push_back(
+        FitOnePiece(Subcloud(surface, split.normals, side_training[k]), piece_options, what + " (" + name + ")", nullptr));
+    summaries.push_back(Summary(name, static_cast<Eigen::Index>(side_training[k].size()), side_fits.back()));
+    left -= Work(side_fits.back());
+  }
+  piece_options.time_budget_s = std::max(1e-3, left / kReferenceWorkPerSecond);
+  const SurfaceCloud face_cloud = Subcloud(surface, split.normals, face_training);
+  FieldFit face = FitOnePiece(face_cloud, piece_options, what + " (face)", nullptr);
+  summaries.insert(summaries.begin(), Summary("face", static_cast<Eigen::Index>(face_training.size()), face));
+  for (PieceSummary& p : summaries) single.pieces.push_back(p);
+
+  // Convex creases only (see kConcaveFraction).
+  const double tolerance = std::max(0.001, 3.0 * single.stats.scale.noise);
+  for (std::size_t k = 0; k < side_fits.size(); ++k) {
+    const Eigen::Matrix3Xd side_points = Subcloud(surface, split.normals, side_training[k]).points;
+    if (OutsideFraction(side_fits[k].field, face_cloud.points, tolerance) > kConcaveFraction ||
+        OutsideFraction(face.field, side_points, tolerance) > kConcaveFraction) {
+      spdlog::debug("split: side {} meets the face in a concave crease; one piece", k + 1);
+      return finish_single("concave crease");
+    }
+  }
+
+  std::vector<FieldPiece> gated;
+  for (std::size_t k = 0; k < side_fits.size(); ++k) {
+    // The side's trusted box, grown to hold its held-out points too: they are the side's
+    // data, and outside the gate the face's field would answer for them.
+    std::vector<Eigen::Index> all;
+    for (const auto& side : split.sides) {
+      if (!side.empty() && std::find(side.begin(), side.end(), side_training[k].front()) != side.end()) all = side;
+    }
+    gated.push_back({side_fits[k].field.levels(),
+                     Enclosing(side_fits[k].field.trusted_region(), Subcloud(surface, split.normals, all).points)});
+  }
+  DistanceField pieced(face.field.levels(), face.field.trusted_region(), std::move(gated));
+  const ValidationError pieced_validation = ValidateAt(pieced, judged, kOutsideProbes);
+  single.stats.pieced_validation = pieced_validation;
+  spdlog::debug("split: {} face points, {} sides; held-out one piece RMS {:.3f} mm, normal p95 {:.2f} deg; pieced "
+                "RMS {:.3f} mm, normal p95 {:.2f} deg",
+                face_training.size(), side_training.size(), single.stats.one_piece_validation.rms_m * 1e3,
+                single.stats.one_piece_validation.normal_p95_deg, pieced_validation.rms_m * 1e3,
+                pieced_validation.normal_p95_deg);
+  // Kept when its normals are better by issue 4's own statistic, the p95, and its distances no
+  // worse (both by kScoreMargin). Not by ValidationScore: its mean square of the angle is
+  // dominated by the held-out points near a crease whose perceived normals are bent (tens of
+  // degrees, below the wall cone, so not relabelled), which the one-piece field's rounded
+  // crease follows and the pieces' sharp one does not (dev seed 141, mirror: normal RMS 10.3
+  // against 10.9 deg, p95 28.4 against 4.2 deg).
+  const ValidationError& one_v = single.stats.one_piece_validation;
+  if (!(pieced_validation.rms_m <= one_v.rms_m * (1.0 + kScoreMargin) &&
+        pieced_validation.normal_p95_deg < one_v.normal_p95_deg * (1.0 - kScoreMargin))) {
+    return finish_single("validation prefers one piece");
+  }
+
+  FieldFit fit = std::move(face);
+  fit.field = std::move(pieced);
+  fit.pieces = std::move(single.pieces);
+  fit.stats.split_outcome = "kept";
+  fit.stats.one_piece_validation = single.stats.one_piece_validation;
+  fit.stats.pieced_validation = pieced_validation;
+  fit.stats.validation = pieced_validation;
+  fit.stats.split_relabelled = split.relabelled;
+  fit.stats.split_dropped = split.dropped;
+  fit.stats.input_points = cloud.size();
+  fit.stats.support_vectors = fit.field.size();
+  fit.stats.work_budget = work_budget;
+  fit.stats.total_time_s = Seconds(start);
+  fit.options["time_budget_s"] = options.time_budget_s;
+  fit.options["work_budget"] = work_budget;
+  fit.options["split_pieces"] = true;
   return fit;
 }
 

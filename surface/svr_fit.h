@@ -44,6 +44,11 @@ struct FitOptions {
   // coarse level's. paper: always one level.
   bool fine_levels = true;
   std::optional<double> fine_sigma;        // [m] auto: the fine level's sigma (unset: searched)
+  // auto: split the cloud by its normals into the face and the wall sides it saw, fit each
+  // piece, join them by a max (docs/method.md, "Pieced field"), and keep that if held-out
+  // validation prefers it to one piece. false (--single-piece): one piece, as before.
+  // paper: always one piece.
+  bool split_pieces = true;
   std::vector<double> offsets;             // [m] empty: the preset's
   std::optional<std::vector<double>> shell_heights;  // [m] unset: {0.03, 0.06, 0.10}
   // [s] auto: nominal time for search + final fit, converted into a deterministic work
@@ -85,6 +90,18 @@ struct FitCandidate {
   ValidationError validation;
 };
 
+/// One piece of a split fit (auto, docs/method.md "Pieced field").
+struct PieceSummary {
+  std::string name;                 // "one piece", "face", "side 1", ...
+  Eigen::Index input_points = 0;    // cloud points given to the piece's fit
+  SvrParameters params;             // its coarse level's
+  std::size_t levels = 0;
+  Eigen::Index support_vectors = 0;
+  double total_time_s = 0.0;
+  double work = 0.0;                // its search, final and fine work
+  ValidationError validation;       // on its own held-out points
+};
+
 struct FitStatistics {
   double fit_time_s = 0.0;     // final libsvm fit
   double total_time_s = 0.0;   // including the auto search
@@ -102,7 +119,14 @@ struct FitStatistics {
   Eigen::Index crease_points = 0;    // surface points the chosen fine level was fitted on
   CloudScale scale;            // noise, spacing, extent of the input
   ValidationError validation;  // of the final field
-  std::vector<FitCandidate> candidates;  // auto: every candidate tried, in order
+  std::vector<FitCandidate> candidates;  // auto: every candidate tried, in order (a split fit: the face's)
+  // auto with split_pieces: what the split did. split_outcome: "kept", or why one piece was
+  // kept ("no wall side", "concave crease", "validation prefers one piece", "off").
+  std::string split_outcome = "off";
+  ValidationError one_piece_validation;  // both on the one-piece fit's held-out points
+  ValidationError pieced_validation;
+  Eigen::Index split_relabelled = 0;     // steep-normal points given to the face
+  Eigen::Index split_dropped = 0;        // points of sides too small to fit (not in any piece)
 };
 
 struct FieldFit {
@@ -113,6 +137,9 @@ struct FieldFit {
   std::vector<double> shell_heights;  // [m]
   FitStatistics stats;
   nlohmann::json options;  // the resolved options, for the model file
+  // auto with split_pieces: every fit made (the one-piece fit first, then the face and the
+  // sides, in the order of field.gated_pieces()); empty otherwise.
+  std::vector<PieceSummary> pieces;
 };
 
 /// Fits a distance field to surface points with outward normals. `what` names the input

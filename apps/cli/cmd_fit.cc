@@ -28,6 +28,7 @@ struct FitArgs {
   std::string preset = "auto";
   std::optional<double> sigma, C, epsilon, fine_sigma;
   bool single_level = false;
+  bool single_piece = false;
   std::vector<double> offsets;
   std::vector<double> shell;
   bool no_shell = false;
@@ -75,6 +76,7 @@ void Run(FitArgs& args) {
   o.offsets = args.offsets;
   o.fine_sigma = args.fine_sigma;
   o.fine_levels = !args.single_level;
+  o.split_pieces = !args.single_piece;
   if (args.no_shell) {
     o.shell_heights = std::vector<double>{};
   } else if (!args.shell.empty()) {
@@ -98,11 +100,33 @@ void Run(FitArgs& args) {
   if (o.preset == FieldPreset::kAuto && levels.size() == 1 && o.fine_levels) {
     fmt::print("fit: no fine level (none beat the coarse field on the held-out points, or no crease)\n");
   }
+  for (const PieceSummary& p : fit.pieces) {
+    fmt::print("fit: {}: {} points, sigma {:.4g} m, C {:.4g}, epsilon {:.4g} m, {} level(s), {} support vectors, "
+               "{:.2f} s, work {:.3g}, held-out RMS {:.3f} mm, normal p95 {:.2f} deg\n",
+               p.name, p.input_points, p.params.sigma, p.params.C, p.params.epsilon, p.levels, p.support_vectors,
+               p.total_time_s, p.work, p.validation.rms_m * 1e3, p.validation.normal_p95_deg);
+  }
+  if (o.preset == FieldPreset::kAuto && o.split_pieces) {
+    fmt::print("fit: split into face and wall sides: {} ({} pieces; {} steep points given to the face, {} in sides "
+               "too small to fit)\n",
+               s.split_outcome, fit.field.piece_count(), s.split_relabelled, s.split_dropped);
+    if (s.pieced_validation.probes > 0) {
+      fmt::print("fit: on the one-piece fit's held-out probes: one piece RMS {:.3f} mm, normal p95 {:.2f} deg; "
+                 "pieces RMS {:.3f} mm, normal p95 {:.2f} deg\n",
+                 s.one_piece_validation.rms_m * 1e3, s.one_piece_validation.normal_p95_deg,
+                 s.pieced_validation.rms_m * 1e3, s.pieced_validation.normal_p95_deg);
+    }
+  }
   fmt::print("fit: fit time {:.2f} s (total {:.2f} s, {} candidates), noise estimate {:.2f} mm\n", s.fit_time_s,
              s.total_time_s, s.candidates.size(), s.scale.noise * 1e3);
+  double total_work = s.search_work + s.final_work + s.fine_work;
+  if (!fit.pieces.empty()) {
+    total_work = 0.0;  // every fit the split made
+    for (const PieceSummary& p : fit.pieces) total_work += p.work;
+  }
   if (!s.candidates.empty()) {
     fmt::print("fit: work {:.3g} of a budget of {:.3g} (libsvm iterations x samples; deterministic)\n",
-               s.search_work + s.final_work + s.fine_work, s.work_budget);
+               total_work, s.work_budget);
   }
   fmt::print("fit: validation RMS {:.3f} mm (max {:.3f} mm) on {} held-out probes, normal p95 {:.2f} deg, "
              "trusted {:.1f} %\n",
@@ -128,6 +152,8 @@ void RegisterFit(CLI::App& app) {
   sub->add_option("--fine-sigma", args->fine_sigma,
                   "auto: kernel width [m] of the fine level near creases (default: chosen by validation)");
   sub->add_flag("--single-level", args->single_level, "auto: one level only, no fine level (paper: always)");
+  sub->add_flag("--single-piece", args->single_piece,
+                "auto: one field for the whole cloud, no split into face and wall sides (paper: always)");
   sub->add_option("--offset", args->offsets, "Offset d [m] for samples at x +/- d n; repeat for several");
   sub->add_option("--shell", args->shell, "Far-field shell heights [m]; repeat for several (default 0.03 0.06 0.10)");
   sub->add_flag("--no-shell", args->no_shell, "No far-field shell");

@@ -22,6 +22,7 @@ nlohmann::json WithoutTimes(nlohmann::json doc) {
   doc["fit"].erase("fit_time_s");
   doc["fit"].erase("total_time_s");
   for (auto& c : doc["fit"]["candidates"]) c.erase("fit_time_s");
+  for (auto& f : doc["fit"]["split"]["fits"]) f.erase("total_time_s");  // every fit the split made
   doc.erase("provenance");  // version, commit and host: not the model
   return doc;
 }

@@ -1,7 +1,8 @@
 // The multi-scale field (docs/method.md section 1, "Multi-scale field"): on a block's edge,
 // where a face meets a wall at 90 deg, auto adds a fine level near the crease, and that level
 // turns the normal closer to the truth there than one level does, without costing the face
-// away from the edge. paper and --single-level stay one level.
+// away from the edge. paper and --single-level stay one level. auto's split into pieces turns
+// the normal at the edge (FieldPieces below), but keeps one piece at a concave crease.
 
 #include <algorithm>
 #include <cmath>
@@ -13,7 +14,9 @@
 #include <gtest/gtest.h>
 
 #include "io/error.h"
+#include "surface/field_model.h"
 #include "surface/svr_fit.h"
+#include "tests/support/test_support.h"
 #include "tests/surface/field_test_shapes.h"
 
 namespace glide {
@@ -61,6 +64,7 @@ SurfaceCloud EdgeCloud(unsigned seed) {
 
 struct NormalErrors {
   double crease_rms_deg = 0.0;  // probes on face or wall within 1.5 cm of the edge
+  double crease_p95_deg = 0.0;  // the same probes' 95th percentile
   double face_p95_deg = 0.0;    // probes on the face at least 3 cm from the edge
 };
 
@@ -73,7 +77,7 @@ NormalErrors Measure(const DistanceField& field) {
   std::uniform_real_distribution<double> y(-0.05, 0.05), t(0.0, 0.005), along(0.0, 1.0);
   double crease2 = 0.0;
   int crease = 0;
-  std::vector<double> face;
+  std::vector<double> face, near;
   for (int k = 0; k < 3000; ++k) {
     Eigen::Vector3d q, n;
     const double s = along(rng);
@@ -96,16 +100,21 @@ NormalErrors Measure(const DistanceField& field) {
     } else {
       crease2 += angle * angle;
       ++crease;
+      near.push_back(angle);
     }
   }
   std::sort(face.begin(), face.end());
-  return {std::sqrt(crease2 / crease), face[static_cast<std::size_t>(0.95 * static_cast<double>(face.size() - 1))]};
+  std::sort(near.begin(), near.end());
+  return {std::sqrt(crease2 / crease), near[static_cast<std::size_t>(0.95 * static_cast<double>(near.size() - 1))],
+          face[static_cast<std::size_t>(0.95 * static_cast<double>(face.size() - 1))]};
 }
 
+// One piece: the multi-scale tests below are about the levels of one field.
 FitOptions QuickAuto() {
   FitOptions o;
   o.time_budget_s = 3.0;
   o.max_points = 800;
+  o.split_pieces = false;
   return o;
 }
 
@@ -155,6 +164,128 @@ TEST(FieldMultiScale, PaperAndSingleLevelAreOneLevelAndFineSigmaNeedsAuto) {
   FitOptions bad = QuickAuto();
   bad.fine_sigma = -0.01;
   EXPECT_THROW((void)FitDistanceField(cloud, bad, "edge"), InputError);
+}
+
+// The pieced field (docs/method.md, "Pieced field"): auto splits the edge's cloud into the face
+// and the wall, fits each, and the max of the two turns the normal at the crease, where one
+// field (even with its fine level) rounds it off.
+TEST(FieldPieces, AutoSplitsA90DegreeEdgeAndTheMaxTurnsTheNormalAtTheCrease) {
+  const SurfaceCloud cloud = EdgeCloud(3u);
+  FitOptions split_options = QuickAuto();
+  split_options.split_pieces = true;
+  const FieldFit pieced = FitDistanceField(cloud, split_options, "edge");
+  const FieldFit one = FitDistanceField(cloud, QuickAuto(), "edge");
+  ASSERT_EQ(one.field.piece_count(), 1u);
+  ASSERT_EQ(pieced.field.piece_count(), 2u) << pieced.stats.split_outcome;
+  EXPECT_EQ(pieced.stats.split_outcome, "kept");
+  ASSERT_EQ(pieced.pieces.size(), 3u);  // the one-piece fit it was compared with, the face, the wall
+  EXPECT_EQ(pieced.pieces[0].name, "one piece");
+  EXPECT_EQ(pieced.pieces[1].name, "face");
+  EXPECT_EQ(pieced.pieces[2].name, "side 1");
+  // The wall's gate holds the wall and not the face far from the edge.
+  const DistanceField& wall = pieced.field.gated_pieces()[0];
+  EXPECT_TRUE(wall.InTrustedRegion(Eigen::Vector3d(kEdgeX, 0.0, kTopZ - 0.5 * kWallHeight)));
+  EXPECT_FALSE(wall.InTrustedRegion(Eigen::Vector3d(kEdgeX - 0.08, 0.0, kTopZ)));
+
+  const NormalErrors e1 = Measure(one.field), e2 = Measure(pieced.field);
+  std::printf("[ edge ] one piece: crease normal p95 %.2f deg (RMS %.2f), face p95 %.2f deg\n", e1.crease_p95_deg,
+              e1.crease_rms_deg, e1.face_p95_deg);
+  std::printf("[ edge ] pieces: crease normal p95 %.2f deg (RMS %.2f), face p95 %.2f deg\n", e2.crease_p95_deg,
+              e2.crease_rms_deg, e2.face_p95_deg);
+  EXPECT_GT(e1.crease_p95_deg, 10.0);  // one field rounds the crease off
+  EXPECT_LT(e2.crease_p95_deg, 5.0);
+  EXPECT_LT(e2.face_p95_deg, e1.face_p95_deg + 1.0);
+  // Distances near the edge, outside the block, against the truth.
+  double worst = 0.0;
+  for (double y : {-0.03, 0.0, 0.03}) {
+    for (double t : {0.0, 0.003, 0.006, 0.01}) {
+      for (const Eigen::Vector3d& x : {Eigen::Vector3d(kEdgeX - 0.01, y, kTopZ + t), Eigen::Vector3d(kEdgeX + t, y, kTopZ - 0.01)}) {
+        Eigen::Vector3d g;
+        worst = std::max(worst, std::abs(pieced.field.Evaluate(x).gamma - SignedDistance(x, &g)));
+      }
+    }
+  }
+  EXPECT_LT(worst, 0.002);
+}
+
+TEST(FieldPieces, FittedPiecedFieldFastPathGradientAndModelRoundTrip) {
+  FitOptions o = QuickAuto();
+  o.split_pieces = true;
+  const FieldFit fit = FitDistanceField(EdgeCloud(4u), o, "edge");
+  ASSERT_EQ(fit.field.piece_count(), 2u) << fit.stats.split_outcome;
+  const DistanceField& field = fit.field;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> x(-0.02, kEdgeX + 0.02), y(-0.05, 0.05), z(kTopZ - 0.03, kTopZ + 0.03);
+  const double bound = 1e-5 * field.sum_abs_coefficients();
+  int compared = 0;
+  for (int k = 0; k < 300; ++k) {
+    const Eigen::Vector3d q(x(rng), y(rng), z(rng));
+    const FieldSample fast = field.Evaluate(q), ref = field.EvaluateReference(q);
+    EXPECT_LE(std::abs(fast.gamma - ref.gamma), bound) << k;
+    // Central differences of the reference, away from where the pieces swap.
+    const double face = DistanceField(field.levels(), field.trusted_region()).EvaluateReference(q).gamma;
+    const DistanceField& wall = field.gated_pieces()[0];
+    if (!wall.InTrustedRegion(q) || std::abs(wall.EvaluateReference(q).gamma - face) < 1e-3) continue;
+    const double h = 1e-6;
+    Eigen::Vector3d numeric;
+    for (int c = 0; c < 3; ++c) {
+      Eigen::Vector3d e = Eigen::Vector3d::Zero();
+      e[c] = h;
+      numeric[c] = (field.EvaluateReference(q + e).gamma - field.EvaluateReference(q - e).gamma) / (2 * h);
+    }
+    EXPECT_LE((ref.gradient - numeric).norm(), 1e-5 * std::max(1.0, numeric.norm())) << k;
+    ++compared;
+  }
+  EXPECT_GT(compared, 50);
+  test::TempDir dir;
+  WriteFieldModel(dir / "edge.model", fit);
+  const FieldModel loaded = ReadFieldModel(dir / "edge.model");
+  ASSERT_EQ(loaded.field.piece_count(), 2u);
+  EXPECT_EQ(loaded.metadata.at("fit").at("split").at("outcome"), "kept");
+  for (const Eigen::Vector3d& q : {Eigen::Vector3d(kEdgeX + 0.005, 0.0, kTopZ - 0.01), Eigen::Vector3d(0.0, 0.0, kTopZ + 0.01)}) {
+    EXPECT_EQ(loaded.field.Evaluate(q).gamma, field.Evaluate(q).gamma);
+    EXPECT_TRUE(loaded.field.Evaluate(q).gradient == field.Evaluate(q).gradient);
+  }
+}
+
+// A concave crease: the face z = kTopZ (x <= kEdgeX) meets a wall that rises from it (x =
+// kEdgeX, normal -x). The body is the union of the pieces' insides, a max would be wrong, and
+// auto keeps one piece.
+TEST(FieldPieces, AConcaveCreaseKeepsOnePiece) {
+  std::mt19937 rng(6);
+  std::normal_distribution<double> noise(0.0, 0.001);
+  std::uniform_real_distribution<double> jitter(-0.001, 0.001);
+  std::vector<Eigen::Vector3d> p, n;
+  for (double x = -0.09; x <= kEdgeX - 0.0015; x += 0.003) {
+    for (double y = -0.08; y <= 0.08; y += 0.003) {
+      p.emplace_back(x + jitter(rng), y + jitter(rng), kTopZ + noise(rng));
+      n.push_back(Eigen::Vector3d::UnitZ());
+    }
+  }
+  for (double z = kTopZ + 0.0015; z <= kTopZ + kWallHeight; z += 0.003) {
+    for (double y = -0.08; y <= 0.08; y += 0.003) {
+      p.emplace_back(kEdgeX + noise(rng), y + jitter(rng), z + jitter(rng));
+      n.push_back(-Eigen::Vector3d::UnitX());
+    }
+  }
+  FitOptions o = QuickAuto();
+  o.split_pieces = true;
+  const FieldFit fit = FitDistanceField(test::CloudFromPoints(p, n), o, "step");
+  EXPECT_EQ(fit.field.piece_count(), 1u);
+  EXPECT_EQ(fit.stats.split_outcome, "concave crease");
+}
+
+TEST(FieldPieces, PaperAndSinglePieceAreOnePiece) {
+  const SurfaceCloud cloud = EdgeCloud(5u);
+  FitOptions paper;
+  paper.preset = FieldPreset::kPaper;
+  paper.max_points = 300;
+  const FieldFit p = FitDistanceField(cloud, paper, "edge");
+  EXPECT_EQ(p.field.piece_count(), 1u);
+  EXPECT_TRUE(p.pieces.empty());
+  const FieldFit single = FitDistanceField(cloud, QuickAuto(), "edge");
+  EXPECT_EQ(single.field.piece_count(), 1u);
+  EXPECT_EQ(single.stats.split_outcome, "off");
 }
 
 }  // namespace
