@@ -773,7 +773,7 @@ constexpr double kRelabelPlaneTolerance = 0.002;  // [m]
 constexpr double kSideGapDeg = 20.0;
 constexpr double kSideSpanDeg = 45.0;
 // A side with fewer points is too small to fit its own SVR (held-out points, a sigma search):
-// its points go into no piece.
+// its points join the side it continues in azimuth, or go into no piece.
 constexpr int kMinSidePoints = 30;
 constexpr int kMinFacePoints = 100;
 // The one-piece fit the split is compared with is today's fit, with the whole work budget (so
@@ -859,25 +859,44 @@ NormalSplit SplitByNormals(const SurfaceCloud& surface) {
       start = k;
     }
   }
-  std::vector<Eigen::Index> current;
+  // Groups in azimuth order, each with whether it continues the one before it (split off by
+  // the span, not by a gap).
+  std::vector<std::vector<Eigen::Index>> groups;
+  std::vector<bool> continues;
   double first = 0.0, previous = 0.0;
-  auto close = [&] {
-    if (static_cast<int>(current.size()) >= kMinSidePoints) {
-      split.sides.push_back(current);
-    } else {
-      split.dropped += static_cast<Eigen::Index>(current.size());
-    }
-    current.clear();
-  };
+  const auto wrap = [](double d) { return d < 0.0 ? d + 360.0 : d; };
   for (std::size_t k = 0; k < azimuth.size(); ++k) {
     const auto& [a, i] = azimuth[(start + k) % azimuth.size()];
-    const auto wrap = [](double d) { return d < 0.0 ? d + 360.0 : d; };
-    if (k > 0 && (wrap(a - previous) > kSideGapDeg || wrap(a - first) > kSideSpanDeg)) close();
-    if (current.empty()) first = a;
-    current.push_back(i);
+    const bool gap = k > 0 && wrap(a - previous) > kSideGapDeg;
+    if (k == 0 || gap || wrap(a - first) > kSideSpanDeg) {
+      groups.emplace_back();
+      continues.push_back(k > 0 && !gap);
+      first = a;
+    }
+    groups.back().push_back(i);
     previous = a;
   }
-  close();
+  // A group too small to fit goes to the side it continues (or that continues it): the tail of
+  // a curved wall cut by the span. Otherwise it goes into no piece.
+  const auto big = [](const std::vector<Eigen::Index>& g) { return static_cast<int>(g.size()) >= kMinSidePoints; };
+  for (std::size_t g = 0; g < groups.size(); ++g) {
+    if (big(groups[g])) continue;
+    std::size_t into = groups.size();
+    if (continues[g] && g > 0 && big(groups[g - 1])) {
+      into = g - 1;
+    } else if (g + 1 < groups.size() && continues[g + 1] && big(groups[g + 1])) {
+      into = g + 1;
+    }
+    if (into < groups.size()) {
+      groups[into].insert(groups[into].end(), groups[g].begin(), groups[g].end());
+    } else {
+      split.dropped += static_cast<Eigen::Index>(groups[g].size());
+    }
+    groups[g].clear();
+  }
+  for (auto& g : groups) {
+    if (!g.empty()) split.sides.push_back(std::move(g));
+  }
   return split;
 }
 
