@@ -285,9 +285,13 @@ TEST_P(FieldSynthAccuracySlow, AutoPresetMeetsIssueTargetsPaperPresetReportedBes
 // to the perceived points snapped onto the truth with the truth's normals gives 15.3 / 13.5 /
 // 5.4 deg (perceived: 18.2 / 15.7 / 7.8), so the field's representation is most of the gap;
 // a third level of 3.5-5 mm near the creases helps only on such idealised clouds and fits the
-// ~1 mm noise of the perceived ones. One field per piece (face, each seen wall side) joined by
-// a max, tried outside glide, gives 1.5 / 5.1 / 1.0 deg on seeds 141-143 and 1.6 / 4.9 / 1.0
-// on 241-243 from the perceived clouds (docs/method.md, "Multi-scale field").
+// ~1 mm noise of the perceived ones. With perception as of b1c22ae (crease pixels and the
+// silhouette's rim no longer output) the one-piece field gives 24.5 / 21.2 / 9.9 deg on the
+// test seeds (face >= 3 cm: 2.3 / 4.4 / 2.5). The pieced field (one field per piece, the face
+// and each seen wall side, joined by a gated max; `--split-pieces`, docs/method.md "Pieced
+// field") gives 2.4 / 5.2 / 1.1 deg on seeds 141-143 and 2.4 / 5.1 / 1.9 on 241-243: the wave
+// still misses by 0.1-0.2 deg, and with the split on a planning test goes 1.17 mm into the
+// truth against its 1 mm bound, so the split is opt-in and this test stays disabled.
 TEST(FieldSynthAccuracySlowKnown, DISABLED_DepthFrameNormalP95OverTheWholeVisibleSurface) {
   for (const SynthFieldCase& tc : {SynthFieldCase{"mirror", 41, Source::kDepth}, SynthFieldCase{"wave", 42, Source::kDepth},
                                    SynthFieldCase{"plane", 43, Source::kDepth}}) {
