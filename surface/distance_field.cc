@@ -157,6 +157,22 @@ FieldStatus StatusFor(bool inside, double gradient_norm, double min_norm) {
   return FieldStatus::kOk;
 }
 
+// The pieced field's sample (DistanceField's pieced constructor): piece 0's, or a gated
+// piece's where its gate holds x and its Gamma is larger; the status against the whole
+// trusted region. `own(piece)` evaluates one piece alone, `in_gate(piece)` tests its gate.
+template <typename Own, typename InGate>
+FieldSample MaxOverPieces(const DistanceField& field, const Eigen::Vector3d& x, Own own, InGate in_gate) noexcept {
+  FieldSample best = own(field);
+  if (field.gated_pieces().empty()) return best;
+  for (const DistanceField& piece : field.gated_pieces()) {
+    if (!in_gate(piece)) continue;
+    const FieldSample s = own(piece);
+    if (s.gamma > best.gamma) best = s;
+  }
+  best.status = StatusFor(field.InTrustedRegion(x), best.gradient.norm(), field.trusted_region().min_gradient_norm);
+  return best;
+}
+
 }  // namespace
 
 DistanceField::DistanceField(Eigen::Matrix3Xd support_vectors, Eigen::VectorXd coefficients, double sigma, double b,
@@ -266,15 +282,9 @@ bool DistanceField::InOwnRegion(const Eigen::Vector3d& x) const noexcept {
 }
 
 FieldSample DistanceField::Evaluate(const Eigen::Vector3d& x) const noexcept {
-  if (gated_.empty()) return EvaluateOwn(x);
-  FieldSample best = EvaluateOwn(x);
-  for (const DistanceField& piece : gated_) {
-    if (!piece.InOwnRegion(x)) continue;
-    const FieldSample s = piece.EvaluateOwn(x);
-    if (s.gamma > best.gamma) best = s;
-  }
-  best.status = StatusFor(InTrustedRegion(x), best.gradient.norm(), region_.min_gradient_norm);
-  return best;
+  return MaxOverPieces(
+      *this, x, [&x](const DistanceField& piece) noexcept { return piece.EvaluateOwn(x); },
+      [&x](const DistanceField& piece) noexcept { return piece.InOwnRegion(x); });
 }
 
 FieldSample DistanceField::EvaluateOwn(const Eigen::Vector3d& x) const noexcept {
@@ -344,15 +354,9 @@ double LevelSums(const FieldLevel& level, const Eigen::Vector3d& x, Eigen::Vecto
 }  // namespace
 
 FieldSample DistanceField::EvaluateReference(const Eigen::Vector3d& x) const noexcept {
-  FieldSample best = EvaluateReferenceOwn(x);
-  if (gated_.empty()) return best;
-  for (const DistanceField& piece : gated_) {
-    if (!piece.InOwnRegion(x)) continue;
-    const FieldSample s = piece.EvaluateReferenceOwn(x);
-    if (s.gamma > best.gamma) best = s;
-  }
-  best.status = StatusFor(InTrustedRegion(x), best.gradient.norm(), region_.min_gradient_norm);
-  return best;
+  return MaxOverPieces(
+      *this, x, [&x](const DistanceField& piece) noexcept { return piece.EvaluateReferenceOwn(x); },
+      [&x](const DistanceField& piece) noexcept { return piece.InOwnRegion(x); });
 }
 
 FieldSample DistanceField::EvaluateReferenceOwn(const Eigen::Vector3d& x) const noexcept {
