@@ -205,12 +205,7 @@ TEST(FieldEval, MultiLevelFastPathMatchesReferenceAndGradientMatchesCentralDiffe
       for (std::size_t l = 0; l < field.level_count(); ++l) sum += field.LevelGammaReference(x, l);
       EXPECT_NEAR(sum, ref.gamma, 1e-12);
       const double h = 1e-6;
-      Eigen::Vector3d numeric;
-      for (int c = 0; c < 3; ++c) {
-        Eigen::Vector3d e = Eigen::Vector3d::Zero();
-        e[c] = h;
-        numeric[c] = (field.EvaluateReference(x + e).gamma - field.EvaluateReference(x - e).gamma) / (2 * h);
-      }
+      const Eigen::Vector3d numeric = test::ReferenceGradientByCentralDifferences(field, x, h);
       worst_fd = std::max(worst_fd, (ref.gradient - numeric).norm() / std::max(1.0, numeric.norm()));
     }
     EXPECT_LE(worst_value, bound) << field.level_count() << " levels";
@@ -307,12 +302,7 @@ TEST(FieldEval, PiecedFieldIsTheMaxOfTheGatedPiecesWithTheWinnersGradient) {
     if (std::abs(ref1.gamma - ref0.gamma) > 5.0 * bound && (side.InTrustedRegion(x + Eigen::Vector3d::Constant(1e-4)) == in_gate) &&
         (side.InTrustedRegion(x - Eigen::Vector3d::Constant(1e-4)) == in_gate)) {
       const double h = 1e-6;
-      Eigen::Vector3d numeric;
-      for (int c = 0; c < 3; ++c) {
-        Eigen::Vector3d e = Eigen::Vector3d::Zero();
-        e[c] = h;
-        numeric[c] = (field.EvaluateReference(x + e).gamma - field.EvaluateReference(x - e).gamma) / (2 * h);
-      }
+      const Eigen::Vector3d numeric = test::ReferenceGradientByCentralDifferences(field, x, h);
       worst_fd = std::max(worst_fd, (ref.gradient - numeric).norm() / std::max(1.0, numeric.norm()));
       // The fast path picks the same winner there: its gradient is that piece's, within the
       // bound scaled by the narrower piece's 2 lambda times its half width.
@@ -386,12 +376,7 @@ TEST(FieldEval, GradientMatchesCentralDifferencesOfReference) {
   const double h = 1e-5;
   for (int k = 0; k < 100; ++k) {
     const Eigen::Vector3d x(u(rng), u(rng), 0.3 + u(rng));
-    Eigen::Vector3d numeric;
-    for (int c = 0; c < 3; ++c) {
-      Eigen::Vector3d e = Eigen::Vector3d::Zero();
-      e[c] = h;
-      numeric[c] = (field.EvaluateReference(x + e).gamma - field.EvaluateReference(x - e).gamma) / (2 * h);
-    }
+    const Eigen::Vector3d numeric = test::ReferenceGradientByCentralDifferences(field, x, h);
     const Eigen::Vector3d analytic = field.EvaluateReference(x).gradient;
     EXPECT_LE((analytic - numeric).norm(), 1e-6 * std::max(1.0, numeric.norm())) << k;
   }

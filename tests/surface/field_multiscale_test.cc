@@ -227,12 +227,7 @@ TEST(FieldPieces, FittedPiecedFieldFastPathGradientAndModelRoundTrip) {
     const DistanceField& wall = field.gated_pieces()[0];
     if (!wall.InTrustedRegion(q) || std::abs(wall.EvaluateReference(q).gamma - face) < 1e-3) continue;
     const double h = 1e-6;
-    Eigen::Vector3d numeric;
-    for (int c = 0; c < 3; ++c) {
-      Eigen::Vector3d e = Eigen::Vector3d::Zero();
-      e[c] = h;
-      numeric[c] = (field.EvaluateReference(q + e).gamma - field.EvaluateReference(q - e).gamma) / (2 * h);
-    }
+    const Eigen::Vector3d numeric = test::ReferenceGradientByCentralDifferences(field, q, h);
     EXPECT_LE((ref.gradient - numeric).norm(), 1e-5 * std::max(1.0, numeric.norm())) << k;
     ++compared;
   }

@@ -14,6 +14,7 @@
 #include <Eigen/Eigenvalues>
 
 #include "io/geometry.h"
+#include "surface/distance_field.h"
 
 namespace glide::test {
 
@@ -154,6 +155,18 @@ inline Probes ProbeShape(const AnalyticShape& shape, int count, unsigned seed) {
     ++i;
   }
   return p;
+}
+
+// Central differences (step h each way) of the field's double-precision reference Gamma at x.
+inline Eigen::Vector3d ReferenceGradientByCentralDifferences(const DistanceField& field, const Eigen::Vector3d& x,
+                                                             double h) {
+  Eigen::Vector3d numeric;
+  for (int c = 0; c < 3; ++c) {
+    Eigen::Vector3d e = Eigen::Vector3d::Zero();
+    e[c] = h;
+    numeric[c] = (field.EvaluateReference(x + e).gamma - field.EvaluateReference(x - e).gamma) / (2 * h);
+  }
+  return numeric;
 }
 
 }  // namespace glide::test
