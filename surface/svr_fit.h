@@ -44,12 +44,11 @@ struct FitOptions {
   // coarse level's. paper: always one level.
   bool fine_levels = true;
   std::optional<double> fine_sigma;        // [m] auto: the fine level's sigma (unset: searched)
-  // auto, opt-in (--split-pieces): split the cloud by its normals into the face and the wall
-  // sides it saw, fit each piece, join them by a max (docs/method.md, "Pieced field"), and keep
-  // that if held-out validation prefers it to one piece. Off by default: with it on, the
-  // perceived-mirror planning test goes 1.17 mm into the truth (bound 1 mm), and wave's
-  // whole-surface normal p95 is 5.1-5.2 deg on the dev seeds. paper: always one piece.
-  bool split_pieces = false;
+  // auto: split the cloud by its normals into the face and the wall sides it saw, fit each
+  // piece, join them by a max (docs/method.md, "Pieced field"), and keep that if held-out
+  // validation prefers it to one piece. Off (--one-piece): one field for the whole cloud.
+  // paper: always one piece.
+  bool split_pieces = true;
   std::vector<double> offsets;             // [m] empty: the preset's
   std::optional<std::vector<double>> shell_heights;  // [m] unset: {0.03, 0.06, 0.10}
   // [s] auto: nominal time for search + final fit, converted into a deterministic work

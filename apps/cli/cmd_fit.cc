@@ -28,7 +28,7 @@ struct FitArgs {
   std::string preset = "auto";
   std::optional<double> sigma, C, epsilon, fine_sigma;
   bool single_level = false;
-  bool split_pieces = false;
+  bool one_piece = false;
   std::vector<double> offsets;
   std::vector<double> shell;
   bool no_shell = false;
@@ -76,7 +76,7 @@ void Run(FitArgs& args) {
   o.offsets = args.offsets;
   o.fine_sigma = args.fine_sigma;
   o.fine_levels = !args.single_level;
-  o.split_pieces = args.split_pieces;
+  o.split_pieces = !args.one_piece;
   if (args.no_shell) {
     o.shell_heights = std::vector<double>{};
   } else if (!args.shell.empty()) {
@@ -152,8 +152,9 @@ void RegisterFit(CLI::App& app) {
   sub->add_option("--fine-sigma", args->fine_sigma,
                   "auto: kernel width [m] of the fine level near creases (default: chosen by validation)");
   sub->add_flag("--single-level", args->single_level, "auto: one level only, no fine level (paper: always)");
-  sub->add_flag("--split-pieces", args->split_pieces,
-                "auto: split into face and wall sides, one field each, joined by a max, if validation prefers it");
+  sub->add_flag("--one-piece", args->one_piece,
+                "auto: one field for the whole cloud (default: split into face and wall sides, one field each, joined "
+                "by a max, when validation prefers it)");
   sub->add_option("--offset", args->offsets, "Offset d [m] for samples at x +/- d n; repeat for several");
   sub->add_option("--shell", args->shell, "Far-field shell heights [m]; repeat for several (default 0.03 0.06 0.10)");
   sub->add_flag("--no-shell", args->no_shell, "No far-field shell");

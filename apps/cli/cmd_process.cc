@@ -15,6 +15,7 @@ void RegisterProcess(CLI::App& app) {
     std::string dataset;
     std::string out;
     std::string preset = "auto";
+    bool one_piece = false;
     ProcessOptions options;
   };
   auto args = std::make_shared<Args>();
@@ -31,6 +32,7 @@ void RegisterProcess(CLI::App& app) {
   sub->add_option("--preset", args->preset, "Field preset: auto | paper")->capture_default_str();
   sub->add_option("--time-budget", args->options.fit.time_budget_s, "Fit time budget per item [s]")
       ->capture_default_str();
+  sub->add_flag("--one-piece", args->one_piece, "Fit one field per item (no face / wall-side split)");
   sub->add_option("--tool-radius", args->options.perception.tool_radius,
                   "Tool radius of the taught contacts [m] (contacts items)")
       ->capture_default_str();
@@ -40,8 +42,10 @@ void RegisterProcess(CLI::App& app) {
   sub->callback([args] {
     ProcessOptions options = args->options;
     options.fit.preset = ParseFieldPreset(args->preset);
+    options.fit.split_pieces = !args->one_piece;
     options.batch.options = {{"preset", args->preset},
                              {"time_budget_s", options.fit.time_budget_s},
+                             {"split_pieces", options.fit.split_pieces},
                              {"tool_radius_m", options.perception.tool_radius},
                              {"jobs", options.batch.jobs}};
     const BatchResult result = ProcessDataset(args->dataset, args->out, options);

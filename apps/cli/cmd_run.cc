@@ -19,6 +19,7 @@ void RegisterRun(CLI::App& app) {
     std::string to = "0.356,0.040,0.315";
     std::string preset = "auto";
     std::string controller = "iaac";
+    bool one_piece = false;
     RunOptions options;
   };
   auto args = std::make_shared<Args>();
@@ -38,6 +39,7 @@ void RegisterRun(CLI::App& app) {
       ->capture_default_str();
   sub->add_option("--preset", args->preset, "Field preset: auto | paper")->capture_default_str();
   sub->add_option("--time-budget", args->options.fit.time_budget_s, "Fit time budget [s]")->capture_default_str();
+  sub->add_flag("--one-piece", args->one_piece, "Fit one field for the whole cloud (no face / wall-side split)");
   sub->add_option("--fit-seed", args->options.fit.seed, "Seed of the fit's subsampling and split")->capture_default_str();
   sub->add_option("--tool-radius", args->options.lmds.tool_radius, "Tool radius [m] (0: point contact)")
       ->capture_default_str();
@@ -57,6 +59,7 @@ void RegisterRun(CLI::App& app) {
     options.from = ParseVector3(args->from, "--from");
     options.to = ParseVector3(args->to, "--to");
     options.fit.preset = ParseFieldPreset(args->preset);
+    options.fit.split_pieces = !args->one_piece;
     options.controller.kind = control::ParseControllerKind(args->controller);
     options.controller.plant = control::PlantOf(options.simulation);
     const RunResult result = RunEndToEnd(args->capture, args->out, options);

@@ -41,7 +41,7 @@ json OptionsJson(const RunOptions& o) {
           {"to", Vec(o.to)},
           {"overwrite", o.overwrite},
           {"perception", {{"voxel_size_m", o.perception.voxel_size}, {"plane_distance_m", o.perception.plane_distance}}},
-          {"fit", {{"preset", ToString(o.fit.preset)}, {"time_budget_s", o.fit.time_budget_s}, {"max_points", o.fit.max_points}, {"seed", o.fit.seed}}},
+          {"fit", {{"preset", ToString(o.fit.preset)}, {"time_budget_s", o.fit.time_budget_s}, {"split_pieces", o.fit.split_pieces}, {"max_points", o.fit.max_points}, {"seed", o.fit.seed}}},
           {"lmds", {{"kappa", o.lmds.kappa}, {"v", o.lmds.v}, {"taper_radius_m", o.lmds.taper_radius}, {"tool_radius_m", o.lmds.tool_radius}}},
           {"integration", {{"time_step_s", o.integration.time_step}, {"max_steps", o.integration.max_steps}}},
           {"gate", {{"tolerance_m", o.gate.tolerance}}},

@@ -1,6 +1,7 @@
 // Killing `glide fit` and `glide process` midway (at a deterministic point: the test pause
 // before an output is renamed into place) leaves nothing under the output names, and a
-// rerun completes and sweeps the dead run's temporaries.
+// rerun completes and sweeps the dead run's temporaries. The fits are one piece (--one-piece):
+// what is fitted does not matter here, and under ASan a split fit would double the wait.
 #include <signal.h>
 #include <fcntl.h>
 #include <sys/wait.h>
@@ -64,7 +65,7 @@ TEST(KillMidway, FitKilledBeforeTheModelIsInPlaceLeavesNoModelAndARerunCompletes
   test::TempDir dir;
   const fs::path model = dir / "mirror.model";
   const std::vector<std::string> args = {"fit", (test::SourceDir() / "datasets/mirror").string(), "--out",
-                                         model.string(), "--time-budget", "1", "--quiet"};
+                                         model.string(), "--time-budget", "1", "--one-piece", "--quiet"};
   ASSERT_TRUE(RunAndKillAt(args, "commit:mirror.model", SIGKILL, dir / "paused"));
   EXPECT_FALSE(fs::exists(model));
   EXPECT_EQ(CountTemporaries(dir.path()), 1);  // the dead run's, not yet swept
@@ -81,7 +82,7 @@ TEST(KillMidway, ProcessTerminatedMidItemLeavesNoFinishedMarkerOrSummaryAndAReru
   fs::copy(test::SourceDir() / "datasets/mirror", dir / "data" / "mirror");
   const fs::path out = dir / "out";
   const std::vector<std::string> args = {"process", (dir / "data").string(), "--out", out.string(),
-                                         "--time-budget", "1", "--jobs", "1", "--quiet"};
+                                         "--time-budget", "1", "--one-piece", "--jobs", "1", "--quiet"};
   ASSERT_TRUE(RunAndKillAt(args, "commit:item.json", SIGTERM, dir / "paused"));
   EXPECT_FALSE(fs::exists(out / "mirror"));  // the item's outputs were still in its staging folder
   EXPECT_FALSE(fs::exists(out / "summary.json"));

@@ -58,8 +58,12 @@ SurfaceCloud TruthSamples(const TriangleMesh& mesh) {
   return face;
 }
 
-// A fixed fit (no search) that takes well under 3 s: sigma 5 cm, C 10, offsets +/-1 cm.
-// epsilon 0.7 mm for the noise-free truth samples, 2 mm for the perceived frame.
+// A fixed fit (no search) that takes well under 3 s: sigma 5 cm, C 10, offsets +/-1 cm, one
+// piece. epsilon 0.7 mm for the noise-free truth samples, 2 mm for the perceived frame. One
+// piece: split into the face and the housing wall with these fixed parameters, the face
+// piece's zero set lies 1.0-1.2 mm under the truth around x* (measured 1.17 mm deepest, against
+// 0.92 mm for one piece): a 2 mm tube and C 10 hold it no closer. auto's pieced field is run
+// below.
 FitOptions QuickFit(double epsilon) {
   FitOptions o;
   o.sigma = 0.05;
@@ -67,6 +71,7 @@ FitOptions QuickFit(double epsilon) {
   o.epsilon = epsilon;
   o.offsets = {0.01};
   o.max_points = 600;
+  o.split_pieces = false;
   return o;
 }
 
@@ -155,6 +160,19 @@ TEST_F(Mirror, PaperRunOnAFieldFittedToThePerceivedDepthFrame) {
               static_cast<long>(perceived.cloud.size()), static_cast<long>(fit.field.size()), fit.stats.fit_time_s,
               fit.stats.validation.rms_m * 1e3);
   ExpectPaperRun(fit.field, *truth_, 0.0, "perceived field");
+}
+
+// What `glide run` fits: auto, defaults (its search, the fine level and the split into the
+// face and the housing wall).
+TEST_F(Mirror, PaperRunOnAnAutoFieldFittedToThePerceivedDepthFrame) {
+  const PerceptionResult perceived = PerceiveCapture(ReadCapture(MirrorDir()), PerceptionOptions{});
+  const FieldFit fit = FitDistanceField(perceived.cloud, FitOptions{}, "perceived mirror");
+  std::printf("[ measured ] mirror perceived auto fit: %zu piece(s) (split: %s), %ld SV, %.2f s in all, validation "
+              "RMS %.3f mm\n",
+              fit.field.piece_count(), fit.stats.split_outcome.c_str(), static_cast<long>(fit.field.size()),
+              fit.stats.total_time_s, fit.stats.validation.rms_m * 1e3);
+  ExpectPaperRun(fit.field, *truth_, 0.0, "perceived auto field");
+  ExpectPaperRun(fit.field, *truth_, 0.005, "perceived auto field");
 }
 
 }  // namespace

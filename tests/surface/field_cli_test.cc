@@ -60,6 +60,26 @@ TEST(FieldCli, FitThenEvalOnACloudFile) {
   }
 }
 
+// auto splits a capture with a seen wall into pieces by default; --one-piece keeps one field.
+TEST(FieldCli, AutoSplitsTheMirrorCaptureUnlessOnePieceIsAsked) {
+  test::TempDir dir;
+  const std::string capture = (test::SourceDir() / "datasets" / "mirror").string();
+  const auto split = test::RunGlide({"fit", capture, "--out", (dir / "split.model").string(), "--time-budget", "2"});
+  ASSERT_EQ(split.exit_code, 0) << split.err;
+  EXPECT_NE(split.out.find("split into face and wall sides: kept (2 pieces"), std::string::npos) << split.out;
+  const FieldModel pieced = ReadFieldModel(dir / "split.model");
+  EXPECT_EQ(pieced.field.piece_count(), 2u);
+  EXPECT_EQ(pieced.metadata.at("training").at("split_pieces"), true);
+
+  const auto one = test::RunGlide(
+      {"fit", capture, "--out", (dir / "one.model").string(), "--time-budget", "2", "--one-piece"});
+  ASSERT_EQ(one.exit_code, 0) << one.err;
+  EXPECT_EQ(one.out.find("split into face and wall sides"), std::string::npos) << one.out;
+  const FieldModel single = ReadFieldModel(dir / "one.model");
+  EXPECT_EQ(single.field.piece_count(), 1u);
+  EXPECT_EQ(single.metadata.at("training").at("split_pieces"), false);
+}
+
 TEST(FieldCli, BadInputExitsTwoWithoutOutput) {
   test::TempDir dir;
   {
