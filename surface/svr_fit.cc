@@ -776,9 +776,9 @@ constexpr double kSideSpanDeg = 45.0;
 // its points join the side it continues in azimuth, or go into no piece.
 constexpr int kMinSidePoints = 30;
 constexpr int kMinFacePoints = 100;
-// The one-piece fit the split is compared with is today's fit, with the whole work budget (so
-// that the model is exactly today's when the split is not kept); the pieces share one more
-// budget of the same size, each side kMinSideShare of it at least, the face the rest.
+// The one-piece fit the split is compared with gets kOnePieceShare of the work budget; the
+// pieces share what it leaves, each side kMinSideShare of that at least, the face the rest.
+constexpr double kOnePieceShare = 0.5;
 constexpr double kMinSideShare = 0.1;
 // Convexity: a convex crease puts each piece's data on the inside (Gamma <= 0) of the other
 // pieces. More than kConcaveFraction of a piece's points beyond kConvexTolerance (3 noise
@@ -967,15 +967,25 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
   }
   const SurfaceCloud surface = ValidatedSurface(cloud, what);
   const double work_budget = options.time_budget_s * kReferenceWorkPerSecond;
+  const NormalSplit split = SplitByNormals(surface);
+  const bool splittable =
+      static_cast<int>(split.face.size()) >= kMinFacePoints &&
+      std::any_of(split.sides.begin(), split.sides.end(),
+                  [](const std::vector<Eigen::Index>& side) { return static_cast<int>(side.size()) >= kMinSidePoints; });
 
-  // The one-piece fit the split is compared with, on its held-out points.
+  // The one-piece fit the split is compared with, on its held-out points, with kOnePieceShare
+  // of the budget (all of it when there is no wall side to split off); the pieces get the rest.
   FitOptions one = options;
   one.split_pieces = false;
+  one.time_budget_s = options.time_budget_s * (splittable ? kOnePieceShare : 1.0);
   TrainingSet held_out;
   FieldFit single = FitOnePiece(cloud, one, what, &held_out);
   single.options["split_pieces"] = true;
+  single.options["time_budget_s"] = options.time_budget_s;
+  single.options["work_budget"] = work_budget;
+  single.stats.work_budget = work_budget;
   single.pieces.push_back(Summary("one piece", surface.size(), single));
-  double left = work_budget;
+  double left = work_budget - Work(single);
   auto finish_single = [&](const std::string& outcome) {
     single.stats.split_outcome = outcome;
     single.stats.total_time_s = Seconds(start);
@@ -996,7 +1006,6 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
       excluded[static_cast<std::size_t>(i)] = held.count(std::make_tuple(p.x(), p.y(), p.z())) > 0;
     }
   }
-  const NormalSplit split = SplitByNormals(surface);
   // A piece trains on its points that are not held out; a side's gate covers all of its points.
   auto training = [&](const std::vector<Eigen::Index>& indices) {
     std::vector<Eigen::Index> kept;
