@@ -169,25 +169,26 @@ nlohmann::json FieldModelJson(const FieldFit& fit) {
   return doc;
 }
 
+namespace {
+
+// Drops the support vectors and coefficients of `object`'s "levels", if it has any.
+void StripLevels(nlohmann::json& object) {
+  if (!object.is_object() || !object.contains("levels") || !object.at("levels").is_array()) return;
+  for (nlohmann::json& level : object.at("levels")) {
+    if (!level.is_object()) continue;
+    level.erase("support_vectors_m");
+    level.erase("coefficients");
+  }
+}
+
+}  // namespace
+
 nlohmann::json FieldModelMetadata(nlohmann::json doc) {
   doc.erase("support_vectors_m");  // version 1
   doc.erase("coefficients");
-  if (doc.contains("levels") && doc.at("levels").is_array()) {
-    for (nlohmann::json& level : doc.at("levels")) {
-      if (!level.is_object()) continue;
-      level.erase("support_vectors_m");
-      level.erase("coefficients");
-    }
-  }
+  StripLevels(doc);
   if (doc.contains("pieces") && doc.at("pieces").is_array()) {
-    for (nlohmann::json& piece : doc.at("pieces")) {
-      if (!piece.is_object() || !piece.contains("levels") || !piece.at("levels").is_array()) continue;
-      for (nlohmann::json& level : piece.at("levels")) {
-        if (!level.is_object()) continue;
-        level.erase("support_vectors_m");
-        level.erase("coefficients");
-      }
-    }
+    for (nlohmann::json& piece : doc.at("pieces")) StripLevels(piece);
   }
   return doc;
 }

@@ -488,15 +488,19 @@ FineChoice FineLevel(const DistanceField& coarse, const TrainingSet& set, double
 
 namespace {
 
+void CheckTimeBudget(const FitOptions& options) {
+  if (!(std::isfinite(options.time_budget_s) && options.time_budget_s > 0.0)) {
+    throw InputError(fmt::format("--time-budget {} s; expected a positive number", options.time_budget_s));
+  }
+}
+
 // One piece: the whole fit as it was before pieced fields. `held_out` (optional) receives the
 // final training set's held-out points and normals.
 FieldFit FitOnePiece(const SurfaceCloud& cloud, const FitOptions& options, const std::string& what,
                      TrainingSet* held_out) {
   const auto start = std::chrono::steady_clock::now();
   const FixedFloatingPointMode fp_mode;
-  if (!(std::isfinite(options.time_budget_s) && options.time_budget_s > 0.0)) {
-    throw InputError(fmt::format("--time-budget {} s; expected a positive number", options.time_budget_s));
-  }
+  CheckTimeBudget(options);
   if (options.max_points < 20) {
     throw InputError(fmt::format("--max-points {}; expected at least 20", options.max_points));
   }
@@ -918,6 +922,8 @@ SurfaceCloud Subcloud(const SurfaceCloud& surface, const Eigen::Matrix3Xd& norma
   return c;
 }
 
+double Work(const FieldFit& fit) { return fit.stats.search_work + fit.stats.final_work + fit.stats.fine_work; }
+
 PieceSummary Summary(const std::string& name, Eigen::Index points, const FieldFit& fit) {
   PieceSummary p;
   p.name = name;
@@ -926,7 +932,7 @@ PieceSummary Summary(const std::string& name, Eigen::Index points, const FieldFi
   p.levels = fit.field.level_count();
   p.support_vectors = fit.field.size();
   p.total_time_s = fit.stats.total_time_s;
-  p.work = fit.stats.search_work + fit.stats.final_work + fit.stats.fine_work;
+  p.work = Work(fit);
   p.validation = fit.stats.validation;
   return p;
 }
@@ -944,8 +950,6 @@ TrustedRegion Enclosing(TrustedRegion box, const Eigen::Matrix3Xd& points) {
   return box;
 }
 
-double Work(const FieldFit& fit) { return fit.stats.search_work + fit.stats.final_work + fit.stats.fine_work; }
-
 // Fraction of `points` inside `gate` where `field` is above kConvexTolerance.
 double OutsideFraction(const DistanceField& field, const Eigen::Matrix3Xd& points, double tolerance) {
   Eigen::Index inside = 0, outside = 0;
@@ -962,9 +966,7 @@ double OutsideFraction(const DistanceField& field, const Eigen::Matrix3Xd& point
 FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, const std::string& what) {
   if (options.preset != FieldPreset::kAuto || !options.split_pieces) return FitOnePiece(cloud, options, what, nullptr);
   const auto start = std::chrono::steady_clock::now();
-  if (!(std::isfinite(options.time_budget_s) && options.time_budget_s > 0.0)) {
-    throw InputError(fmt::format("--time-budget {} s; expected a positive number", options.time_budget_s));
-  }
+  CheckTimeBudget(options);
   const SurfaceCloud surface = ValidatedSurface(cloud, what);
   const double work_budget = options.time_budget_s * kReferenceWorkPerSecond;
   const NormalSplit split = SplitByNormals(surface);
@@ -992,18 +994,22 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
     return single;
   };
 
+  // The surface points at each position (the held-out points are copies of some of them).
+  std::map<std::tuple<double, double, double>, std::vector<Eigen::Index>> at_position;
+  for (Eigen::Index i = 0; i < surface.size(); ++i) {
+    const Eigen::Vector3d p = surface.points.col(i);
+    at_position[std::make_tuple(p.x(), p.y(), p.z())].push_back(i);
+  }
+  auto surface_points_at = [&](const Eigen::Vector3d& p) -> const std::vector<Eigen::Index>* {
+    const auto it = at_position.find(std::make_tuple(p.x(), p.y(), p.z()));
+    return it == at_position.end() ? nullptr : &it->second;
+  };
   // Held-out points of the one-piece fit are left out of every piece, so both are judged on
   // points neither trained on.
   std::vector<bool> excluded(static_cast<std::size_t>(surface.size()), false);
-  {
-    std::map<std::tuple<double, double, double>, bool> held;
-    for (Eigen::Index j = 0; j < held_out.validation_points.cols(); ++j) {
-      const Eigen::Vector3d p = held_out.validation_points.col(j);
-      held.emplace(std::make_tuple(p.x(), p.y(), p.z()), true);
-    }
-    for (Eigen::Index i = 0; i < surface.size(); ++i) {
-      const Eigen::Vector3d p = surface.points.col(i);
-      excluded[static_cast<std::size_t>(i)] = held.count(std::make_tuple(p.x(), p.y(), p.z())) > 0;
+  for (Eigen::Index j = 0; j < held_out.validation_points.cols(); ++j) {
+    if (const auto* same = surface_points_at(held_out.validation_points.col(j))) {
+      for (Eigen::Index i : *same) excluded[static_cast<std::size_t>(i)] = true;
     }
   }
   // A piece trains on its points that are not held out; a side's gate covers all of its points.
@@ -1015,8 +1021,12 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
     return kept;
   };
   std::vector<std::vector<Eigen::Index>> side_training;
-  for (const auto& side : split.sides) {
-    if (static_cast<int>(training(side).size()) >= kMinSidePoints) side_training.push_back(training(side));
+  std::vector<std::size_t> side_of;  // the split.sides entry each side_training came from
+  for (std::size_t s = 0; s < split.sides.size(); ++s) {
+    std::vector<Eigen::Index> kept = training(split.sides[s]);
+    if (static_cast<int>(kept.size()) < kMinSidePoints) continue;
+    side_training.push_back(std::move(kept));
+    side_of.push_back(s);
   }
   const std::vector<Eigen::Index> face_training = training(split.face);
   single.stats.split_relabelled = split.relabelled;
@@ -1025,16 +1035,9 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
   // normal on the face's plane is a crease artefact, and probing along it would score the
   // rounded one-piece crease as the better fit.
   TrainingSet judged = held_out;
-  {
-    std::map<std::tuple<double, double, double>, Eigen::Index> index;
-    for (Eigen::Index i = 0; i < surface.size(); ++i) {
-      const Eigen::Vector3d p = surface.points.col(i);
-      index.emplace(std::make_tuple(p.x(), p.y(), p.z()), i);
-    }
-    for (Eigen::Index j = 0; j < judged.validation_points.cols(); ++j) {
-      const Eigen::Vector3d p = judged.validation_points.col(j);
-      const auto it = index.find(std::make_tuple(p.x(), p.y(), p.z()));
-      if (it != index.end()) judged.validation_normals.col(j) = split.normals.col(it->second);
+  for (Eigen::Index j = 0; j < judged.validation_points.cols(); ++j) {
+    if (const auto* same = surface_points_at(judged.validation_points.col(j))) {
+      judged.validation_normals.col(j) = split.normals.col(same->front());
     }
   }
   single.stats.one_piece_validation = ValidateAt(single.field, judged, kOutsideProbes);
@@ -1047,6 +1050,7 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
   Eigen::Index piece_points = static_cast<Eigen::Index>(face_training.size());
   for (const auto& side : side_training) piece_points += static_cast<Eigen::Index>(side.size());
   // Sides first (small), each with its share of what is left; the face gets the rest.
+  std::vector<SurfaceCloud> side_clouds;
   std::vector<FieldFit> side_fits;
   std::vector<PieceSummary> summaries;
   const double pieces_work = std::max(0.0, left);
@@ -1054,8 +1058,8 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
     const double share = std::max(kMinSideShare, static_cast<double>(side_training[k].size()) / static_cast<double>(piece_points));
     piece_options.time_budget_s = std::max(1e-3, share * pieces_work / kReferenceWorkPerSecond);
     const std::string name = fmt::format("side {}", k + 1);
-    side_fits.push_back(
-        FitOnePiece(Subcloud(surface, split.normals, side_training[k]), piece_options, what + " (" + name + ")", nullptr));
+    side_clouds.push_back(Subcloud(surface, split.normals, side_training[k]));
+    side_fits.push_back(FitOnePiece(side_clouds.back(), piece_options, what + " (" + name + ")", nullptr));
     summaries.push_back(Summary(name, static_cast<Eigen::Index>(side_training[k].size()), side_fits.back()));
     left -= Work(side_fits.back());
   }
@@ -1068,9 +1072,8 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
   // Convex creases only (see kConcaveFraction).
   const double tolerance = std::max(0.001, 3.0 * single.stats.scale.noise);
   for (std::size_t k = 0; k < side_fits.size(); ++k) {
-    const Eigen::Matrix3Xd side_points = Subcloud(surface, split.normals, side_training[k]).points;
     if (OutsideFraction(side_fits[k].field, face_cloud.points, tolerance) > kConcaveFraction ||
-        OutsideFraction(face.field, side_points, tolerance) > kConcaveFraction) {
+        OutsideFraction(face.field, side_clouds[k].points, tolerance) > kConcaveFraction) {
       spdlog::debug("split: side {} meets the face in a concave crease; one piece", k + 1);
       return finish_single("concave crease");
     }
@@ -1080,12 +1083,9 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
   for (std::size_t k = 0; k < side_fits.size(); ++k) {
     // The side's trusted box, grown to hold its held-out points too: they are the side's
     // data, and outside the gate the face's field would answer for them.
-    std::vector<Eigen::Index> all;
-    for (const auto& side : split.sides) {
-      if (!side.empty() && std::find(side.begin(), side.end(), side_training[k].front()) != side.end()) all = side;
-    }
     gated.push_back({side_fits[k].field.levels(),
-                     Enclosing(side_fits[k].field.trusted_region(), Subcloud(surface, split.normals, all).points)});
+                     Enclosing(side_fits[k].field.trusted_region(),
+                               Subcloud(surface, split.normals, split.sides[side_of[k]]).points)});
   }
   DistanceField pieced(face.field.levels(), face.field.trusted_region(), std::move(gated));
   const ValidationError pieced_validation = ValidateAt(pieced, judged, kOutsideProbes);
