@@ -403,6 +403,14 @@ class LocalFit {
   unsigned count_ = 0;
 };
 
+// Stores unit normal `n` of reading `p` in `out`, turned toward the sensor at the origin.
+void StoreTowardSensor(Eigen::Vector3f n, const pcl::PointXYZ& p, pcl::Normal& out) {
+  if (n.dot(-p.getVector3fMap()) < 0.0f) n = -n;
+  out.normal_x = n.x();
+  out.normal_y = n.y();
+  out.normal_z = n.z();
+}
+
 // ---- Smooth pixels beside another face ---------------------------------------------
 // A pixel that was not taken for a fold can still have a few pixels of another face in its
 // window (a crease just inside its reach, which the centred quadric partly explains): they
@@ -452,11 +460,7 @@ void RefitBesideOtherFaces(const pcl::PointCloud<pcl::PointXYZ>& cloud, int r, u
       }
       const LocalFit::Result own = refit.Solve(min_count);
       if (!own.ok) continue;
-      Eigen::Vector3f n = own.shrunk_normal;
-      if (n.dot(-cloud[i].getVector3fMap()) < 0.0f) n = -n;
-      normals[i].normal_x = n.x();
-      normals[i].normal_y = n.y();
-      normals[i].normal_z = n.z();
+      StoreTowardSensor(own.shrunk_normal, cloud[i], normals[i]);
       has_slope[i] = 0;
     }
   }
@@ -521,12 +525,9 @@ void CorrectThirdOrder(const pcl::PointCloud<pcl::PointXYZ>& cloud, const Moment
       const Eigen::Vector3d& s0 = slopes[i];
       const double wa = theta[0];
       const double wb = theta[1];
-      Eigen::Vector3f n = moments.NormalAt(moments.Coordinates(cloud[i]), scale, s0[0], wa, wb);
+      const Eigen::Vector3f n = moments.NormalAt(moments.Coordinates(cloud[i]), scale, s0[0], wa, wb);
       if (!n.allFinite()) continue;
-      if (n.dot(-cloud[i].getVector3fMap()) < 0.0f) n = -n;
-      normals[i].normal_x = n.x();
-      normals[i].normal_y = n.y();
-      normals[i].normal_z = n.z();
+      StoreTowardSensor(n, cloud[i], normals[i]);
     }
   }
 }
@@ -741,13 +742,8 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
         const LocalFit::Result own = refit.Solve(min_count);
         if (own.ok) n = own.shrunk_normal;
       }
-      n.normalize();
-      if (n.dot(-p.getVector3fMap()) < 0.0f) n = -n;  // toward the sensor at the origin
-      pcl::Normal& out = normals[i];
-      out.normal_x = n.x();
-      out.normal_y = n.y();
-      out.normal_z = n.z();
-      out.curvature = static_cast<float>(variation);
+      StoreTowardSensor(n.normalized(), p, normals[i]);
+      normals[i].curvature = static_cast<float>(variation);
       folds[i] = fold ? 1 : 0;
     }
   }

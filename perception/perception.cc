@@ -668,7 +668,7 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
         const std::size_t k = static_cast<std::size_t>(v) * bw + u;
         const std::size_t i = static_cast<std::size_t>(v + v0) * w + (u + u0);
         normals[i] = window_normals[k];
-        not_output[i] = !inside[k] ? 1 : at_crease[k] ? 2 : 0;
+        not_output[i] = !inside[k] || at_crease[k];
       }
     }
   }
