@@ -1,10 +1,13 @@
 // Planner speed: one LMDS evaluation on a DistanceField with N support vectors
-// (LmdsEval/1000: goal under 2 us), a whole planned trajectory, and the non-penetration
-// gate over a 10,000-sample trajectory on a 100k-triangle mesh (goal under 5 ms).
+// (LmdsEval/1000: goal under 1 us), the same with the field's observed space consulted on
+// every evaluation (LmdsEvalObserved), the observed-space lookup alone (SpaceLookup: goal
+// under 50 ns), a whole planned trajectory, and the non-penetration gate over a
+// 10,000-sample trajectory on a 100k-triangle mesh (goal under 5 ms).
 
 #include <benchmark/benchmark.h>
 
 #include <cmath>
+#include <memory>
 #include <random>
 #include <vector>
 
@@ -16,6 +19,7 @@
 #include "planning/trajectory.h"
 #include "surface/distance_field.h"
 #include "surface/mesh_scene.h"
+#include "surface/observed_space.h"
 
 namespace glide {
 namespace {
@@ -41,9 +45,27 @@ DistanceField BenchField(int n, const Eigen::Vector3d& target) {
   return DistanceField(sv, a, 0.05, -probe.Gamma(target), region);
 }
 
-void LmdsEval(benchmark::State& state) {
+// The plane z = 0.3 over the benchmark field's 20 cm patch, sampled every 3 mm, normals +z:
+// its observed space (no camera: the shell above it is free).
+std::shared_ptr<const ObservedSpace> BenchObservedSpace(const DistanceField& field) {
+  SurfaceCloud plane;
+  const int side = 67;
+  plane.points.resize(3, side * side);
+  plane.normals.resize(3, side * side);
+  for (int i = 0; i < side; ++i) {
+    for (int j = 0; j < side; ++j) {
+      plane.points.col(i * side + j) = Eigen::Vector3d(-0.1 + 0.003 * i, -0.1 + 0.003 * j, 0.3);
+      plane.normals.col(i * side + j) = Eigen::Vector3d::UnitZ();
+    }
+  }
+  plane.width = side * side;
+  return std::make_shared<const ObservedSpace>(BuildObservedSpace(plane, field, ObservedSpaceOptions{}));
+}
+
+void EvaluateLmds(benchmark::State& state, bool observed) {
   const Eigen::Vector3d target(0.02, 0.03, 0.3);
-  const DistanceField field = BenchField(static_cast<int>(state.range(0)), target);
+  DistanceField field = BenchField(static_cast<int>(state.range(0)), target);
+  if (observed) field.SetObservedSpace(BenchObservedSpace(field));
   const Lmds lmds(field, target);
   const Eigen::Vector3d x(-0.03, -0.04, 0.33);
   if (lmds.Evaluate(x).status != LmdsStatus::kOk) {
@@ -58,7 +80,29 @@ void LmdsEval(benchmark::State& state) {
   }
   state.counters["support_vectors"] = static_cast<double>(field.size());
 }
+
+void LmdsEval(benchmark::State& state) { EvaluateLmds(state, false); }
 BENCHMARK(LmdsEval)->Arg(300)->Arg(1000)->Unit(benchmark::kMicrosecond);
+void LmdsEvalObserved(benchmark::State& state) { EvaluateLmds(state, true); }
+BENCHMARK(LmdsEvalObserved)->Arg(300)->Arg(1000)->Unit(benchmark::kMicrosecond);
+
+// DistanceField::Space over 4,096 points spread through the domain (trusted, free and
+// unknown alike), cycled: per query.
+void SpaceLookup(benchmark::State& state) {
+  const Eigen::Vector3d target(0.02, 0.03, 0.3);
+  DistanceField field = BenchField(300, target);
+  field.SetObservedSpace(BenchObservedSpace(field));
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-0.12, 0.12), h(0.22, 0.48);
+  std::vector<Eigen::Vector3d> points(4096);
+  for (auto& p : points) p = Eigen::Vector3d(u(rng), u(rng), h(rng));
+  std::size_t i = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(field.Space(points[i]));
+    i = (i + 1) & 4095;
+  }
+}
+BENCHMARK(SpaceLookup)->Unit(benchmark::kNanosecond);
 
 void PlanTrajectory(benchmark::State& state) {
   const Eigen::Vector3d target(0.02, 0.03, 0.3);

@@ -118,6 +118,16 @@ inline std::string FormatPoint(const Eigen::Vector3d& x) {
   return fmt::format("({:.4f}, {:.4f}, {:.4f})", x.x(), x.y(), x.z());
 }
 
+/// Refuses `what` ("start", "target", a step) at x, which lies in unknown space: the data
+/// never observed it, so the field says nothing there (surface/observed_space.h).
+/// @throws SafetyError, always.
+[[noreturn]] inline void RefuseUnknownSpace(const char* what, const Eigen::Vector3d& x) {
+  throw SafetyError(fmt::format("{} {} is in unknown space: the capture saw neither surface nor free space there "
+                                "(behind the surface, beyond what the camera saw, or outside the field's domain); "
+                                "refusing to plan through it",
+                                what, FormatPoint(x)));
+}
+
 }  // namespace internal
 
 /// Desired tool orientation R_base_tool at a point with outward normal n: the tool z axis
@@ -174,17 +184,16 @@ Eigen::Vector3d ProjectOntoLevelSet(const Field& field, const Eigen::Vector3d& x
 template <DistanceFieldLike Field>
 class Lmds {
  public:
-  /// Validates the options, checks the target (inside the trusted region, within
+  /// Validates the options, checks the target (not in unknown space, within
   /// max_target_offset of the level set Gamma = tool_radius) and projects it onto that
-  /// level set. @throws InputError naming what is wrong.
+  /// level set. @throws SafetyError for a target in unknown space; InputError naming what
+  /// else is wrong.
   Lmds(const Field& field, const Eigen::Vector3d& target, const LmdsOptions& options = {})
       : field_(&field), requested_target_(target), options_(options) {
     ValidateLmdsOptions(options_);
     if (!target.allFinite()) throw InputError("Lmds: target has a non-finite coordinate");
     const FieldSample s = field.Evaluate(target);
-    if (s.status == FieldStatus::kOutsideTrustedRegion) {
-      throw InputError(fmt::format("target {} is outside the field's trusted region", internal::FormatPoint(target)));
-    }
+    if (s.status == FieldStatus::kOutsideTrustedRegion) internal::RefuseUnknownSpace("target", target);
     if (s.status != FieldStatus::kOk) {
       throw InputError(fmt::format("target {}: the field has no reliable normal there (gradient too weak)",
                                    internal::FormatPoint(target)));

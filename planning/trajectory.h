@@ -50,24 +50,27 @@ struct PlannedTrajectory {
   double duration_s = 0.0;                    // [s]
   double path_length_m = 0.0;                 // sum of |x_{k+1} - x_k| [m]
   int first_contact = -1;                     // first sample with |Gamma - tool_radius| <= contact_distance, or -1
+  // stop == kLeftTrustedRegion: the last sample's next step x + h g(x), where the field was
+  // untrusted (FieldSpace::kUnknown or a weak gradient) [m]
+  Eigen::Vector3d refused_step = Eigen::Vector3d::Constant(std::nan(""));
 };
 
 /// Checks IntegrationOptions. @throws InputError naming the first bad field.
 void ValidateIntegrationOptions(const IntegrationOptions& options);
 
 /// Integrates x' = g(x) from x0 with a fixed step until convergence, the step limit, or
-/// the field's trusted region ends. Each sample records t, x, g(x), n(x), Gamma(x).
-/// @throws InputError if x0 is non-finite, outside the field's trusted region (or where
-/// its gradient is too weak), or more than max_start_penetration below the level set.
+/// the field stops being usable (unknown space or a weak gradient; refused_step says where).
+/// Each sample records t, x, g(x), n(x), Gamma(x).
+/// @throws SafetyError if x0 lies in unknown space (FieldSpace::kUnknown); InputError if x0
+/// is non-finite, where the field's gradient is too weak, or more than
+/// max_start_penetration below the level set.
 template <DistanceFieldLike Field>
 PlannedTrajectory IntegrateTrajectory(const Lmds<Field>& lmds, const Eigen::Vector3d& x0,
                                       const IntegrationOptions& options = {}) {
   ValidateIntegrationOptions(options);
   if (!x0.allFinite()) throw InputError("start has a non-finite coordinate");
   const LmdsState start = lmds.Evaluate(x0);
-  if (start.field.status == FieldStatus::kOutsideTrustedRegion) {
-    throw InputError(fmt::format("start {} is outside the field's trusted region", internal::FormatPoint(x0)));
-  }
+  if (start.field.status == FieldStatus::kOutsideTrustedRegion) internal::RefuseUnknownSpace("start", x0);
   if (start.status != LmdsStatus::kOk) {
     throw InputError(fmt::format("start {}: the field has no reliable normal there (gradient too weak)",
                                  internal::FormatPoint(x0)));
@@ -120,6 +123,7 @@ PlannedTrajectory IntegrateTrajectory(const Lmds<Field>& lmds, const Eigen::Vect
     const LmdsState next_state = trusted ? lmds.Evaluate(next) : LmdsState{};
     if (!trusted || next_state.status != LmdsStatus::kOk) {
       out.stop = StopReason::kLeftTrustedRegion;
+      out.refused_step = x + h * state.velocity;
       break;
     }
     out.path_length_m += (next - x).norm();

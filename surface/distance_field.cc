@@ -139,6 +139,7 @@ HWY_AFTER_NAMESPACE();
 
 #include "io/error.h"
 #include "surface/distance_field.h"
+#include "surface/observed_space.h"
 
 namespace glide {
 
@@ -151,25 +152,27 @@ constexpr std::size_t kPadding = 16;  // floats: a multiple of every x86 vector 
 
 bool AllFinite(const Eigen::MatrixXd& m) { return m.allFinite(); }
 
-FieldStatus StatusFor(bool inside, double gradient_norm, double min_norm) {
-  if (!inside) return FieldStatus::kOutsideTrustedRegion;
+FieldStatus StatusFor(bool known, double gradient_norm, double min_norm) {
+  if (!known) return FieldStatus::kOutsideTrustedRegion;
   if (!(gradient_norm >= min_norm)) return FieldStatus::kWeakGradient;
   return FieldStatus::kOk;
 }
 
 // The pieced field's sample (DistanceField's pieced constructor): piece 0's, or a gated
-// piece's where its gate holds x and its Gamma is larger; the status against the whole
-// trusted region. `own(piece)` evaluates one piece alone, `in_gate(piece)` tests its gate.
+// piece's where its gate holds x and its Gamma is larger; the space and status are the whole
+// field's (DistanceField::Space). `own(piece)` evaluates one piece alone, `in_gate(piece)`
+// tests its gate.
 template <typename Own, typename InGate>
 FieldSample MaxOverPieces(const DistanceField& field, const Eigen::Vector3d& x, Own own, InGate in_gate) noexcept {
   FieldSample best = own(field);
-  if (field.gated_pieces().empty()) return best;
   for (const DistanceField& piece : field.gated_pieces()) {
     if (!in_gate(piece)) continue;
     const FieldSample s = own(piece);
     if (s.gamma > best.gamma) best = s;
   }
-  best.status = StatusFor(field.InTrustedRegion(x), best.gradient.norm(), field.trusted_region().min_gradient_norm);
+  best.space = field.Space(x);
+  best.status = StatusFor(best.space != FieldSpace::kUnknown, best.gradient.norm(),
+                          field.trusted_region().min_gradient_norm);
   return best;
 }
 
@@ -265,7 +268,24 @@ DistanceField::DistanceField(std::vector<FieldLevel> levels, TrustedRegion regio
   }
 }
 
-bool DistanceField::InTrustedRegion(const Eigen::Vector3d& x) const noexcept {
+const char* ToString(FieldSpace space) {
+  switch (space) {
+    case FieldSpace::kTrusted:
+      return "trusted";
+    case FieldSpace::kFree:
+      return "free";
+    case FieldSpace::kUnknown:
+      return "unknown";
+  }
+  return "unknown";
+}
+
+FieldSpace DistanceField::Space(const Eigen::Vector3d& x) const noexcept {
+  if (!InDomain(x)) return FieldSpace::kUnknown;
+  return observed_ ? observed_->Classify(x) : FieldSpace::kTrusted;
+}
+
+bool DistanceField::InDomain(const Eigen::Vector3d& x) const noexcept {
   if (InOwnRegion(x)) return true;
   for (const DistanceField& piece : gated_) {
     if (piece.InOwnRegion(x)) return true;

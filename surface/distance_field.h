@@ -11,6 +11,8 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -19,19 +21,37 @@ namespace glide {
 
 enum class FieldStatus : std::uint8_t {
   kOk = 0,
-  kOutsideTrustedRegion = 1,  // x is outside the data's footprint / above the far-field shell
+  kOutsideTrustedRegion = 1,  // x is in unknown space (FieldSpace::kUnknown): the field says nothing there
   kWeakGradient = 2,          // |grad Gamma| below threshold: the normal has no reliable direction
 };
+
+/// What the data told about a point of space (surface/observed_space.h).
+enum class FieldSpace : std::uint8_t {
+  kTrusted = 0,  // within the band of surface the data saw: Gamma is a distance there
+  kFree = 1,     // seen to be empty (a camera ray crossed it before hitting the surface, or the side a
+                 // teaching tool came from): the true distance is > 0, Gamma far from the surface
+                 // only a lower bound of it; safe to move through
+  kUnknown = 2,  // neither: behind the surface, beyond the silhouette, the band removed with the
+                 // table, outside the field's domain. Motion never enters it.
+};
+
+/// "trusted", "free", "unknown".
+const char* ToString(FieldSpace space);
 
 struct FieldSample {
   double gamma = 0.0;                                // [m]
   Eigen::Vector3d gradient = Eigen::Vector3d::Zero();  // [m/m]
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();   // unit; meaningful when status == kOk
   FieldStatus status = FieldStatus::kOk;
+  FieldSpace space = FieldSpace::kTrusted;
 };
 
-/// Where the field can be trusted: an oriented box around the training data (the data's
-/// footprint, from below the surface up to the far-field shell).
+class ObservedSpace;  // surface/observed_space.h
+
+/// The field's domain: an oriented box around the training data (the data's footprint, from
+/// below the surface up to the far-field shell). A field with an observed space
+/// (DistanceField::SetObservedSpace) is trusted only where that says so; without one (models
+/// written before glide recorded what it observed, analytic fields) the whole box is trusted.
 struct TrustedRegion {
   Eigen::Matrix3d R_base_box = Eigen::Matrix3d::Identity();  // box axes as columns
   Eigen::Vector3d center = Eigen::Vector3d::Zero();          // [m]
@@ -87,8 +107,20 @@ class DistanceField {
   /// svm_predict gives for that level's model. level < level_count().
   [[nodiscard]] double LevelGammaReference(const Eigen::Vector3d& x, std::size_t level) const noexcept;
 
-  /// In piece 0's trusted region or in any gate.
-  [[nodiscard]] bool InTrustedRegion(const Eigen::Vector3d& x) const noexcept;
+  /// In the field's domain: piece 0's box or any gate.
+  [[nodiscard]] bool InDomain(const Eigen::Vector3d& x) const noexcept;
+
+  /// What the data told about x: with an observed space, its label (unknown outside it or
+  /// outside the domain); without one, trusted inside the domain and unknown outside. O(1).
+  [[nodiscard]] FieldSpace Space(const Eigen::Vector3d& x) const noexcept;
+  /// Attaches what the fit's data observed (shared, immutable; nullptr removes it). Only the
+  /// top-level field carries one: gated pieces are classified by the field they belong to.
+  void SetObservedSpace(std::shared_ptr<const ObservedSpace> observed) noexcept { observed_ = std::move(observed); }
+  /// The observed space, or nullptr.
+  [[nodiscard]] const ObservedSpace* observed_space() const noexcept { return observed_.get(); }
+  [[nodiscard]] const std::shared_ptr<const ObservedSpace>& shared_observed_space() const noexcept {
+    return observed_;
+  }
 
   /// Piece 0's levels.
   [[nodiscard]] const std::vector<FieldLevel>& levels() const { return levels_; }
@@ -135,6 +167,7 @@ class DistanceField {
   std::vector<Block> blocks_;
   std::vector<float> soa_;
   std::vector<DistanceField> gated_;  // pieces 1..; each has no gated pieces of its own
+  std::shared_ptr<const ObservedSpace> observed_;  // nullptr: the domain is trusted
 };
 
 }  // namespace glide

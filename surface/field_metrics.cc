@@ -4,12 +4,14 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <unordered_map>
 #include <unordered_set>
 
 #include <fmt/format.h>
 
 #include "io/error.h"
 #include "surface/level_set.h"
+#include "surface/observed_space.h"
 
 namespace glide {
 namespace {
@@ -155,7 +157,7 @@ Eigen::AlignedBox3d MetricsBox(const SurfaceCloud& cloud, const DistanceField& f
     if (!p.allFinite()) continue;
     ++finite;
     box.extend(p);
-    if (has_region ? field.InTrustedRegion(p) : sv_box.contains(p)) ++inside;
+    if (has_region ? field.InDomain(p) : sv_box.contains(p)) ++inside;
   }
   if (finite == 0) throw InputError(fmt::format("{}: the cloud has no finite points", what_cloud));
   if (2 * inside < finite) {
@@ -179,22 +181,129 @@ TriangleMesh ExtractZeroSet(const DistanceField& field, const Eigen::AlignedBox3
       box, step_m);
 }
 
+namespace {
+
+// On the seen surface of a field with an observed space (a subset of its trusted space).
+bool SeenSurface(const DistanceField& field, const Eigen::Vector3d& x) {
+  return field.InDomain(x) && field.observed_space()->OnSeenSurface(x);
+}
+
+double TriangleArea(const TriangleMesh& mesh, Eigen::Index f) {
+  const auto t = mesh.triangles.col(f);
+  return 0.5 * (mesh.vertices.col(t(1)) - mesh.vertices.col(t(0)))
+                   .cross(mesh.vertices.col(t(2)) - mesh.vertices.col(t(0)))
+                   .norm();
+}
+
+// The triangles of `mesh` whose centroid `keep` accepts, with only the vertices they use.
+template <typename Keep>
+TriangleMesh KeepTriangles(const TriangleMesh& mesh, Keep keep) {
+  std::vector<Eigen::Index> kept;
+  for (Eigen::Index f = 0; f < mesh.triangles.cols(); ++f) {
+    const auto t = mesh.triangles.col(f);
+    const Eigen::Vector3d centroid =
+        (mesh.vertices.col(t(0)) + mesh.vertices.col(t(1)) + mesh.vertices.col(t(2))) / 3.0;
+    if (keep(centroid)) kept.push_back(f);
+  }
+  std::vector<int> remap(static_cast<std::size_t>(mesh.vertices.cols()), -1);
+  TriangleMesh out;
+  out.triangles.resize(3, static_cast<Eigen::Index>(kept.size()));
+  int used = 0;
+  for (std::size_t k = 0; k < kept.size(); ++k) {
+    for (int c = 0; c < 3; ++c) {
+      int& v = remap[static_cast<std::size_t>(mesh.triangles(c, kept[k]))];
+      if (v < 0) v = used++;
+      out.triangles(c, static_cast<Eigen::Index>(k)) = v;
+    }
+  }
+  out.vertices.resize(3, used);
+  for (std::size_t v = 0; v < remap.size(); ++v) {
+    if (remap[v] >= 0) out.vertices.col(remap[v]) = mesh.vertices.col(static_cast<Eigen::Index>(v));
+  }
+  return out;
+}
+
+// Which of `points` (on the reference) options.part measures: seen = on the field's seen
+// surface (within the lateral radius of a point it was fitted to) and, with a camera,
+// visible from it.
+std::vector<bool> MeasuredMask(const DistanceField& field, const MeshScene& reference, const Eigen::Matrix3Xd& points,
+                               const FieldMetricsOptions& options) {
+  const bool seen_part = options.part == MeasuredPart::kSeen;
+  std::vector<bool> mask(static_cast<std::size_t>(points.cols()), seen_part);
+  const ObservedSpace* observed = field.observed_space();
+  if (observed == nullptr) return mask;
+  std::vector<bool> visible;
+  if (observed->camera()) {
+    visible = VisibleFromCamera(*observed->camera(), reference, points, options.visibility_tolerance_m);
+  }
+  for (Eigen::Index i = 0; i < points.cols(); ++i) {
+    const bool seen = SeenSurface(field, points.col(i)) && (visible.empty() || visible[static_cast<std::size_t>(i)]);
+    mask[static_cast<std::size_t>(i)] = seen == seen_part;
+  }
+  return mask;
+}
+
+// For each of `query` (indices into the samples): no sample within `radius` has a normal more
+// than `max_deg` from its own. A hash grid of cell `radius` finds the neighbours.
+std::vector<bool> SmoothMask(const MeshSamples& samples, const std::vector<Eigen::Index>& query, double radius,
+                             double max_deg) {
+  const auto cell_of = [radius](const Eigen::Vector3d& p) {
+    return Eigen::Vector3i(static_cast<int>(std::floor(p.x() / radius)), static_cast<int>(std::floor(p.y() / radius)),
+                           static_cast<int>(std::floor(p.z() / radius)));
+  };
+  const auto key = [](const Eigen::Vector3i& c) {
+    return (static_cast<std::uint64_t>(c.x() & 0x1FFFFF)) | (static_cast<std::uint64_t>(c.y() & 0x1FFFFF) << 21) |
+           (static_cast<std::uint64_t>(c.z() & 0x1FFFFF) << 42);
+  };
+  std::unordered_map<std::uint64_t, std::vector<Eigen::Index>> grid;
+  for (Eigen::Index s = 0; s < samples.points.cols(); ++s) grid[key(cell_of(samples.points.col(s)))].push_back(s);
+  const double min_cos = std::cos(max_deg * M_PI / 180.0), r2 = radius * radius;
+  std::vector<bool> smooth(query.size(), true);
+  for (std::size_t q = 0; q < query.size(); ++q) {
+    const Eigen::Vector3d p = samples.points.col(query[q]);
+    const Eigen::Vector3d n = samples.normals.col(query[q]);
+    const Eigen::Vector3i c = cell_of(p);
+    for (int dz = -1; dz <= 1 && smooth[q]; ++dz) {
+      for (int dy = -1; dy <= 1 && smooth[q]; ++dy) {
+        for (int dx = -1; dx <= 1 && smooth[q]; ++dx) {
+          const auto it = grid.find(key(c + Eigen::Vector3i(dx, dy, dz)));
+          if (it == grid.end()) continue;
+          for (Eigen::Index s : it->second) {
+            if ((samples.points.col(s) - p).squaredNorm() <= r2 && samples.normals.col(s).dot(n) < min_cos) {
+              smooth[q] = false;
+              break;
+            }
+          }
+        }
+      }
+    }
+  }
+  return smooth;
+}
+
+}  // namespace
+
 FieldMetrics ComputeFieldMetrics(const DistanceField& field, const MeshScene& reference, const Eigen::AlignedBox3d& box,
                                  const FieldMetricsOptions& options, const char* what_reference) {
   if (field.size() == 0) throw InputError("ComputeFieldMetrics: the field has no support vectors");
-  if (!(options.band_m > 0.0) || options.surface_samples < 1 || !(options.coverage_tolerance_m > 0.0)) {
-    throw InputError(fmt::format("ComputeFieldMetrics: band {} m, {} samples, coverage tolerance {} m must be positive",
-                                 options.band_m, options.surface_samples, options.coverage_tolerance_m));
+  if (!(options.band_m > 0.0) || options.surface_samples < 1 || !(options.coverage_tolerance_m > 0.0) ||
+      !(options.smooth_radius_m > 0.0) || !(options.smooth_max_deg > 0.0) || !(options.visibility_tolerance_m >= 0.0)) {
+    throw InputError(fmt::format("ComputeFieldMetrics: band {} m, {} samples, coverage tolerance {} m, smooth radius {} "
+                                 "m and angle {} deg must be positive, visibility tolerance {} m not negative",
+                                 options.band_m, options.surface_samples, options.coverage_tolerance_m,
+                                 options.smooth_radius_m, options.smooth_max_deg, options.visibility_tolerance_m));
   }
   const TriangleMesh& mesh = reference.mesh();
   FieldMetrics m;
   m.box = box;
+  m.part = options.part;
+  m.observed = field.observed_space() != nullptr;
   m.reference_triangles = mesh.triangles.cols();
   m.coverage_tolerance_m = options.coverage_tolerance_m;
   std::mt19937_64 rng(options.seed);
   std::vector<FieldSample> values;
 
-  // 1. Gamma at the reference's vertices in the box.
+  // 1. Gamma at the reference's vertices in the box, in the measured part.
   std::vector<Eigen::Index> in_box;
   for (Eigen::Index v = 0; v < mesh.vertices.cols(); ++v) {
     if (box.contains(mesh.vertices.col(v))) in_box.push_back(v);
@@ -205,28 +314,56 @@ FieldMetrics ComputeFieldMetrics(const DistanceField& field, const MeshScene& re
                                  what_reference, box.min().x(), box.min().y(), box.min().z(), box.max().x(),
                                  box.max().y(), box.max().z()));
   }
-  Eigen::Matrix3Xd vertex_points(3, static_cast<Eigen::Index>(in_box.size()));
-  for (std::size_t i = 0; i < in_box.size(); ++i) vertex_points.col(static_cast<Eigen::Index>(i)) = mesh.vertices.col(in_box[i]);
-  field.EvaluateBatch(vertex_points, values);
-  for (const auto& s : values) m.vertex_gamma.push_back(s.gamma);
-  m.gamma_at_vertices = Summarize(m.vertex_gamma);
-
-  // 2. Reference samples in the box: normals, band errors, coverage.
-  MeshSamples all = SampleMesh(mesh, options.surface_samples, rng);
-  std::vector<Eigen::Index> keep;
-  for (Eigen::Index s = 0; s < all.points.cols(); ++s) {
-    if (box.contains(all.points.col(s))) keep.push_back(s);
+  {
+    Eigen::Matrix3Xd box_vertices(3, static_cast<Eigen::Index>(in_box.size()));
+    for (std::size_t i = 0; i < in_box.size(); ++i) box_vertices.col(static_cast<Eigen::Index>(i)) = mesh.vertices.col(in_box[i]);
+    const std::vector<bool> measured = MeasuredMask(field, reference, box_vertices, options);
+    Eigen::Matrix3Xd vertex_points(3, std::count(measured.begin(), measured.end(), true));
+    Eigen::Index k = 0;
+    for (Eigen::Index i = 0; i < box_vertices.cols(); ++i) {
+      if (measured[static_cast<std::size_t>(i)]) vertex_points.col(k++) = box_vertices.col(i);
+    }
+    field.EvaluateBatch(vertex_points, values);
+    for (const auto& s : values) m.vertex_gamma.push_back(s.gamma);
+    m.gamma_at_vertices = Summarize(m.vertex_gamma);
   }
+
+  // 2. Reference samples in the box and in the measured part: normals (where the reference is
+  //    smooth), band errors, coverage.
+  MeshSamples all = SampleMesh(mesh, options.surface_samples, rng);
+  MeshSamples in_box_samples;
+  {
+    std::vector<Eigen::Index> box_index;
+    for (Eigen::Index s = 0; s < all.points.cols(); ++s) {
+      if (box.contains(all.points.col(s))) box_index.push_back(s);
+    }
+    in_box_samples.points.resize(3, static_cast<Eigen::Index>(box_index.size()));
+    in_box_samples.normals.resize(3, static_cast<Eigen::Index>(box_index.size()));
+    for (std::size_t i = 0; i < box_index.size(); ++i) {
+      in_box_samples.points.col(static_cast<Eigen::Index>(i)) = all.points.col(box_index[i]);
+      in_box_samples.normals.col(static_cast<Eigen::Index>(i)) = all.normals.col(box_index[i]);
+    }
+  }
+  m.samples_in_box = in_box_samples.points.cols();
+  const std::vector<bool> measured = MeasuredMask(field, reference, in_box_samples.points, options);
+  std::vector<Eigen::Index> keep;
+  for (Eigen::Index s = 0; s < in_box_samples.points.cols(); ++s) {
+    if (measured[static_cast<std::size_t>(s)]) keep.push_back(s);
+  }
+  m.measured_samples = static_cast<Eigen::Index>(keep.size());
   Eigen::Matrix3Xd ref_points(3, static_cast<Eigen::Index>(keep.size()));
   Eigen::Matrix3Xd ref_normals(3, static_cast<Eigen::Index>(keep.size()));
   for (std::size_t i = 0; i < keep.size(); ++i) {
-    ref_points.col(static_cast<Eigen::Index>(i)) = all.points.col(keep[i]);
-    ref_normals.col(static_cast<Eigen::Index>(i)) = all.normals.col(keep[i]);
+    ref_points.col(static_cast<Eigen::Index>(i)) = in_box_samples.points.col(keep[i]);
+    ref_normals.col(static_cast<Eigen::Index>(i)) = in_box_samples.normals.col(keep[i]);
   }
+  const std::vector<bool> smooth = SmoothMask(in_box_samples, keep, options.smooth_radius_m, options.smooth_max_deg);
   field.EvaluateBatch(ref_points, values);
   for (Eigen::Index i = 0; i < ref_points.cols(); ++i) {
+    if (!smooth[static_cast<std::size_t>(i)]) continue;
     m.normal_angle_deg.push_back(Angle(values[static_cast<std::size_t>(i)].gradient, ref_normals.col(i)));
   }
+  m.smooth_samples = static_cast<Eigen::Index>(m.normal_angle_deg.size());
   m.normal_deg = Summarize(m.normal_angle_deg);
 
   std::uniform_real_distribution<double> offset(-options.band_m, options.band_m);
@@ -241,15 +378,21 @@ FieldMetrics ComputeFieldMetrics(const DistanceField& field, const MeshScene& re
   }
   m.band = Summarize(m.band_error);
 
-  // 3. Zero set against the reference, both ways.
+  // 3. Zero set against the reference, both ways: the seen part only, the zero set clipped to
+  //    the trusted space (where the field extrapolates its zero set is no claim about the part).
   m.grid_step_m = options.grid_step_m > 0.0 ? options.grid_step_m : std::max(0.0005, box.sizes().maxCoeff() / 120.0);
-  m.zero_set = ExtractZeroSet(field, box, m.grid_step_m);
-  if (m.zero_set.triangles.cols() == 0) {
-    m.hausdorff_m = m.mean_distance_m = kNaN;
-    m.coverage = 0.0;
-    m.zero_to_reference = m.reference_to_zero = Summarize({});
-    return m;
-  }
+  m.hausdorff_m = m.mean_distance_m = m.coverage = kNaN;
+  m.zero_to_reference = m.reference_to_zero = Summarize({});
+  if (options.part != MeasuredPart::kSeen) return m;
+  const TriangleMesh whole = ExtractZeroSet(field, box, m.grid_step_m);
+  for (Eigen::Index f = 0; f < whole.triangles.cols(); ++f) m.zero_set_area_m2 += TriangleArea(whole, f);
+  m.zero_set =
+      m.observed ? KeepTriangles(whole, [&field](const Eigen::Vector3d& c) { return SeenSurface(field, c); }) : whole;
+  double kept_area = 0.0;
+  for (Eigen::Index f = 0; f < m.zero_set.triangles.cols(); ++f) kept_area += TriangleArea(m.zero_set, f);
+  m.untrusted_zero_set_area_m2 = std::max(0.0, m.zero_set_area_m2 - kept_area);
+  if (ref_points.cols() > 0) m.coverage = 0.0;
+  if (m.zero_set.triangles.cols() == 0) return m;
   m.zero_set_vertex_error = reference.SignedDistanceBatch(m.zero_set.vertices);
 
   const Border reference_border(mesh);
@@ -271,7 +414,7 @@ FieldMetrics ComputeFieldMetrics(const DistanceField& field, const MeshScene& re
     if (cp.found && cp.distance <= options.coverage_tolerance_m) ++covered;
     if (cp.found && !zero_border.Beyond(cp)) ref_to_zero.push_back(cp.distance);
   }
-  m.coverage = ref_points.cols() > 0 ? static_cast<double>(covered) / static_cast<double>(ref_points.cols()) : 0.0;
+  if (ref_points.cols() > 0) m.coverage = static_cast<double>(covered) / static_cast<double>(ref_points.cols());
   m.zero_to_reference = Summarize(zero_to_ref);
   m.reference_to_zero = Summarize(ref_to_zero);
   double max_d = 0.0, sum_d = 0.0;

@@ -2,8 +2,12 @@
 
 #include "surface/field_model.h"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <fstream>
+#include <memory>
+#include <optional>
 #include <iomanip>
 #include <sstream>
 #include <string>
@@ -14,6 +18,7 @@
 #include "io/atomic_file.h"
 #include "io/error.h"
 #include "io/version.h"
+#include "surface/observed_space.h"
 
 namespace glide {
 namespace {
@@ -77,6 +82,38 @@ nlohmann::json LevelsJson(const std::vector<FieldLevel>& field_levels) {
                       {"coefficients", std::vector<double>(level.coefficients.data(), level.coefficients.data() + n)}});
   }
   return levels;
+}
+
+// Version 4's observed space: the grid and its labels run-length encoded, [label, count, ...]
+// in voxel order (x fastest), and the camera of a depth capture (docs/model-format.md).
+nlohmann::json ObservedSpaceJson(const ObservedSpace& space) {
+  nlohmann::json runs = nlohmann::json::array();
+  const std::vector<std::uint8_t>& labels = space.labels();
+  for (std::size_t i = 0; i < labels.size();) {
+    std::size_t j = i;
+    while (j < labels.size() && labels[j] == labels[i]) ++j;
+    runs.push_back(labels[i]);
+    runs.push_back(j - i);
+    i = j;
+  }
+  nlohmann::json doc = {{"voxel_m", space.voxel()},
+                        {"origin_m", Vector(space.origin())},
+                        {"dims", {space.dims().x(), space.dims().y(), space.dims().z()}},
+                        {"labels", "bit 0 trusted, bit 1 free, bit 2 seen surface; run-length encoded [label, count, ...], x fastest"},
+                        {"runs", std::move(runs)},
+                        {"camera", nullptr}};
+  if (space.camera()) {
+    const CameraIntrinsics& c = space.camera()->camera;
+    nlohmann::json T = nlohmann::json::array();
+    const Eigen::Matrix4d m = space.camera()->T_base_camera.matrix();
+    for (int i = 0; i < 4; ++i) {
+      for (int j = 0; j < 4; ++j) T.push_back(m(i, j));
+    }
+    doc["camera"] = {{"width", c.width}, {"height", c.height}, {"fx", c.fx}, {"fy", c.fy}, {"cx", c.cx},
+                     {"cy", c.cy},       {"T_base_camera", T}};
+    if (c.distortion) doc["camera"]["distortion"] = *c.distortion;
+  }
+  return doc;
 }
 
 }  // namespace
@@ -166,6 +203,8 @@ nlohmann::json FieldModelJson(const FieldFit& fit) {
   }
   doc["piece_count"] = f.piece_count();
   doc["pieces"] = std::move(gated);
+  // Version 4: what the data observed (null for a field without it).
+  doc["observed_space"] = f.observed_space() ? ObservedSpaceJson(*f.observed_space()) : nlohmann::json(nullptr);
   return doc;
 }
 
@@ -190,6 +229,7 @@ nlohmann::json FieldModelMetadata(nlohmann::json doc) {
   if (doc.contains("pieces") && doc.at("pieces").is_array()) {
     for (nlohmann::json& piece : doc.at("pieces")) StripLevels(piece);
   }
+  if (doc.contains("observed_space") && doc.at("observed_space").is_object()) doc.at("observed_space").erase("runs");
   return doc;
 }
 
@@ -284,6 +324,83 @@ TrustedRegion ParseBox(const nlohmann::json& object, const std::string& prefix, 
   return box;
 }
 
+int Integer(const nlohmann::json& value, const std::string& name, long long lo, long long hi, const std::string& what) {
+  if (!value.is_number_integer() || value.get<long long>() < lo || value.get<long long>() > hi) {
+    throw InputError(fmt::format("{}: {} is {}; expected an integer in [{}, {}]", what, name, value.dump(), lo, hi));
+  }
+  return static_cast<int>(value.get<long long>());
+}
+
+std::shared_ptr<const ObservedSpace> ParseObservedSpace(const nlohmann::json& object, const std::string& what) {
+  const double voxel = Number(Member(object, "voxel_m", what), "observed_space.voxel_m", what);
+  const Eigen::Vector3d origin = Vector3(Member(object, "origin_m", what), "observed_space.origin_m", what);
+  const nlohmann::json& dims_json = Member(object, "dims", what);
+  if (!dims_json.is_array() || dims_json.size() != 3) {
+    throw InputError(fmt::format("{}: observed_space.dims must be 3 integers", what));
+  }
+  Eigen::Vector3i dims;
+  for (int c = 0; c < 3; ++c) {
+    dims[c] = Integer(dims_json[static_cast<std::size_t>(c)], fmt::format("observed_space.dims[{}]", c), 1, 1 << 20, what);
+  }
+  const long long total = static_cast<long long>(dims.x()) * dims.y() * dims.z();
+  constexpr long long kMaxVoxels = 1LL << 28;  // 256 MB of labels: far past any grid glide writes
+  if (total > kMaxVoxels) {
+    throw InputError(fmt::format("{}: observed_space.dims give {} voxels; expected at most {}", what, total, kMaxVoxels));
+  }
+  const nlohmann::json& runs = Member(object, "runs", what);
+  if (!runs.is_array() || runs.size() % 2 != 0) {
+    throw InputError(fmt::format("{}: observed_space.runs must be an array of [label, count] pairs", what));
+  }
+  std::vector<std::uint8_t> labels;
+  labels.reserve(static_cast<std::size_t>(total));
+  for (std::size_t r = 0; r < runs.size(); r += 2) {
+    const int label = Integer(runs[r], fmt::format("observed_space.runs[{}]", r), 0, 7, what);
+    const long long left = total - static_cast<long long>(labels.size());
+    const int count = Integer(runs[r + 1], fmt::format("observed_space.runs[{}]", r + 1), 1,
+                              std::min<long long>(left, 1LL << 30), what);
+    labels.insert(labels.end(), static_cast<std::size_t>(count), static_cast<std::uint8_t>(label));
+  }
+  if (static_cast<long long>(labels.size()) != total) {
+    throw InputError(fmt::format("{}: observed_space.runs cover {} voxels; the grid has {}", what, labels.size(), total));
+  }
+  std::optional<ObservingCamera> camera;
+  const nlohmann::json& camera_json = Member(object, "camera", what);
+  if (!camera_json.is_null()) {
+    ObservingCamera c;
+    c.camera.width = Integer(Member(camera_json, "width", what), "observed_space.camera.width", 1, 1 << 16, what);
+    c.camera.height = Integer(Member(camera_json, "height", what), "observed_space.camera.height", 1, 1 << 16, what);
+    c.camera.fx = Number(Member(camera_json, "fx", what), "observed_space.camera.fx", what);
+    c.camera.fy = Number(Member(camera_json, "fy", what), "observed_space.camera.fy", what);
+    c.camera.cx = Number(Member(camera_json, "cx", what), "observed_space.camera.cx", what);
+    c.camera.cy = Number(Member(camera_json, "cy", what), "observed_space.camera.cy", what);
+    if (camera_json.contains("distortion")) {
+      const nlohmann::json& d = camera_json.at("distortion");
+      if (!d.is_array() || d.size() != 5) {
+        throw InputError(fmt::format("{}: observed_space.camera.distortion must hold 5 numbers", what));
+      }
+      std::array<double, 5> k{};
+      for (std::size_t i = 0; i < 5; ++i) k[i] = Number(d[i], fmt::format("observed_space.camera.distortion[{}]", i), what);
+      c.camera.distortion = k;
+    }
+    const nlohmann::json& T = Member(camera_json, "T_base_camera", what);
+    if (!T.is_array() || T.size() != 16) {
+      throw InputError(fmt::format("{}: observed_space.camera.T_base_camera must hold 16 numbers", what));
+    }
+    Eigen::Matrix4d m;
+    for (int i = 0; i < 16; ++i) {
+      m(i / 4, i % 4) = Number(T[static_cast<std::size_t>(i)], fmt::format("observed_space.camera.T_base_camera[{}]", i), what);
+    }
+    ValidateRigid(m, what + ": observed_space.camera.T_base_camera");
+    c.T_base_camera = Eigen::Isometry3d(m);
+    camera = c;
+  }
+  try {
+    return std::make_shared<const ObservedSpace>(origin, voxel, dims, std::move(labels), std::move(camera));
+  } catch (const InputError& e) {
+    throw InputError(fmt::format("{}: {}", what, e.what()));
+  }
+}
+
 }  // namespace
 
 FieldModel ParseFieldModel(const nlohmann::json& doc, const std::string& what) {
@@ -293,7 +410,7 @@ FieldModel ParseFieldModel(const nlohmann::json& doc, const std::string& what) {
   }
   const nlohmann::json& version_json = Member(doc, "format_version", what);
   const long long version = version_json.is_number_integer() ? version_json.get<long long>() : -1;
-  if (version != 1 && version != 2 && version != kFieldModelVersion) {
+  if (version < 1 || version > kFieldModelVersion) {
     throw InputError(fmt::format("{}: model format version {}; this glide reads versions 1 to {}", what,
                                  version_json.dump(), kFieldModelVersion));
   }
@@ -353,6 +470,10 @@ FieldModel ParseFieldModel(const nlohmann::json& doc, const std::string& what) {
     model.field = DistanceField(std::move(levels), region, std::move(pieces));
   } catch (const InputError& e) {
     throw InputError(fmt::format("{}: {}", what, e.what()));
+  }
+  if (version >= 4) {
+    const nlohmann::json& observed = Member(doc, "observed_space", what);
+    if (!observed.is_null()) model.field.SetObservedSpace(ParseObservedSpace(observed, what));
   }
   model.metadata = FieldModelMetadata(doc);
   return model;

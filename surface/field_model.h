@@ -1,9 +1,10 @@
 #pragma once
 // glide's distance-field model file (docs/model-format.md): one JSON document, format
-// "glide-distance-field" version 3, holding the kernel, the levels (each its sigma, b,
+// "glide-distance-field" version 4, holding the kernel, the levels (each its sigma, b,
 // support vectors and coefficients), the gated pieces (each its levels and gate box), units
-// and frame, the trusted region, the training options, the fit statistics and the
-// provenance. Version 1 (one level) and version 2 (one piece) files still load.
+// and frame, the domain box, the observed space (surface/observed_space.h), the training
+// options, the fit statistics and the provenance. Version 1 (one level), 2 (one piece) and
+// 3 (no observed space: the domain box is trusted) files still load.
 // The format is recognised by content, not by file name.
 
 #include <filesystem>
@@ -16,7 +17,7 @@
 namespace glide {
 
 inline constexpr const char* kFieldModelFormat = "glide-distance-field";
-inline constexpr int kFieldModelVersion = 3;  // written; versions 1 to 3 are read
+inline constexpr int kFieldModelVersion = 4;  // written; versions 1 to 4 are read
 
 /// The model document of a fit (provenance included).
 nlohmann::json FieldModelJson(const FieldFit& fit);

@@ -954,7 +954,7 @@ TrustedRegion Enclosing(TrustedRegion box, const Eigen::Matrix3Xd& points) {
 double OutsideFraction(const DistanceField& field, const Eigen::Matrix3Xd& points, double tolerance) {
   Eigen::Index inside = 0, outside = 0;
   for (Eigen::Index i = 0; i < points.cols(); ++i) {
-    if (!field.InTrustedRegion(points.col(i))) continue;
+    if (!field.InDomain(points.col(i))) continue;
     ++inside;
     outside += field.Gamma(points.col(i)) > tolerance;
   }

@@ -17,6 +17,7 @@
 #include "io/formats.h"
 #include "perception/perception.h"
 #include "surface/field_model.h"
+#include "surface/observed_space.h"
 #include "surface/svr_fit.h"
 
 namespace glide::cli {
@@ -36,8 +37,15 @@ struct FitArgs {
   FitOptions options;
 };
 
+// The surface points, and the capture when they came from its depth frame (its rays carve
+// the field's free space).
+struct LoadedSurface {
+  SurfaceCloud cloud;
+  std::optional<Capture> depth_capture;
+};
+
 // Surface points with normals from whatever INPUT is, running perception where needed.
-SurfaceCloud LoadSurface(const FitArgs& args) {
+LoadedSurface LoadSurface(const FitArgs& args) {
   const std::filesystem::path input(args.input);
   if (!std::filesystem::exists(input)) throw InputError(fmt::format("{}: no such file or folder", args.input));
   const PerceptionOptions perception;
@@ -48,23 +56,24 @@ SurfaceCloud LoadSurface(const FitArgs& args) {
         throw InputError(fmt::format("{}: --from-contacts but the capture has no contacts.csv", args.input));
       }
       spdlog::info("fit: taught contacts of capture {}", args.input);
-      return PerceiveContacts(*capture.contacts, perception).cloud;
+      return {PerceiveContacts(*capture.contacts, perception).cloud, std::nullopt};
     }
     spdlog::info("fit: depth frame of capture {}", args.input);
-    return PerceiveCapture(capture, perception).cloud;
+    SurfaceCloud cloud = PerceiveCapture(capture, perception).cloud;
+    return {std::move(cloud), std::move(capture)};
   }
   if (args.from_contacts) throw InputError("--from-contacts needs a capture folder as INPUT");
   if (LooksLikeContactsCsv(input)) {
     spdlog::info("fit: taught contacts {}", args.input);
-    return PerceiveContacts(ReadContactsCsv(input), perception).cloud;
+    return {PerceiveContacts(ReadContactsCsv(input), perception).cloud, std::nullopt};
   }
   SurfaceCloud cloud = ReadCloud(input);
   if (cloud.has_normals() && !cloud.organized()) {
     spdlog::info("fit: cloud {} with its own normals", args.input);
-    return cloud;
+    return {std::move(cloud), std::nullopt};
   }
   spdlog::info("fit: cloud {} (perception for normals)", args.input);
-  return PerceiveCloud(cloud, perception).cloud;
+  return {PerceiveCloud(cloud, perception).cloud, std::nullopt};
 }
 
 void Run(FitArgs& args) {
@@ -82,8 +91,10 @@ void Run(FitArgs& args) {
   } else if (!args.shell.empty()) {
     o.shell_heights = args.shell;
   }
-  const SurfaceCloud surface = LoadSurface(args);
-  const FieldFit fit = FitDistanceField(surface, o, args.input);
+  const LoadedSurface surface = LoadSurface(args);
+  FieldFit fit = FitDistanceField(surface.cloud, o, args.input);
+  AttachObservedSpace(fit.field, surface.cloud, fit.stats.scale.noise,
+                      surface.depth_capture ? &*surface.depth_capture : nullptr);
   WriteFieldModel(args.out, fit);
   const FitStatistics& s = fit.stats;
   fmt::print("fit: preset {}, sigma {:.4g} m, C {:.4g}, epsilon {:.4g} m, offsets {} m\n", args.preset,
@@ -132,6 +143,14 @@ void Run(FitArgs& args) {
              "trusted {:.1f} %\n",
              s.validation.rms_m * 1e3, s.validation.max_abs_m * 1e3, s.validation.probes,
              s.validation.normal_p95_deg, s.validation.trusted_fraction * 100.0);
+  if (const ObservedSpace* seen = fit.field.observed_space()) {
+    const double voxels = static_cast<double>(seen->labels().size());
+    fmt::print("fit: observed space: {} voxels of {:.1f} mm, trusted {:.1f} %, free {:.1f} % ({}), unknown {:.1f} %\n",
+               seen->labels().size(), seen->voxel() * 1e3, 100.0 * seen->Count(FieldSpace::kTrusted) / voxels,
+               100.0 * seen->Count(FieldSpace::kFree) / voxels,
+               seen->camera() ? "along the camera's rays" : "the shell above the surface",
+               100.0 * seen->Count(FieldSpace::kUnknown) / voxels);
+  }
   fmt::print("fit: wrote {}\n", args.out);
 }
 

@@ -1,8 +1,10 @@
 // `glide plan --model MODEL --from x,y,z --to x,y,z [--mesh MESH] --out TRAJ.csv`: the LMDS
 // trajectory from a start to a target on the learned surface (docs/method.md section 2),
 // checked by the non-penetration gate against MESH, written as TRAJ.csv and TRAJ.json.
-// A plan that fails the gate exits 3 and leaves no TRAJ.csv (the rejected samples go to
-// TRAJ.rejected.csv, the verdict to TRAJ.json); one that does not reach the target exits 1.
+// A start or target in unknown space exits 3 and writes nothing. A plan that fails the gate
+// or whose next step enters unknown space exits 3 and leaves no TRAJ.csv (the rejected
+// samples go to TRAJ.rejected.csv, the verdict to TRAJ.json); one that does not reach the
+// target otherwise exits 1.
 
 #include <filesystem>
 #include <memory>
@@ -99,11 +101,15 @@ void Run(PlanArgs& args) {
     std::filesystem::remove(out, ignored);
     WriteTrajectoryCsv(rejected, traj.samples);
     summary["rejected_trajectory"] = rejected.string();
-    summary["error"] = gate && !gate->penetration_free
-                           ? gate->Describe()
-                           : fmt::format("did not reach the target ({})", StopReasonName(traj.stop));
+    const bool into_unknown =
+        traj.stop == StopReason::kLeftTrustedRegion && model.field.Space(traj.refused_step) == FieldSpace::kUnknown;
+    summary["error"] = gate && !gate->penetration_free ? gate->Describe()
+                       : into_unknown ? fmt::format("the next step {} is in unknown space",
+                                                    internal::FormatPoint(traj.refused_step))
+                                      : fmt::format("did not reach the target ({})", StopReasonName(traj.stop));
     WriteJson(json_path, summary);
     if (gate && !gate->penetration_free) RequirePenetrationFree(*gate, "planned trajectory");  // exit 3
+    if (into_unknown) internal::RefuseUnknownSpace("the plan's next step", traj.refused_step);  // exit 3
     throw Error(fmt::format("the plan stopped ({}) {:.4f} m from the target after {} steps; nothing written to {} "
                             "(samples in {})",
                             StopReasonName(traj.stop), traj.final_error_m, traj.steps, args.out, rejected.string()));

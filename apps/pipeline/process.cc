@@ -7,6 +7,7 @@
 #include "io/error.h"
 #include "io/formats.h"
 #include "surface/field_model.h"
+#include "surface/observed_space.h"
 
 namespace glide {
 
@@ -17,17 +18,19 @@ nlohmann::json ProcessItem(const BatchItem& item, const fs::path& item_out, cons
   PerceptionResult perceived;
   std::optional<TriangleMesh> truth;
   std::string what;
+  std::optional<Capture> capture;
   if (item.kind == BatchItemKind::kCapture) {
-    const Capture capture = ReadCapture(item.input);
-    perceived = PerceiveCapture(capture, options.perception);
-    truth = capture.truth;
+    capture = ReadCapture(item.input);
+    perceived = PerceiveCapture(*capture, options.perception);
+    truth = capture->truth;
     what = (item.input / "depth.png").string();
   } else {
     perceived = PerceiveContacts(ReadContactsCsv(item.input), options.perception);
     what = item.input.string();
   }
   WriteCloud(item_out / "cloud.ply", perceived.cloud);
-  const FieldFit fit = FitDistanceField(perceived.cloud, options.fit, what);
+  FieldFit fit = FitDistanceField(perceived.cloud, options.fit, what);
+  AttachObservedSpace(fit.field, perceived.cloud, fit.stats.scale.noise, capture ? &*capture : nullptr);
   WriteFieldModel(item_out / "field.model", fit);
 
   report::FieldReportInputs inputs;

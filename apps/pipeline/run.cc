@@ -22,6 +22,7 @@
 #include "io/formats.h"
 #include "io/version.h"
 #include "surface/field_model.h"
+#include "surface/observed_space.h"
 #include "surface/mesh_scene.h"
 
 namespace glide {
@@ -54,7 +55,8 @@ json OptionsJson(const RunOptions& o) {
 
 // Every metric of the run with its pass/fail threshold (docs/metrics.md).
 std::vector<report::MetricRow> RunMetricRows(const json& run, const RunOptions& options,
-                                             const FieldMetrics* vs_reference, const FieldMetrics* vs_truth) {
+                                             const report::FieldError& field_error, const FieldMetrics* vs_reference,
+                                             const FieldMetrics* vs_truth, const FieldMetrics* vs_truth_unseen) {
   std::vector<report::MetricRow> rows;
   auto add = [&](const std::string& key, const char* description, std::optional<double> threshold, bool upper) {
     const json pointer_value = run.contains(json::json_pointer("/" + key))
@@ -73,9 +75,10 @@ std::vector<report::MetricRow> RunMetricRows(const json& run, const RunOptions& 
   };
   const report::Thresholds t;
   add("field/support_vectors", "support vectors of the field", std::nullopt, true);
-  add("field/validation_rms_m", "RMS error on held-out surface probes [m]", t.validation_rms_m, true);
+  report::AddFieldErrorRows(rows, "field.", field_error, t);
   if (vs_reference != nullptr) report::AddComparisonRows(rows, "vs_reference", *vs_reference, t);
   if (vs_truth != nullptr) report::AddComparisonRows(rows, "vs_truth", *vs_truth, t);
+  if (vs_truth_unseen != nullptr) report::AddComparisonRows(rows, "vs_truth_unseen", *vs_truth_unseen, t);
   add("plan/reached", "the plan reached the target (1 = yes)", 1.0, false);
   add("plan/final_error_m", "distance of the plan's end to the projected target [m]", 1e-3, true);
   add("plan/min_clearance_m", "minimum clearance of the plan to the reference [m]", -options.gate.tolerance, false);
@@ -142,6 +145,8 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
   std::unique_ptr<Lmds<DistanceField>> lmds;
   std::optional<FieldMetrics> vs_reference;
   std::optional<FieldMetrics> vs_truth;
+  std::optional<FieldMetrics> vs_truth_unseen;
+  report::FieldError field_error;
   Eigen::AlignedBox3d box;
   PlannedTrajectory plan;
   GateReport gate;
@@ -160,11 +165,15 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
       {"fit",
        [&] {
          fit = FitDistanceField(perceived.cloud, options.fit, (capture_dir / "depth.png").string());
+         AttachObservedSpace(fit->field, perceived.cloud, fit->stats.scale.noise, &capture);
          WriteFieldModel(out / "field.model", *fit);
+         field_error = report::FieldErrorOf(fit->stats.validation.rms_m, fit->stats.scale.noise);
          run["field"] = {{"support_vectors", fit->stats.support_vectors},
                          {"fit_s", fit->stats.fit_time_s},
                          {"total_s", fit->stats.total_time_s},
-                         {"validation_rms_m", fit->stats.validation.rms_m},
+                         {"validation_rms_m", field_error.validation_rms_m},
+                         {"heldout_rms_raw_m", field_error.heldout_rms_raw_m},
+                         {"noise_estimate_m", field_error.noise_estimate_m},
                          {"sigma_m", fit->params.sigma},
                          {"C", fit->params.C},
                          {"epsilon_m", fit->params.epsilon}};
@@ -185,9 +194,15 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
            truth_scene = std::make_unique<MeshScene>(*capture.truth);
            vs_truth = ComputeFieldMetrics(fit->field, *truth_scene, box, options.metrics);
            run["vs_truth"] = report::ComparisonJson(*vs_truth);
+           FieldMetricsOptions unseen = options.metrics;
+           unseen.part = MeasuredPart::kUnseen;
+           vs_truth_unseen = ComputeFieldMetrics(fit->field, *truth_scene, box, unseen);
+           run["vs_truth_unseen"] = report::ComparisonJson(*vs_truth_unseen);
          }
          json metrics = {{"field", run["field"]}, {"reference", run["reference"]}, {"vs_reference", run["vs_reference"]}};
-         if (run.contains("vs_truth")) metrics["vs_truth"] = run["vs_truth"];
+         for (const char* key : {"vs_truth", "vs_truth_unseen"}) {
+           if (run.contains(key)) metrics[key] = run[key];
+         }
          metrics["provenance"] = Provenance(OptionsJson(options), seeds);
          WriteJson(out / "metrics.json", metrics);
        }},
@@ -203,6 +218,9 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
                         {"duration_s", plan.duration_s},
                         {"path_length_m", plan.path_length_m},
                         {"target", Vec(plan.target)}};
+         if (plan.stop == StopReason::kLeftTrustedRegion && fit->field.Space(plan.refused_step) == FieldSpace::kUnknown) {
+           internal::RefuseUnknownSpace("the plan's next step", plan.refused_step);
+         }
          if (!plan.reached) {
            throw Error(fmt::format("the plan stopped ({}) {:.4f} m from the target", StopReasonName(plan.stop),
                                    plan.final_error_m));
@@ -253,7 +271,8 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          page.notes.push_back(fmt::format("From x0 = ({:.3f}, {:.3f}, {:.3f}) to x* = ({:.3f}, {:.3f}, {:.3f}) m.",
                                           options.from.x(), options.from.y(), options.from.z(), options.to.x(),
                                           options.to.y(), options.to.z()));
-         page.metrics = RunMetricRows(run, options, vs_reference ? &*vs_reference : nullptr, vs_truth ? &*vs_truth : nullptr);
+         page.metrics = RunMetricRows(run, options, field_error, vs_reference ? &*vs_reference : nullptr,
+                                      vs_truth ? &*vs_truth : nullptr, vs_truth_unseen ? &*vs_truth_unseen : nullptr);
          page.plots.push_back(DepthFramePlot(capture.depth));
          const TriangleMesh* truth = capture.truth ? &*capture.truth : nullptr;
          for (auto& plot : report::FieldPlots(fit->field, perceived.cloud, &reconstruction->mesh, truth,

@@ -74,10 +74,65 @@ nlohmann::json ComparisonJson(const FieldMetrics& m) {
           {"reference_to_zero_max_m", m.reference_to_zero.max_abs},
           {"coverage_1mm", m.coverage},
           {"zero_set_triangles", m.zero_set.triangles.cols()},
-          {"grid_step_m", m.grid_step_m}};
+          {"zero_set_area_m2", m.zero_set_area_m2},
+          {"untrusted_zero_set_area_m2", m.untrusted_zero_set_area_m2},
+          {"grid_step_m", m.grid_step_m},
+          {"part", m.part == MeasuredPart::kSeen ? "seen" : "unseen"},
+          {"observed", m.observed},
+          {"samples_in_box", m.samples_in_box},
+          {"measured_samples", m.measured_samples},
+          {"normal_count", m.smooth_samples}};
+}
+
+FieldError FieldErrorOf(double heldout_rms_raw_m, double noise_estimate_m) {
+  FieldError e;
+  e.heldout_rms_raw_m = heldout_rms_raw_m;
+  e.noise_estimate_m = noise_estimate_m;
+  const double noise = std::isfinite(noise_estimate_m) ? noise_estimate_m : 0.0;
+  e.validation_rms_m = std::isfinite(heldout_rms_raw_m)
+                           ? std::sqrt(std::max(0.0, heldout_rms_raw_m * heldout_rms_raw_m - noise * noise))
+                           : kNaN;
+  return e;
+}
+
+FieldError FieldErrorFromMetadata(const nlohmann::json& metadata) {
+  return FieldErrorOf(MetaNumber(metadata, {"fit", "validation", "rms_m"}),
+                      MetaNumber(metadata, {"fit", "noise_estimate_m"}));
+}
+
+nlohmann::json FieldErrorJson(const FieldError& e) {
+  // null, not NaN, for what the model lacks: the document reads back equal to what was written.
+  const auto number = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+  return {{"validation_rms_m", number(e.validation_rms_m)},
+          {"heldout_rms_raw_m", number(e.heldout_rms_raw_m)},
+          {"noise_estimate_m", number(e.noise_estimate_m)}};
+}
+
+void AddFieldErrorRows(std::vector<MetricRow>& rows, const std::string& prefix, const FieldError& e,
+                       const Thresholds& t) {
+  rows.push_back({prefix + "validation_rms_m", e.validation_rms_m,
+                  "the field's own error on held-out points: sqrt(raw^2 - noise^2)", t.validation_rms_m, true});
+  rows.push_back({prefix + "heldout_rms_raw_m", e.heldout_rms_raw_m,
+                  "RMS of Gamma on held-out probes against their offsets (the points' noise included)", std::nullopt,
+                  true});
+  rows.push_back({prefix + "noise_estimate_m", e.noise_estimate_m, "the points' noise (local plane-fit residual)",
+                  std::nullopt, true});
 }
 
 void AddComparisonRows(std::vector<MetricRow>& rows, const std::string& prefix, const FieldMetrics& m, const Thresholds& t) {
+  if (m.part == MeasuredPart::kUnseen) {
+    // Informational: how the field extrapolates where the capture saw nothing; no threshold.
+    rows.push_back({prefix + ".band_rms_m", m.band.rms, "RMS of Gamma - signed distance within the band (unseen part)",
+                    std::nullopt, true});
+    rows.push_back({prefix + ".band_mean_m", m.band.mean, "signed mean of Gamma - signed distance (unseen part)",
+                    std::nullopt, true});
+    rows.push_back({prefix + ".normal_p95_deg", m.normal_deg.p95_abs,
+                    "95th percentile of the normal angle (unseen part, where the reference is smooth)", std::nullopt,
+                    true});
+    rows.push_back({prefix + ".measured_samples", static_cast<double>(m.measured_samples),
+                    "reference samples in the unseen part", std::nullopt, true});
+    return;
+  }
   rows.push_back({prefix + ".gamma_at_vertices_p95_m", m.gamma_at_vertices.p95_abs,
                   "95th percentile of |Gamma| at the reference's vertices", t.gamma_at_vertices_p95_m, true});
   rows.push_back({prefix + ".band_mean_m", m.band.mean, "signed mean of Gamma - signed distance within the band",
@@ -95,6 +150,10 @@ void AddComparisonRows(std::vector<MetricRow>& rows, const std::string& prefix, 
                   std::nullopt, true});
   rows.push_back({prefix + ".coverage_1mm", m.coverage, "fraction of the reference within 1 mm of the zero set",
                   t.coverage_1mm, false});
+  rows.push_back({prefix + ".measured_samples", static_cast<double>(m.measured_samples),
+                  "reference samples in the part the capture saw", std::nullopt, true});
+  rows.push_back({prefix + ".untrusted_zero_set_area_m2", m.untrusted_zero_set_area_m2,
+                  "area of the zero set off the seen surface (clipped away, not judged) [m^2]", std::nullopt, true});
 }
 
 std::vector<PlotSpec> FieldPlots(const DistanceField& field, const SurfaceCloud& cloud,
@@ -251,19 +310,32 @@ FieldReportResult WriteFieldReport(const std::filesystem::path& dir, const Dista
     const MeshScene scene(result.reconstruction->mesh, "reconstruction of " + in.cloud_name);
     vs_reference = ComputeFieldMetrics(field, scene, box, in.metrics, "reconstruction");
   }
-  if (truth_scene) vs_truth = ComputeFieldMetrics(field, *truth_scene, box, in.metrics, in.truth_name.c_str());
+  std::optional<FieldMetrics> vs_truth_unseen;
+  if (truth_scene) {
+    vs_truth = ComputeFieldMetrics(field, *truth_scene, box, in.metrics, in.truth_name.c_str());
+    if (field.observed_space() != nullptr) {
+      FieldMetricsOptions unseen = in.metrics;
+      unseen.part = MeasuredPart::kUnseen;
+      vs_truth_unseen = ComputeFieldMetrics(field, *truth_scene, box, unseen, in.truth_name.c_str());
+    }
+  }
   if (kind == "truth") vs_reference = vs_truth;
+  if (field.observed_space() == nullptr) {
+    notes.push_back("The model records no observed space (written by an older glide): every metric is measured over "
+                    "the whole box, seen or not.");
+  }
   result.validated = vs_reference.has_value();
   if (kind == "none") notes.push_back("This report has no reference surface: the field is not validated.");
   if (kind == "truth") notes.push_back(fmt::format("Reference: the truth mesh {}.", in.truth_name));
 
   // metrics.json
   nlohmann::json metrics;
+  const FieldError field_error = FieldErrorFromMetadata(in.field_metadata);
   metrics["field"] = {{"support_vectors", field.size()},
                       {"fit_s", MetaNumber(in.field_metadata, {"fit", "fit_time_s"})},
-                      {"validation_rms_m", MetaNumber(in.field_metadata, {"fit", "validation", "rms_m"})},
                       {"sigma_m", field.sigma()},
                       {"source", in.model_name}};
+  metrics["field"].update(FieldErrorJson(field_error));
   nlohmann::json reference = {{"kind", kind}, {"source", kind == "truth" ? in.truth_name : in.cloud_name}};
   reference["triangles"] = kind == "reconstruction" ? result.reconstruction->mesh.triangles.cols()
                            : kind == "truth"        ? in.truth->triangles.cols()
@@ -280,6 +352,7 @@ FieldReportResult WriteFieldReport(const std::filesystem::path& dir, const Dista
   metrics["reference"] = reference;
   metrics["vs_reference"] = vs_reference ? ComparisonJson(*vs_reference) : nlohmann::json(nullptr);
   if (vs_truth) metrics["vs_truth"] = ComparisonJson(*vs_truth);
+  if (vs_truth_unseen) metrics["vs_truth_unseen"] = ComparisonJson(*vs_truth_unseen);
   metrics["box_m"] = {{"min", {box.min().x(), box.min().y(), box.min().z()}},
                       {"max", {box.max().x(), box.max().y(), box.max().z()}}};
   const Thresholds& t = in.thresholds;
@@ -295,14 +368,12 @@ FieldReportResult WriteFieldReport(const std::filesystem::path& dir, const Dista
                   std::nullopt, true});
   rows.push_back({"field.fit_s", metrics["field"]["fit_s"].is_number() ? metrics["field"]["fit_s"].get<double>() : kNaN,
                   "time of the final SVR fit [s]", std::nullopt, true});
-  rows.push_back({"field.validation_rms_m",
-                  metrics["field"]["validation_rms_m"].is_number() ? metrics["field"]["validation_rms_m"].get<double>()
-                                                                     : kNaN,
-                  "the fit's held-out RMS error", t.validation_rms_m, true});
+  AddFieldErrorRows(rows, "field.", field_error, t);
   rows.push_back({"reference.triangles", static_cast<double>(reference["triangles"].get<long long>()),
                   "triangles of the reference (" + kind + ")", std::nullopt, true});
   if (vs_reference) AddComparisonRows(rows, "vs_reference", *vs_reference, t);
   if (vs_truth) AddComparisonRows(rows, "vs_truth", *vs_truth, t);
+  if (vs_truth_unseen) AddComparisonRows(rows, "vs_truth_unseen", *vs_truth_unseen, t);
   nlohmann::json pass = nlohmann::json::object();
   bool all_pass = true;
   int passed = 0, thresholded = 0;

@@ -1,7 +1,7 @@
 #pragma once
-// The surface-fit quality report (issue 5): a learned field checked against an independent
-// reference (a CGAL reconstruction of the same points, else the truth mesh) and against
-// truth.ply when given. Writes DIR/metrics.json and DIR/report.html (and
+// The surface-fit quality report: a learned field checked against an independent reference
+// (a CGAL reconstruction of the same points, else the truth mesh) and against truth.ply when
+// given, on the part of each that the capture saw (the rest of the truth informational). Writes DIR/metrics.json and DIR/report.html (and
 // DIR/reconstruction.ply when one was made). docs/metrics.md documents every key and threshold.
 
 #include <filesystem>
@@ -57,6 +57,26 @@ struct FieldReportResult {
 /// Error when plotly.js cannot be found or a file cannot be written.
 FieldReportResult WriteFieldReport(const std::filesystem::path& dir, const DistanceField& field,
                                    const FieldReportInputs& inputs);
+
+/// The field's own error on held-out points. The raw held-out RMS compares Gamma at probes
+/// p + t n of held-out points p with t, so it holds the points' noise along n as well as the
+/// field's error; with the two independent, the field's part is
+/// validation_rms = sqrt(max(0, raw^2 - noise^2)), noise the fit's estimate of it.
+struct FieldError {
+  double validation_rms_m = 0.0;   // [m] the field's error (thresholded)
+  double heldout_rms_raw_m = 0.0;  // [m] the raw held-out RMS (model file: fit.validation.rms_m)
+  double noise_estimate_m = 0.0;   // [m] model file: fit.noise_estimate_m
+};
+
+/// From the raw held-out RMS and the noise estimate [m] (a NaN noise counts as 0).
+FieldError FieldErrorOf(double heldout_rms_raw_m, double noise_estimate_m);
+/// From a model's metadata; NaN for what it lacks.
+FieldError FieldErrorFromMetadata(const nlohmann::json& metadata);
+/// Keys validation_rms_m, heldout_rms_raw_m, noise_estimate_m.
+nlohmann::json FieldErrorJson(const FieldError& error);
+/// The metric-table rows of the field's error, keys prefixed by `prefix` ("field.").
+void AddFieldErrorRows(std::vector<MetricRow>& rows, const std::string& prefix, const FieldError& error,
+                       const Thresholds& thresholds);
 
 /// The `vs_reference` / `vs_truth` object of metrics.json for one comparison.
 nlohmann::json ComparisonJson(const FieldMetrics& metrics);

@@ -2,6 +2,7 @@
 // spherical cap sampled with noise, the paper's x0 and x*, checked against the exact cap.
 // Also the `glide plan` command end to end on that field.
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -166,9 +167,9 @@ TEST_F(FittedField, BadInputIsAClearError) {
   for (const Eigen::Vector3d& outside : {Eigen::Vector3d(0.356, -0.1, 0.6), Eigen::Vector3d(0.9, -0.1, 0.33)}) {
     try {
       (void)IntegrateTrajectory(lmds, outside);
-      FAIL() << "a start outside the trusted region was accepted: " << internal::FormatPoint(outside);
-    } catch (const InputError& e) {
-      EXPECT_THAT(e.what(), HasSubstr("trusted region"));
+      FAIL() << "a start in unknown space was accepted: " << internal::FormatPoint(outside);
+    } catch (const SafetyError& e) {
+      EXPECT_THAT(e.what(), HasSubstr("unknown space"));
     }
   }
 }
@@ -219,6 +220,30 @@ TEST_F(FittedField, PlanCommandRefusesAPenetratingPlanWithExitThree) {
   EXPECT_LT(j.at("min_clearance_m").get<double>(), -1e-3);
 }
 
+TEST_F(FittedField, PlanCommandRefusesAStartOrTargetInUnknownSpaceWithExitThreeAndWritesNothing) {
+  const test::TempDir dir;
+  WriteFieldModel(dir / "cap.model.json", *fit_);
+  const std::string model = (dir / "cap.model.json").string();
+  const std::string out = (dir / "traj.csv").string();
+  struct Case {
+    std::string from, to, expect;
+  };
+  for (const Case& c : {Case{"0.356,-0.100,0.70", "0.356,0.040,0.315", "start (0.3560, -0.1000, 0.7000) is in unknown"},
+                        Case{"0.356,-0.100,0.37", "0.900,0.040,0.315", "target (0.9000, 0.0400, 0.3150) is in unknown"}}) {
+    const auto result =
+        test::RunGlide({"plan", "--quiet", "--model", model, "--from", c.from, "--to", c.to, "--out", out});
+    EXPECT_EQ(result.exit_code, 3) << c.expect << ": " << result.err;
+    // One line says why (a warning about the missing --mesh may precede it).
+    const std::string last = result.err.substr(result.err.rfind('\n', result.err.size() - 2) + 1);
+    EXPECT_THAT(last, HasSubstr(c.expect));
+    EXPECT_THAT(last, HasSubstr("refusing to plan"));
+    EXPECT_EQ(std::count(last.begin(), last.end(), '\n'), 1) << result.err;
+    for (const char* name : {"traj.csv", "traj.json", "traj.rejected.csv"}) {
+      EXPECT_FALSE(std::filesystem::exists(dir / name)) << name;
+    }
+  }
+}
+
 TEST_F(FittedField, PlanCommandBadInputExitsTwo) {
   const test::TempDir dir;
   WriteFieldModel(dir / "cap.model.json", *fit_);
@@ -229,7 +254,6 @@ TEST_F(FittedField, PlanCommandBadInputExitsTwo) {
   };
   for (const Case& c : {Case{"0.356,-0.100,0.37", "0.356,0.040,0.40", "off the surface"},
                         Case{"0.356,-0.100,0.30", "0.356,0.040,0.315", "below the surface"},
-                        Case{"0.356,-0.100,0.70", "0.356,0.040,0.315", "trusted region"},
                         Case{"0.356,-0.100", "0.356,0.040,0.315", "--from"}}) {
     const auto result = test::RunGlide({"plan", "--model", model, "--from", c.from, "--to", c.to, "--out", out});
     EXPECT_EQ(result.exit_code, 2) << c.expect << ": " << result.err;

@@ -222,9 +222,9 @@ TEST(Lmds, RejectsBadTargetsAndOptions) {
   }
   try {
     const Lmds lmds(field, Eigen::Vector3d(0.9, 0.0, 0.2));
-    FAIL() << "a target outside the trusted region was accepted";
-  } catch (const InputError& e) {
-    EXPECT_THAT(e.what(), HasSubstr("trusted region"));
+    FAIL() << "a target in unknown space was accepted";
+  } catch (const SafetyError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("target (0.9000, 0.0000, 0.2000) is in unknown space"));
   }
   EXPECT_THROW(Lmds(field, Eigen::Vector3d(NAN, 0, 0)), InputError);
   const auto with = [&](auto edit) {

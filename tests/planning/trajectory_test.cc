@@ -219,9 +219,9 @@ TEST(Trajectory, BadStartsAreClearErrors) {
   }
   try {
     (void)IntegrateTrajectory(lmds, Eigen::Vector3d(0.3, 0.0, 0.5));  // above the trusted box
-    FAIL() << "a start outside the trusted region was accepted";
-  } catch (const InputError& e) {
-    EXPECT_THAT(e.what(), HasSubstr("outside the field's trusted region"));
+    FAIL() << "a start in unknown space was accepted";
+  } catch (const SafetyError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("start (0.3000, 0.0000, 0.5000) is in unknown space"));
   }
   EXPECT_THROW((void)IntegrateTrajectory(lmds, Eigen::Vector3d(NAN, 0.0, 0.3)), InputError);
   IntegrationOptions bad;

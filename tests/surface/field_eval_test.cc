@@ -284,7 +284,7 @@ TEST(FieldEval, PiecedFieldIsTheMaxOfTheGatedPiecesWithTheWinnersGradient) {
     const Eigen::Vector3d x(u(rng), v(rng), 0.3 + v(rng));
     const FieldSample ref = field.EvaluateReference(x);
     const FieldSample ref0 = base.EvaluateReference(x);
-    const bool in_gate = side.InTrustedRegion(x);
+    const bool in_gate = side.InDomain(x);
     const FieldSample ref1 = side.EvaluateReference(x);
     const bool side_wins_here = in_gate && ref1.gamma > ref0.gamma;
     const FieldSample& winner = side_wins_here ? ref1 : ref0;
@@ -293,14 +293,14 @@ TEST(FieldEval, PiecedFieldIsTheMaxOfTheGatedPiecesWithTheWinnersGradient) {
     outside_gate += !in_gate;
     EXPECT_EQ(ref.gamma, winner.gamma) << k;
     EXPECT_TRUE(ref.gradient == winner.gradient) << k;
-    EXPECT_EQ(field.InTrustedRegion(x), base.InTrustedRegion(x) || in_gate) << k;
+    EXPECT_EQ(field.InDomain(x), base.InDomain(x) || in_gate) << k;
     const FieldSample fast = field.Evaluate(x);
     worst_value = std::max(worst_value, std::abs(fast.gamma - ref.gamma));
     worst_value = std::max(worst_value, std::abs(field.Gamma(x) - ref.gamma));
     // Away from where the pieces swap (and from the gate's faces), the gradient is the
     // derivative of the max.
-    if (std::abs(ref1.gamma - ref0.gamma) > 5.0 * bound && (side.InTrustedRegion(x + Eigen::Vector3d::Constant(1e-4)) == in_gate) &&
-        (side.InTrustedRegion(x - Eigen::Vector3d::Constant(1e-4)) == in_gate)) {
+    if (std::abs(ref1.gamma - ref0.gamma) > 5.0 * bound && (side.InDomain(x + Eigen::Vector3d::Constant(1e-4)) == in_gate) &&
+        (side.InDomain(x - Eigen::Vector3d::Constant(1e-4)) == in_gate)) {
       const double h = 1e-6;
       const Eigen::Vector3d numeric = test::ReferenceGradientByCentralDifferences(field, x, h);
       worst_fd = std::max(worst_fd, (ref.gradient - numeric).norm() / std::max(1.0, numeric.norm()));
@@ -317,8 +317,8 @@ TEST(FieldEval, PiecedFieldIsTheMaxOfTheGatedPiecesWithTheWinnersGradient) {
   EXPECT_LE(worst_fd, 1e-6);
   // Beyond piece 0's region but inside the gate: trusted (the gate belongs to the region).
   const Eigen::Vector3d beyond(0.22, 0.0, 0.3);
-  EXPECT_FALSE(base.InTrustedRegion(beyond));
-  EXPECT_TRUE(field.InTrustedRegion(beyond));
+  EXPECT_FALSE(base.InDomain(beyond));
+  EXPECT_TRUE(field.InDomain(beyond));
   EXPECT_NE(field.Evaluate(beyond).status, FieldStatus::kOutsideTrustedRegion);
   EXPECT_EQ(field.Evaluate(Eigen::Vector3d(0.3, 0.0, 0.3)).status, FieldStatus::kOutsideTrustedRegion);
 }
@@ -402,8 +402,8 @@ TEST(FieldEval, StatusFlagsOutsideRegionAndWeakGradient) {
   EXPECT_EQ(field.Evaluate(Eigen::Vector3d(0.05, 0.0, 0.3)).status, FieldStatus::kOk);
   EXPECT_EQ(field.Evaluate(Eigen::Vector3d(0.0, 0.0, 0.5)).status, FieldStatus::kOutsideTrustedRegion);
   EXPECT_EQ(field.Evaluate(Eigen::Vector3d(0.25, 0.0, 0.3)).status, FieldStatus::kOutsideTrustedRegion);
-  EXPECT_FALSE(field.InTrustedRegion(Eigen::Vector3d(NAN, 0.0, 0.3)));
-  EXPECT_TRUE(field.InTrustedRegion(Eigen::Vector3d(0.19, -0.19, 0.16)));
+  EXPECT_FALSE(field.InDomain(Eigen::Vector3d(NAN, 0.0, 0.3)));
+  EXPECT_TRUE(field.InDomain(Eigen::Vector3d(0.19, -0.19, 0.16)));
   // The normal points along the gradient (away from the bump's centre, outward of -Gamma).
   const FieldSample s = field.Evaluate(Eigen::Vector3d(0.0, 0.05, 0.3));
   EXPECT_NEAR(s.normal.y(), -1.0, 1e-6);
@@ -415,12 +415,12 @@ TEST(FieldEval, TrainedRegionCoversDataAndShellButNotBesideOrAbove) {
   TrainingOptions options;
   const TrainingSet set = BuildTrainingSet(ValidatedSurface(cloud, "plane"), options);
   const DistanceField field(Eigen::Matrix3Xd(3, 0), Eigen::VectorXd(0), 0.1, 0.0, set.region);
-  EXPECT_TRUE(field.InTrustedRegion(plane.Point(0.0, 0.0)));
-  EXPECT_TRUE(field.InTrustedRegion(plane.Point(0.1, -0.1) + 0.095 * plane.Normal(0.1, -0.1)));
-  EXPECT_TRUE(field.InTrustedRegion(plane.Point(-0.1, 0.1) - 0.009 * plane.Normal(-0.1, 0.1)));
-  EXPECT_FALSE(field.InTrustedRegion(plane.Point(0.0, 0.0) + 0.13 * plane.Normal(0.0, 0.0)));
-  EXPECT_FALSE(field.InTrustedRegion(plane.Point(0.0, 0.0) - 0.03 * plane.Normal(0.0, 0.0)));
-  EXPECT_FALSE(field.InTrustedRegion(plane.Point(0.2, 0.0)));
+  EXPECT_TRUE(field.InDomain(plane.Point(0.0, 0.0)));
+  EXPECT_TRUE(field.InDomain(plane.Point(0.1, -0.1) + 0.095 * plane.Normal(0.1, -0.1)));
+  EXPECT_TRUE(field.InDomain(plane.Point(-0.1, 0.1) - 0.009 * plane.Normal(-0.1, 0.1)));
+  EXPECT_FALSE(field.InDomain(plane.Point(0.0, 0.0) + 0.13 * plane.Normal(0.0, 0.0)));
+  EXPECT_FALSE(field.InDomain(plane.Point(0.0, 0.0) - 0.03 * plane.Normal(0.0, 0.0)));
+  EXPECT_FALSE(field.InDomain(plane.Point(0.2, 0.0)));
 }
 
 TEST(FieldEval, ConstructorRejectsBadInput) {

@@ -147,7 +147,7 @@ TEST(FieldModel, PiecedRoundTripIsExact) {
     EXPECT_EQ(loaded.field.Evaluate(x).gamma, fit.field.Evaluate(x).gamma);
     EXPECT_TRUE(loaded.field.Evaluate(x).gradient == fit.field.Evaluate(x).gradient);
   }
-  EXPECT_EQ(loaded.metadata.at("format_version"), 3);
+  EXPECT_EQ(loaded.metadata.at("format_version"), kFieldModelVersion);
   EXPECT_EQ(loaded.metadata.at("piece_count"), 2);
   EXPECT_FALSE(loaded.metadata.at("pieces")[0].at("levels")[0].contains("support_vectors_m"));
 }
@@ -255,7 +255,7 @@ TEST(FieldModel, RejectsWrongVersionSizesNaNAndForeignFiles) {
   ASSERT_EQ(good.at("levels").size(), 2u);
 
   nlohmann::json doc = good;
-  doc["format_version"] = 4;
+  doc["format_version"] = 5;
   ExpectRejected(doc, "version");
   doc["format_version"] = "2";
   ExpectRejected(doc, "version");

@@ -184,8 +184,8 @@ TEST(FieldPieces, AutoSplitsA90DegreeEdgeAndTheMaxTurnsTheNormalAtTheCrease) {
   EXPECT_EQ(pieced.pieces[2].name, "side 1");
   // The wall's gate holds the wall and not the face far from the edge.
   const DistanceField& wall = pieced.field.gated_pieces()[0];
-  EXPECT_TRUE(wall.InTrustedRegion(Eigen::Vector3d(kEdgeX, 0.0, kTopZ - 0.5 * kWallHeight)));
-  EXPECT_FALSE(wall.InTrustedRegion(Eigen::Vector3d(kEdgeX - 0.08, 0.0, kTopZ)));
+  EXPECT_TRUE(wall.InDomain(Eigen::Vector3d(kEdgeX, 0.0, kTopZ - 0.5 * kWallHeight)));
+  EXPECT_FALSE(wall.InDomain(Eigen::Vector3d(kEdgeX - 0.08, 0.0, kTopZ)));
 
   const NormalErrors e1 = Measure(one.field), e2 = Measure(pieced.field);
   std::printf("[ edge ] one piece: crease normal p95 %.2f deg (RMS %.2f), face p95 %.2f deg\n", e1.crease_p95_deg,
@@ -225,7 +225,7 @@ TEST(FieldPieces, FittedPiecedFieldFastPathGradientAndModelRoundTrip) {
     // Central differences of the reference, away from where the pieces swap.
     const double face = DistanceField(field.levels(), field.trusted_region()).EvaluateReference(q).gamma;
     const DistanceField& wall = field.gated_pieces()[0];
-    if (!wall.InTrustedRegion(q) || std::abs(wall.EvaluateReference(q).gamma - face) < 1e-3) continue;
+    if (!wall.InDomain(q) || std::abs(wall.EvaluateReference(q).gamma - face) < 1e-3) continue;
     const double h = 1e-6;
     const Eigen::Vector3d numeric = test::ReferenceGradientByCentralDifferences(field, q, h);
     EXPECT_LE((ref.gradient - numeric).norm(), 1e-5 * std::max(1.0, numeric.norm())) << k;
