@@ -17,6 +17,7 @@ ForceMetrics ComputeForceMetrics(const std::vector<SimulationTick>& log, const M
     throw InputError("force metrics: contact_threshold and settle_band must be > 0 and transient >= 0");
   }
   ForceMetrics m;
+  m.ticks = log.size();
   std::size_t first = log.size();
   for (std::size_t i = 0; i < log.size(); ++i) {
     if (log[i].f_true >= options.contact_threshold) {
@@ -24,20 +25,20 @@ ForceMetrics ComputeForceMetrics(const std::vector<SimulationTick>& log, const M
       break;
     }
   }
-  if (first == log.size()) {
-    m.settle_time_s = -1.0;
-    return m;
-  }
+  if (first == log.size()) return m;  // no contact: every statistic is over zero ticks
   m.contact = true;
   m.contact_time_s = log[first].t;
+  m.contact_samples = log.size() - first;
 
   double sum = 0.0;
   double sum_sq = 0.0;
+  double max_abs = 0.0;
+  double overshoot = 0.0;
   std::size_t last_outside = first;
   bool ever_outside = false;
   for (std::size_t i = first; i < log.size(); ++i) {
     const double error = log[i].f_true - log[i].f_desired;
-    m.contact_overshoot_N = std::max(m.contact_overshoot_N, error);
+    overshoot = std::max(overshoot, error);
     if (std::abs(error) > options.settle_band) {
       last_outside = i;
       ever_outside = true;
@@ -45,12 +46,14 @@ ForceMetrics ComputeForceMetrics(const std::vector<SimulationTick>& log, const M
     if (log[i].t - m.contact_time_s < options.transient) continue;
     sum += log[i].f_true;
     sum_sq += error * error;
-    m.force_max_abs_error_N = std::max(m.force_max_abs_error_N, std::abs(error));
+    max_abs = std::max(max_abs, std::abs(error));
     ++m.samples;
   }
+  m.contact_overshoot_N = overshoot;
   if (m.samples > 0) {
     m.force_mean_N = sum / static_cast<double>(m.samples);
     m.force_rms_error_N = std::sqrt(sum_sq / static_cast<double>(m.samples));
+    m.force_max_abs_error_N = max_abs;
   }
   if (!ever_outside) {
     m.settle_time_s = 0.0;
@@ -63,14 +66,27 @@ ForceMetrics ComputeForceMetrics(const std::vector<SimulationTick>& log, const M
 }
 
 nlohmann::json MetricsJson(const ForceMetrics& m) {
-  return {{"contact", m.contact},
+  return {{"ticks", m.ticks},
+          {"contact", m.contact},
           {"contact_time_s", m.contact_time_s},
-          {"force_mean_N", m.force_mean_N},
-          {"force_rms_error_N", m.force_rms_error_N},
-          {"force_max_abs_error_N", m.force_max_abs_error_N},
+          {"contact_samples", m.contact_samples},
           {"contact_overshoot_N", m.contact_overshoot_N},
           {"settle_time_s", m.settle_time_s},
-          {"samples", m.samples}};
+          {"samples", m.samples},
+          {"force_mean_N", m.force_mean_N},
+          {"force_rms_error_N", m.force_rms_error_N},
+          {"force_max_abs_error_N", m.force_max_abs_error_N}};
+}
+
+std::string NullMetricsReason(const ForceMetrics& m, const MetricsOptions& options) {
+  if (m.HasSteadyState()) return "";
+  if (!m.contact) {
+    return fmt::format("no contact (the true force never reached {} N in {} ticks): force metrics are null",
+                       options.contact_threshold, m.ticks);
+  }
+  return fmt::format(
+      "no samples after the transient ({} s from contact at t = {:.3f} s; {} ticks in contact): force metrics are null",
+      options.transient, m.contact_time_s, m.contact_samples);
 }
 
 void WriteForceLogCsv(const std::filesystem::path& path, const std::vector<SimulationTick>& log) {

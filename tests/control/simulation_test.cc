@@ -7,6 +7,7 @@
 #include <map>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "control/force_metrics.h"
 #include "control/stability.h"
@@ -377,6 +378,75 @@ TEST(ContactSimulation, ReplayResamplesAtThePeriod) {
   EXPECT_NEAR(log.back().t, 2.0, 1e-9);
   const ForceMetrics m = ComputeForceMetrics(log);
   EXPECT_NEAR(m.force_mean_N, 10.0, 0.1);
+}
+
+// A made-up log at T = `period`: no contact for `free` ticks, then a true force 0.5 N above F_d = 10 N.
+std::vector<SimulationTick> LogWithContactAt(std::size_t free, std::size_t total, double period) {
+  std::vector<SimulationTick> log(total);
+  for (std::size_t i = 0; i < total; ++i) {
+    log[i].t = static_cast<double>(i) * period;
+    log[i].f_desired = 10.0;
+    log[i].f_true = i < free ? 0.0 : 10.5;
+  }
+  return log;
+}
+
+TEST(ForceMetrics, NoSampleAfterTheTransientGivesNaNStatisticsWithCountZero) {
+  // Contact at tick 100 (0.8 s), the log ends 0.4 s later: inside the 0.5 s transient.
+  const auto log = LogWithContactAt(100, 150, 0.008);
+  const ForceMetrics m = ComputeForceMetrics(log);
+  ASSERT_TRUE(m.contact);
+  EXPECT_EQ(m.ticks, 150u);
+  EXPECT_EQ(m.contact_samples, 50u);
+  EXPECT_EQ(m.samples, 0u);
+  EXPECT_FALSE(m.HasSteadyState());
+  EXPECT_TRUE(std::isnan(m.force_mean_N));
+  EXPECT_TRUE(std::isnan(m.force_rms_error_N));
+  EXPECT_TRUE(std::isnan(m.force_max_abs_error_N));
+  // Over the ticks in contact, which exist:
+  EXPECT_NEAR(m.contact_overshoot_N, 0.5, 1e-12);
+  EXPECT_DOUBLE_EQ(m.settle_time_s, 0.0);
+  EXPECT_NE(NullMetricsReason(m).find("no samples after the transient"), std::string::npos) << NullMetricsReason(m);
+
+  // JSON: the statistics are null, every count is there.
+  const nlohmann::json json = nlohmann::json::parse(MetricsJson(m).dump());
+  for (const char* key : {"force_mean_N", "force_rms_error_N", "force_max_abs_error_N"}) {
+    EXPECT_TRUE(json[key].is_null()) << key << ": " << json[key];
+  }
+  EXPECT_EQ(json["samples"], 0);
+  EXPECT_EQ(json["contact_samples"], 50);
+  EXPECT_EQ(json["ticks"], 150);
+}
+
+TEST(ForceMetrics, NoContactGivesNaNForEveryStatisticFromContactOn) {
+  const auto log = LogWithContactAt(200, 200, 0.008);
+  const ForceMetrics m = ComputeForceMetrics(log);
+  EXPECT_FALSE(m.contact);
+  EXPECT_EQ(m.ticks, 200u);
+  EXPECT_EQ(m.contact_samples, 0u);
+  EXPECT_EQ(m.samples, 0u);
+  for (double value : {m.contact_time_s, m.contact_overshoot_N, m.settle_time_s, m.force_mean_N, m.force_rms_error_N,
+                       m.force_max_abs_error_N}) {
+    EXPECT_TRUE(std::isnan(value)) << value;
+  }
+  EXPECT_NE(NullMetricsReason(m).find("no contact"), std::string::npos) << NullMetricsReason(m);
+  const nlohmann::json json = nlohmann::json::parse(MetricsJson(m).dump());
+  EXPECT_TRUE(json["contact_time_s"].is_null());
+  EXPECT_TRUE(json["contact_overshoot_N"].is_null());
+}
+
+TEST(ForceMetrics, EachStatisticCountsTheTicksItIsOver) {
+  // Contact at tick 50 (0.4 s); the transient ends at 0.9 s, tick 112.5 -> from tick 113.
+  const auto log = LogWithContactAt(50, 300, 0.008);
+  const ForceMetrics m = ComputeForceMetrics(log);
+  EXPECT_EQ(m.ticks, 300u);
+  EXPECT_EQ(m.contact_samples, 250u);
+  EXPECT_EQ(m.samples, 300u - 113u);
+  EXPECT_TRUE(m.HasSteadyState());
+  EXPECT_TRUE(NullMetricsReason(m).empty());
+  EXPECT_NEAR(m.force_mean_N, 10.5, 1e-12);
+  EXPECT_NEAR(m.force_rms_error_N, 0.5, 1e-12);
+  EXPECT_NEAR(m.force_max_abs_error_N, 0.5, 1e-12);
 }
 
 }  // namespace
