@@ -176,26 +176,53 @@ void ValidateTrajectory(const std::vector<TrajectorySample>& trajectory, const s
   }
 }
 
+void ValidateHold(double hold_s, const std::string& what) {
+  if (!std::isfinite(hold_s) || hold_s < 0.0) {
+    throw InputError(fmt::format("{} {}: expected a hold time >= 0 [s] (0 ends at the trajectory's last point)", what,
+                                 hold_s));
+  }
+}
+
+std::size_t HoldTicks(double hold_s, double period) {
+  // 1e-9: a hold of a whole number of periods is that many ticks despite rounding.
+  return static_cast<std::size_t>(std::ceil(hold_s / period - 1e-9));
+}
+
+std::size_t HoldAtEnd(ContactSimulation& simulation, const ToolReference& last, double hold_s,
+                      std::vector<SimulationTick>& log) {
+  ValidateHold(hold_s, "hold");
+  const double period = simulation.period();
+  const std::size_t ticks = HoldTicks(hold_s, period);
+  log.reserve(log.size() + ticks);
+  for (std::size_t n = 0; n < ticks; ++n) {
+    SimulationTick tick = simulation.Step(last);
+    if (!log.empty()) tick.t = log.back().t + period;
+    log.push_back(tick);
+  }
+  return ticks;
+}
+
 std::vector<SimulationTick> ReplayTrajectory(const std::vector<TrajectorySample>& trajectory,
                                              const ContactSurface& surface, const ControllerOptions& controller,
-                                             const SimulationOptions& options, double desired_force) {
+                                             const SimulationOptions& options, double desired_force, double hold_s) {
   ValidateTrajectory(trajectory, "trajectory");
   if (!std::isfinite(desired_force)) throw InputError("replay: desired force must be finite");
+  ValidateHold(hold_s, "replay: hold");
   ContactSimulation simulation(surface, controller, options);
   const double t0 = trajectory.front().t;
   const double duration = trajectory.back().t - t0;
   const double period = controller.period;
   const auto ticks = static_cast<std::size_t>(std::floor(duration / period + 1e-9)) + 1;
   std::vector<SimulationTick> log;
-  log.reserve(ticks);
+  log.reserve(ticks + HoldTicks(hold_s, period));
   std::size_t segment = 0;
+  ToolReference reference;
   for (std::size_t n = 0; n < ticks; ++n) {
     const double t = t0 + static_cast<double>(n) * period;
     while (segment + 2 < trajectory.size() && trajectory[segment + 1].t <= t) ++segment;
     const TrajectorySample& a = trajectory[segment];
     const TrajectorySample& b = trajectory[segment + 1];
     const double s = std::clamp((t - a.t) / (b.t - a.t), 0.0, 1.0);
-    ToolReference reference;
     reference.position = (1.0 - s) * a.x + s * b.x;
     reference.normal = ((1.0 - s) * a.n.normalized() + s * b.n.normalized());
     if (reference.normal.norm() < 1e-9) reference.normal = b.n;
@@ -205,6 +232,11 @@ std::vector<SimulationTick> ReplayTrajectory(const std::vector<TrajectorySample>
     tick.t = t;
     log.push_back(tick);
   }
+  // The trajectory's last point: the last sample itself (the resampled ticks stop within a
+  // period of it).
+  reference.position = trajectory.back().x;
+  reference.normal = trajectory.back().n.normalized();
+  HoldAtEnd(simulation, reference, hold_s, log);
   return log;
 }
 

@@ -15,7 +15,8 @@
 // The simulation knows the true force: metrics use it, the measured one is logged beside.
 //
 // Step() is the per-tick API a closed loop drives (the planner re-evaluated at the returned
-// tool position every tick); ReplayTrajectory() replays a planned trajectory.
+// tool position every tick); ReplayTrajectory() replays a planned trajectory. Both end with
+// HoldAtEnd(): the press kept at the trajectory's last point for a hold time.
 
 #include <cstdint>
 #include <optional>
@@ -127,11 +128,35 @@ class ContactSimulation {
 /// t, non-zero normals. `what` names it. @throws InputError naming the first bad row.
 void ValidateTrajectory(const std::vector<TrajectorySample>& trajectory, const std::string& what);
 
+/// How long a force-controlled run keeps pressing at its trajectory's last point before it
+/// ends [s], so the force has a steady state to measure (the paper's Figure 9 holds the
+/// press at the target). `glide control --hold` and `glide run --hold` default to it.
+inline constexpr double kDefaultHoldS = 2.0;
+
+/// Checks a hold duration: finite and >= 0 [s]. `what` names it in the message (e.g.
+/// "--hold"). @throws InputError.
+void ValidateHold(double hold_s, const std::string& what);
+
+/// The ticks a hold of `hold_s` [s] takes at `period` [s]: ceil(hold / T) (a hold shorter
+/// than a period is one tick; 0 s is none). Expects a validated hold and period > 0.
+std::size_t HoldTicks(double hold_s, double period);
+
+/// The hold at the end of a trajectory, shared by the replay and the closed loop: steps
+/// `simulation` HoldTicks(hold_s, T) times with `last` (the trajectory's last reference:
+/// position, normal and desired force unchanged) and appends the ticks to `log`, their
+/// times continuing its clock (log.back().t + T, ...). The controller keeps running (a
+/// retract during the hold plays out like any other). Returns the number appended.
+/// @throws InputError on a bad hold (ValidateHold, named "hold").
+std::size_t HoldAtEnd(ContactSimulation& simulation, const ToolReference& last, double hold_s,
+                      std::vector<SimulationTick>& log);
+
 /// Replays `trajectory` (resampled at T by linear interpolation of position and normal)
-/// with a constant desired force. Returns one tick per period from the first sample's time
-/// to the last one's. @throws InputError (ValidateTrajectory, options).
+/// with a constant desired force, then holds at its last point for `hold_s` [s]
+/// (HoldAtEnd). Returns one tick per period from the first sample's time to the last
+/// one's, then HoldTicks(hold_s, T) more. @throws InputError (ValidateTrajectory, options,
+/// hold).
 std::vector<SimulationTick> ReplayTrajectory(const std::vector<TrajectorySample>& trajectory,
                                              const ContactSurface& surface, const ControllerOptions& controller,
-                                             const SimulationOptions& options, double desired_force);
+                                             const SimulationOptions& options, double desired_force, double hold_s);
 
 }  // namespace glide::control

@@ -1,6 +1,7 @@
 // `glide control --traj TRAJ.csv --surface MESH.ply --out FORCE.csv`: replays a planned
 // trajectory on the simulated contact (control/contact_simulation.h) with one of the four
-// force controllers and writes the force log and FORCE.json (docs/method.md, section 3).
+// force controllers, holds the press at its last point for --hold seconds, and writes the
+// force log and FORCE.json (docs/method.md, section 3; docs/cli.md).
 
 #include <filesystem>
 #include <memory>
@@ -27,6 +28,7 @@ struct ControlArgs {
   std::string traj, surface, out, controller = "iaac";
   double period = 0.008;
   double desired_force = 10.0;
+  double hold = control::kDefaultHoldS;
   double m = control::DefaultGains().m(2);
   double b = control::DefaultGains().b(2);
   double k = control::DefaultGains().k(2);
@@ -44,6 +46,7 @@ struct ControlArgs {
 void Run(const ControlArgs& args) {
   using namespace glide::control;
   if (!(args.period > 0.0)) throw InputError(fmt::format("--period {}: expected a period > 0 [s]", args.period));
+  ValidateHold(args.hold, "--hold");
   if (args.out.empty() || std::filesystem::path(args.out).extension() != ".csv") {
     throw InputError(fmt::format("--out {}: expected a .csv file name (FORCE.json is written beside it)", args.out));
   }
@@ -75,7 +78,8 @@ void Run(const ControlArgs& args) {
   spdlog::info("control: {} on {} ({} triangles), {} trajectory samples, T = {} s", args.controller, args.surface,
                mesh.triangles.cols(), trajectory.size(), args.period);
 
-  const std::vector<SimulationTick> log = ReplayTrajectory(trajectory, surface, controller, simulation, args.desired_force);
+  const std::vector<SimulationTick> log =
+      ReplayTrajectory(trajectory, surface, controller, simulation, args.desired_force, args.hold);
   const ForceMetrics metrics = ComputeForceMetrics(log);
 
   nlohmann::json report = MetricsJson(metrics);
@@ -86,10 +90,11 @@ void Run(const ControlArgs& args) {
                          {"discrete_bound_ki", stability.discrete_bound_ki},
                          {"spectral_radius", stability.spectral_radius}};
   report["desired_force_N"] = args.desired_force;
-  report["ticks"] = log.size();
+  report["hold_s"] = args.hold;
   const nlohmann::json options = {{"traj", args.traj},       {"surface", args.surface},
                                   {"controller", args.controller}, {"period", args.period},
-                                  {"desired_force", args.desired_force}, {"m", args.m},
+                                  {"desired_force", args.desired_force}, {"hold", args.hold},
+                                  {"m", args.m},
                                   {"b", args.b},             {"k", args.k},
                                   {"ki", args.ki},           {"ke", args.ke},
                                   {"noise", args.noise},     {"bias", args.bias},
@@ -100,8 +105,14 @@ void Run(const ControlArgs& args) {
   const std::filesystem::path csv(args.out);
   WriteForceLogCsv(csv, log);
   WriteFileAtomically(ForceReportPath(csv), [&](std::ostream& out) { out << report.dump(2) << "\n"; });
-  spdlog::info("control: force mean {:.3f} N, RMS error {:.3f} N, overshoot {:.3f} N -> {}", metrics.force_mean_N,
-               metrics.force_rms_error_N, metrics.contact_overshoot_N, args.out);
+  if (!metrics.HasSteadyState()) {
+    // The report is written and exits 0 like any whose metrics fail; this says why they do.
+    spdlog::warn("control: {} -> {}", NullMetricsReason(metrics), args.out);
+    return;
+  }
+  spdlog::info("control: force mean {:.3f} N, RMS error {:.3f} N, overshoot {:.3f} N over {} samples -> {}",
+               metrics.force_mean_N, metrics.force_rms_error_N, metrics.contact_overshoot_N, metrics.samples,
+               args.out);
 }
 
 }  // namespace
@@ -116,6 +127,9 @@ void RegisterControl(CLI::App& app) {
       ->capture_default_str();
   sub->add_option("--period", args->period, "Control and sensor period T [s]")->capture_default_str();
   sub->add_option("--desired-force", args->desired_force, "Desired press F_d, compressive [N]")->capture_default_str();
+  sub->add_option("--hold", args->hold,
+                  "Keep pressing at the trajectory's last point for this long [s] (0: end at the last point)")
+      ->capture_default_str();
   sub->add_option("--m", args->m, "Virtual mass along the tool axis [kg]")->capture_default_str();
   sub->add_option("--b", args->b, "Damping along the tool axis [N s/m]")->capture_default_str();
   sub->add_option("--k", args->k, "Stiffness along the tool axis [N/m]")->capture_default_str();

@@ -1,4 +1,6 @@
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -87,6 +89,98 @@ TEST(CliControl, BadInputExitsTwoAndWritesNothing) {
   EXPECT_EQ(nan.exit_code, 2) << nan.err;
   EXPECT_FALSE(std::filesystem::exists(f.out));
   EXPECT_FALSE(std::filesystem::exists(f.dir / "force.json"));
+}
+
+// What `glide plan` gives near a workpiece, on the same dome: the reference descends along
+// the normal from 1 cm above the surface onto it in `descent_s`, then follows the surface
+// (on it: Gamma = 0 for a point tool) at 5 cm/s for `slide_s`. Sampled every 10 ms.
+std::string PlanOntoDomeCsv(double descent_s, double slide_s) {
+  std::string text = "t,x,y,z,vx,vy,vz,nx,ny,nz,gamma\n";
+  const double radius = 0.15, start = -0.2, height = 0.01, speed = 0.05;
+  const int samples = static_cast<int>(std::lround((descent_s + slide_s) / 0.01));
+  for (int i = 0; i <= samples; ++i) {
+    const double t = 0.01 * i;
+    const double above = height * std::max(0.0, 1.0 - t / descent_s);
+    const double angle = start + std::max(0.0, t - descent_s) * speed / radius;
+    const double nx = std::sin(angle), nz = std::cos(angle);
+    const double r = radius + above;
+    text += fmt::format("{},{},{},{},0,0,0,{},{},{},{}\n", t, r * nx, 0.0, -radius + r * nz, nx, 0.0, nz, above);
+  }
+  return text;
+}
+
+constexpr double kPeriod = 0.008;       // the default --period [s]
+constexpr double kDefaultHold = 2.0;    // the default --hold [s]
+constexpr double kTransient = 0.5;      // MetricsOptions::transient [s]
+
+TEST(CliControl, HoldsAtThePlansLastPointSoTheMetricsAreOverAtLeastTheHold) {
+  Files f;
+  const auto plan = f.dir / "plan.csv";
+  std::ofstream(plan) << PlanOntoDomeCsv(0.5, 1.0);
+  const auto result = test::RunGlide(
+      {"control", "--traj", plan.string(), "--surface", f.mesh.string(), "--out", f.out.string(), "--quiet"});
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  EXPECT_EQ(result.err.find("null"), std::string::npos) << result.err;
+  const auto report = nlohmann::json::parse(test::ReadText(f.dir / "force.json"));
+  EXPECT_DOUBLE_EQ(report["hold_s"].get<double>(), kDefaultHold);
+  const auto hold_ticks = static_cast<std::size_t>(std::lround(kDefaultHold / kPeriod));
+  // 1.5 s of trajectory resampled at 8 ms (188 ticks), then the hold.
+  EXPECT_EQ(report["ticks"].get<std::size_t>(), 188u + hold_ticks);
+  ASSERT_TRUE(report["contact"].get<bool>());
+  EXPECT_GE(report["samples"].get<std::size_t>(), hold_ticks);
+  EXPECT_GE(report["contact_samples"].get<std::size_t>(), report["samples"].get<std::size_t>());
+  EXPECT_NEAR(report["force_mean_N"].get<double>(), 10.0, 0.3);
+  EXPECT_LT(report["force_rms_error_N"].get<double>(), 0.5);
+  EXPECT_LT(report["force_max_abs_error_N"].get<double>(), 1.5);
+  std::printf("[control, plan onto the dome] contact at %.3f s, %zu ticks, %zu samples after the transient\n",
+              report["contact_time_s"].get<double>(), report["ticks"].get<std::size_t>(),
+              report["samples"].get<std::size_t>());
+}
+
+TEST(CliControl, WithoutAHoldATrajectoryEndingAtFirstContactHasNullMetricsAndSaysSo) {
+  Files f;
+  const auto plan = f.dir / "plan.csv";
+  std::ofstream(plan) << PlanOntoDomeCsv(0.5, 0.0);  // ends where it reaches the surface
+  const auto result = test::RunGlide({"control", "--traj", plan.string(), "--surface", f.mesh.string(), "--out",
+                                      f.out.string(), "--hold", "0", "--quiet"});
+  // A report whose metrics fail exits 0 (docs/cli.md); it says why they are null.
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  EXPECT_NE(result.err.find("control: no samples after the transient"), std::string::npos) << result.err;
+  EXPECT_NE(result.err.find("force metrics are null"), std::string::npos) << result.err;
+  EXPECT_EQ(std::count(result.err.begin(), result.err.end(), '\n'), 1) << result.err;
+  const auto report = nlohmann::json::parse(test::ReadText(f.dir / "force.json"));
+  EXPECT_DOUBLE_EQ(report["hold_s"].get<double>(), 0.0);
+  EXPECT_EQ(report["ticks"].get<std::size_t>(), 63u);  // 0.5 s at 8 ms: today's end at the trajectory's end
+  ASSERT_TRUE(report["contact"].get<bool>()) << report.dump(2);
+  EXPECT_GT(report["contact_samples"].get<std::size_t>(), 0u);
+  EXPECT_EQ(report["samples"], 0);
+  for (const char* key : {"force_mean_N", "force_rms_error_N", "force_max_abs_error_N"}) {
+    EXPECT_TRUE(report[key].is_null()) << key << ": " << report[key];
+  }
+
+  // The same trajectory with the default hold has a steady state to measure.
+  const auto held = test::RunGlide(
+      {"control", "--traj", plan.string(), "--surface", f.mesh.string(), "--out", f.out.string(), "--quiet"});
+  ASSERT_EQ(held.exit_code, 0) << held.err;
+  EXPECT_TRUE(held.err.empty()) << held.err;
+  const auto held_report = nlohmann::json::parse(test::ReadText(f.dir / "force.json"));
+  EXPECT_GE(held_report["samples"].get<std::size_t>(),
+            static_cast<std::size_t>((kDefaultHold - kTransient) / kPeriod));
+  EXPECT_LT(held_report["force_rms_error_N"].get<double>(), 0.5);
+}
+
+TEST(CliControl, NegativeOrNonFiniteHoldExitsTwoNamingTheOptionBeforeReadingAnyInput) {
+  Files f;
+  const auto missing = f.dir / "missing.csv";  // were it read first, the error would name it
+  for (const char* bad : {"-1", "-0.001", "nan", "inf"}) {
+    const auto result = test::RunGlide({"control", "--traj", missing.string(), "--surface", f.mesh.string(), "--out",
+                                        f.out.string(), "--hold", bad});
+    EXPECT_EQ(result.exit_code, 2) << bad << ": " << result.err;
+    EXPECT_EQ(result.err.rfind("glide: error: --hold", 0), 0u) << bad << ": " << result.err;
+    EXPECT_EQ(std::count(result.err.begin(), result.err.end(), '\n'), 1) << result.err;
+    EXPECT_EQ(result.err.find("missing.csv"), std::string::npos) << result.err;
+    EXPECT_FALSE(std::filesystem::exists(f.out)) << bad;
+  }
 }
 
 }  // namespace

@@ -357,14 +357,14 @@ TEST(ContactSimulation, ReplayRejectsBadTrajectories) {
   PlaneSurface plane({0.0, 0.0, 0.0}, {0.0, 0.0, 1.0});
   std::vector<TrajectorySample> trajectory(3);
   for (int i = 0; i < 3; ++i) trajectory[static_cast<std::size_t>(i)].t = 0.1 * i;
-  EXPECT_NO_THROW(ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0));
+  EXPECT_NO_THROW(ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0, 0.0));
   trajectory[1].x.y() = std::nan("");
-  EXPECT_THROW(ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0), InputError);
+  EXPECT_THROW(ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0, 0.0), InputError);
   trajectory[1].x.y() = 0.0;
   trajectory[2].t = 0.05;
-  EXPECT_THROW(ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0), InputError);
+  EXPECT_THROW(ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0, 0.0), InputError);
   trajectory.resize(1);
-  EXPECT_THROW(ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0), InputError);
+  EXPECT_THROW(ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0, 0.0), InputError);
 }
 
 TEST(ContactSimulation, ReplayResamplesAtThePeriod) {
@@ -372,7 +372,7 @@ TEST(ContactSimulation, ReplayResamplesAtThePeriod) {
   std::vector<TrajectorySample> trajectory(2);
   trajectory[1].t = 2.0;
   trajectory[1].x = Eigen::Vector3d(0.1, 0.0, 0.0);
-  const auto log = ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0);
+  const auto log = ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0, 0.0);
   ASSERT_EQ(log.size(), 251u);
   EXPECT_NEAR(log[125].reference.x(), 0.05, 1e-12);
   EXPECT_NEAR(log.back().t, 2.0, 1e-9);
@@ -447,6 +447,44 @@ TEST(ForceMetrics, EachStatisticCountsTheTicksItIsOver) {
   EXPECT_NEAR(m.force_mean_N, 10.5, 1e-12);
   EXPECT_NEAR(m.force_rms_error_N, 0.5, 1e-12);
   EXPECT_NEAR(m.force_max_abs_error_N, 0.5, 1e-12);
+}
+
+TEST(ContactSimulation, ReplayHoldsAtTheLastPointForTheHoldTime) {
+  // Two samples 1 s apart over a plane 1 mm below the path: 126 ticks of trajectory, then
+  // a 2 s hold is 250 more at the last sample's position.
+  PlaneSurface plane({0.0, 0.0, -0.001}, {0.0, 0.0, 1.0});
+  std::vector<TrajectorySample> trajectory(2);
+  trajectory[1].t = 1.0;
+  trajectory[1].x = Eigen::Vector3d(0.05, 0.0, 0.0);
+  const auto log = ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0, 2.0);
+  ASSERT_EQ(log.size(), 126u + 250u);
+  for (std::size_t i = 126; i < log.size(); ++i) {
+    ASSERT_EQ(log[i].reference, trajectory[1].x) << i;
+    ASSERT_NEAR(log[i].t, 1.0 + 0.008 * static_cast<double>(i - 125), 1e-9) << i;
+  }
+  const ForceMetrics m = ComputeForceMetrics(log);
+  EXPECT_GE(m.samples, 250u);
+  EXPECT_NEAR(m.force_mean_N, 10.0, 0.1);
+
+  const auto no_hold = ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0, 0.0);
+  EXPECT_EQ(no_hold.size(), 126u);
+  for (std::size_t i = 0; i < no_hold.size(); ++i) EXPECT_EQ(no_hold[i].f_true, log[i].f_true) << i;
+}
+
+TEST(ContactSimulation, HoldTimeMustBeFiniteAndNonNegative) {
+  EXPECT_NO_THROW(ValidateHold(0.0, "--hold"));
+  EXPECT_NO_THROW(ValidateHold(2.0, "--hold"));
+  for (double bad : {-0.1, std::nan(""), HUGE_VAL, -HUGE_VAL}) {
+    try {
+      ValidateHold(bad, "--hold");
+      ADD_FAILURE() << bad << " was accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("--hold"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_EQ(HoldTicks(0.0, 0.008), 0u);
+  EXPECT_EQ(HoldTicks(2.0, 0.008), 250u);
+  EXPECT_EQ(HoldTicks(0.001, 0.008), 1u);
 }
 
 }  // namespace
