@@ -169,6 +169,35 @@ TEST(CliControl, WithoutAHoldATrajectoryEndingAtFirstContactHasNullMetricsAndSay
   EXPECT_LT(held_report["force_rms_error_N"].get<double>(), 0.5);
 }
 
+// The bundled mirror end to end through the CLI: glide fit, glide plan (the paper's start and
+// target), glide control on truth.ply. The plan ends at the target on the surface, about
+// half a second after first contact.
+TEST(SlowCliControl, AlongTheMirrorsPlanTheMetricsAreOverAtLeastTheHold) {
+  const auto mirror = test::SourceDir() / "datasets" / "mirror";
+  if (!std::filesystem::exists(mirror / "truth.ply")) GTEST_SKIP() << "datasets/mirror is not there";
+  test::TempDir dir;
+  const auto model = dir / "mirror.model", plan = dir / "plan.csv", out = dir / "force.csv";
+  const auto fit = test::RunGlide({"fit", mirror.string(), "--out", model.string(), "--quiet"});
+  ASSERT_EQ(fit.exit_code, 0) << fit.err;
+  const auto planned = test::RunGlide({"plan", "--model", model.string(), "--from", "0.356,-0.100,0.37", "--to",
+                                       "0.356,0.040,0.315", "--mesh", (mirror / "truth.ply").string(), "--out",
+                                       plan.string(), "--quiet"});
+  ASSERT_EQ(planned.exit_code, 0) << planned.err;
+  const auto control = test::RunGlide({"control", "--traj", plan.string(), "--surface",
+                                       (mirror / "truth.ply").string(), "--out", out.string(), "--quiet"});
+  ASSERT_EQ(control.exit_code, 0) << control.err;
+  const auto report = nlohmann::json::parse(test::ReadText(dir / "force.json"));
+  ASSERT_TRUE(report["contact"].get<bool>()) << report.dump(2);
+  const auto hold_ticks = static_cast<std::size_t>(std::lround(kDefaultHold / kPeriod));
+  EXPECT_GE(report["samples"].get<std::size_t>(), hold_ticks);
+  EXPECT_NEAR(report["force_mean_N"].get<double>(), 10.0, 0.3);
+  EXPECT_LT(report["force_rms_error_N"].get<double>(), 0.5);
+  EXPECT_LT(report["force_max_abs_error_N"].get<double>(), 1.5);
+  std::printf("[control, mirror plan] contact at %.3f s, %zu ticks, %zu in contact, %zu samples after the transient\n",
+              report["contact_time_s"].get<double>(), report["ticks"].get<std::size_t>(),
+              report["contact_samples"].get<std::size_t>(), report["samples"].get<std::size_t>());
+}
+
 TEST(CliControl, NegativeOrNonFiniteHoldExitsTwoNamingTheOptionBeforeReadingAnyInput) {
   Files f;
   const auto missing = f.dir / "missing.csv";  // were it read first, the error would name it
