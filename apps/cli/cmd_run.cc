@@ -8,6 +8,7 @@
 
 #include "apps/cli/cli_common.h"
 #include "apps/pipeline/run.h"
+#include "control/contact_simulation.h"
 
 namespace glide::cli {
 
@@ -48,6 +49,9 @@ void RegisterRun(CLI::App& app) {
   sub->add_option("--period", args->options.controller.period, "Control period T [s]")->capture_default_str();
   sub->add_option("--desired-force", args->options.loop.desired_force, "Desired contact force [N], compressive")
       ->capture_default_str();
+  sub->add_option("--hold", args->options.loop.hold_time,
+                  "Keep pressing at the target for this long after arrival [s] (0: stop on arrival)")
+      ->capture_default_str();
   sub->add_option("--ke", args->options.simulation.environment.stiffness, "Simulated environment stiffness [N/m]")
       ->capture_default_str();
   sub->add_option("--noise", args->options.simulation.sensor.noise_std, "Simulated force-sensor noise [N]")
@@ -55,6 +59,7 @@ void RegisterRun(CLI::App& app) {
   sub->add_option("--sensor-seed", args->options.simulation.sensor.seed, "Seed of the sensor noise")
       ->capture_default_str();
   sub->callback([args] {
+    control::ValidateHold(args->options.loop.hold_time, "--hold");  // before reading the capture
     RunOptions options = args->options;
     options.from = ParseVector3(args->from, "--from");
     options.to = ParseVector3(args->to, "--to");

@@ -14,9 +14,10 @@ ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d
   if (!(options.desired_force > 0.0) || !std::isfinite(options.desired_force)) {
     throw InputError(fmt::format("closed loop: desired force {} N must be positive", options.desired_force));
   }
-  if (!(options.max_duration > 0.0) || !(options.hold_time >= 0.0) || !(options.arrival_tolerance > 0.0)) {
-    throw InputError("closed loop: max_duration and arrival_tolerance must be positive, hold_time non-negative");
+  if (!(options.max_duration > 0.0) || !(options.arrival_tolerance > 0.0)) {
+    throw InputError("closed loop: max_duration and arrival_tolerance must be positive");
   }
+  control::ValidateHold(options.hold_time, "closed loop: hold_time");
   if (!start.allFinite()) throw InputError("closed loop: start has a non-finite coordinate");
   if (!(options.standoff >= 0.0) || !std::isfinite(options.standoff)) {
     throw InputError(fmt::format("closed loop: standoff {} m must be non-negative", options.standoff));
@@ -29,15 +30,25 @@ ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d
   const double period = simulation.period();
   const auto max_ticks = static_cast<std::size_t>(std::ceil(options.max_duration / period));
   ClosedLoopResult result;
-  result.ticks.reserve(max_ticks);
-  result.references.reserve(max_ticks);
+  result.ticks.reserve(max_ticks + control::HoldTicks(options.hold_time, period));
+  result.references.reserve(result.ticks.capacity());
 
   simulation.Reset(start);
   Eigen::Vector3d reference = start;
   Eigen::Vector3d tool = start;
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
-  double arrived_at = -1.0;
   double retract_until = -1.0;
+  // A retract (latched in the controller) marks the result and plays out for the retract
+  // distance; true once it has.
+  auto retract_played_out = [&](const control::SimulationTick& state, std::size_t tick) {
+    if (control::IsRetract(state.status) && !result.retracted) {
+      result.retracted = true;
+      result.stopped_at_tick = static_cast<int>(tick);
+      const auto& protection = simulation.controller().options().protection;
+      retract_until = state.t + protection.retract_distance / protection.retract_speed;
+    }
+    return result.retracted && state.t >= retract_until;
+  };
 
   for (std::size_t tick = 0; tick < max_ticks; ++tick) {
     // Planner at the real tool, moved back to the reference's level along the normal.
@@ -57,21 +68,31 @@ ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d
     result.references.push_back(reference);
     tool = state.position;
 
-    if (control::IsRetract(state.status) && !result.retracted) {
-      result.retracted = true;
-      result.stopped_at_tick = static_cast<int>(tick);
-      const auto& protection = simulation.controller().options().protection;
-      retract_until = state.t + protection.retract_distance / protection.retract_speed;
-    }
-    if (result.retracted) {
-      if (state.t >= retract_until) break;
-      continue;
-    }
-    if (arrived_at < 0.0 && (reference - lmds.target()).norm() <= options.arrival_tolerance) {
-      arrived_at = state.t;
+    if (retract_played_out(state, tick)) break;
+    if (result.retracted) continue;
+    if ((reference - lmds.target()).norm() <= options.arrival_tolerance) {
       result.reached = true;
+      break;
     }
-    if (arrived_at >= 0.0 && state.t - arrived_at >= options.hold_time) break;
+  }
+
+  // The hold: keep pressing at the trajectory's last point (the reference on arrival) for
+  // hold_time, the same mechanism as `glide control`'s replay. It runs its whole length; a
+  // retract during it is recorded, and if it has not played out by the hold's end the
+  // tool stays there until it has.
+  if (result.reached) {
+    control::ToolReference last;
+    last.position = reference;
+    last.normal = normal;
+    last.desired_force = options.desired_force;
+    const std::size_t from = result.ticks.size();
+    control::HoldAtEnd(simulation, last, options.hold_time, result.ticks);
+    bool played_out = false;
+    for (std::size_t i = from; i < result.ticks.size(); ++i) played_out = retract_played_out(result.ticks[i], i);
+    if (result.retracted && !played_out) {
+      control::HoldAtEnd(simulation, last, retract_until - result.ticks.back().t, result.ticks);
+    }
+    result.references.resize(result.ticks.size(), reference);
   }
   if (!result.ticks.empty()) {
     const Eigen::Vector3d error = result.ticks.back().position - lmds.target();

@@ -29,9 +29,9 @@ namespace glide {
 
 struct ClosedLoopOptions {
   double desired_force = 10.0;      // F_d, compressive [N] (the paper's -10 N sensor reading)
-  double max_duration = 30.0;       // [s] the loop stops here even if the target is not reached
+  double max_duration = 30.0;       // [s] the approach stops here even if the target is not reached
   double arrival_tolerance = 1e-3;  // [m] |X_d - x*| at which the target counts as reached
-  double hold_time = 1.0;           // [s] kept pressing at the target after arrival
+  double hold_time = control::kDefaultHoldS;  // [s] kept pressing at the arrival reference (HoldAtEnd), >= 0
   double standoff = 0.002;          // [m] the reference's height above the planned level set
 };
 
@@ -45,9 +45,12 @@ struct ClosedLoopResult {
 };
 
 /// Runs the loop from `start` (the tool is put there at rest) toward `target` on `field`
-/// with the planner's options `lmds` (its level set lifted by options.standoff). Stops
-/// after the hold at the target, at max_duration, on a retract (which then plays out for
-/// retract_distance), or when the planner reports the field untrusted.
+/// with the planner's options `lmds` (its level set lifted by options.standoff). The
+/// approach ends on arrival, at max_duration, on a retract (which then plays out for
+/// retract_distance), or when the planner reports the field untrusted. On arrival the
+/// loop keeps pressing at its last reference for hold_time (control::HoldAtEnd, the hold
+/// `glide control` replays end with too) and then stops; a retract during the hold is
+/// recorded and plays out.
 /// @throws InputError on bad options or a target the planner refuses.
 ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d& target, const LmdsOptions& lmds,
                                control::ContactSimulation& simulation, const Eigen::Vector3d& start,

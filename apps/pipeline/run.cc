@@ -49,7 +49,9 @@ json OptionsJson(const RunOptions& o) {
           {"simulation", {{"stiffness_N_per_m", o.simulation.environment.stiffness},
                           {"noise_N", o.simulation.sensor.noise_std},
                           {"seed", o.simulation.sensor.seed}}},
-          {"loop", {{"desired_force_N", o.loop.desired_force}, {"max_duration_s", o.loop.max_duration}}}};
+          {"loop", {{"desired_force_N", o.loop.desired_force},
+                    {"max_duration_s", o.loop.max_duration},
+                    {"hold_s", o.loop.hold_time}}}};
 }
 
 // Every metric of the run with its pass/fail threshold (docs/metrics.md).
@@ -84,6 +86,7 @@ std::vector<report::MetricRow> RunMetricRows(const json& run, const RunOptions& 
   add("control/force_max_abs_error_N", "max |true - desired| after the transient [N]", 1.5, true);
   add("control/contact_overshoot_N", "overshoot of the true force at contact [N]", 2.0, true);
   add("control/settle_time_s", "time from contact into the +/-1.5 N band [s]", std::nullopt, true);
+  add("control/samples", "ticks after the transient the force statistics are over", std::nullopt, true);
   return rows;
 }
 
@@ -238,13 +241,15 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          control_json["reached"] = loop.reached;
          control_json["retracted"] = loop.retracted;
          control_json["final_error_m"] = loop.final_error_m;
-         control_json["ticks"] = loop.ticks.size();
+         control_json["hold_s"] = options.loop.hold_time;
          run["control"] = control_json;
          json file = control_json;
          file["provenance"] = Provenance(OptionsJson(options), seeds);
          WriteJson(out / "force.json", file);
          if (loop.retracted) throw SafetyError("the force controller retracted during the closed loop (see force.csv)");
          if (!loop.reached) throw Error("the closed loop did not reach the target in time");
+         // The run is the force experiment: without a steady state to measure it is not ok.
+         if (!metrics.HasSteadyState()) throw Error(control::NullMetricsReason(metrics));
        }},
       {"report",
        [&] {

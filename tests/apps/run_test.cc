@@ -2,6 +2,8 @@
 // `glide process` on a small dataset. Named *Slow*: the sanitizer suite leaves them out.
 #include "apps/pipeline/run.h"
 
+#include <algorithm>
+#include <cstdio>
 #include <fstream>
 
 #include <gtest/gtest.h>
@@ -60,6 +62,13 @@ TEST(SlowEndToEnd, GlideRunOnTheBundledMirrorDoesThePapersExperiment) {
   const auto run = ReadJson(out / "run.json");
   ExpectSuccessfulRun(run);
   EXPECT_LT(run["control"]["contact_overshoot_N"].get<double>(), 2.0);  // issue 7: under 20 % on the mirror
+  // The default 2 s hold at the target: the after-transient statistics are over at least
+  // its ticks (T = 8 ms).
+  EXPECT_DOUBLE_EQ(run["control"]["hold_s"].get<double>(), 2.0);
+  EXPECT_GE(run["control"]["samples"].get<std::size_t>(), 250u);
+  std::printf("[run, mirror] contact at %.3f s, %zu ticks, %zu in contact, %zu samples after the transient\n",
+              run["control"]["contact_time_s"].get<double>(), run["control"]["ticks"].get<std::size_t>(),
+              run["control"]["contact_samples"].get<std::size_t>(), run["control"]["samples"].get<std::size_t>());
   EXPECT_TRUE(run.contains("vs_truth"));
   for (const auto& name : RunOutputFiles()) EXPECT_TRUE(fs::exists(out / name)) << name;
 
@@ -74,6 +83,44 @@ TEST(SlowEndToEnd, GlideRunOnTheBundledMirrorDoesThePapersExperiment) {
   const auto again = test::RunGlide({"run", (test::SourceDir() / "datasets/mirror").string(), "--out", out.string()});
   EXPECT_EQ(again.exit_code, 2);
   EXPECT_NE(again.err.find("--overwrite"), std::string::npos) << again.err;
+}
+
+TEST(SlowEndToEnd, GlideRunWithoutContactHasNullForceMetricsAndFailsTheControlStage) {
+  // A 0.5 N press never reaches the 1 N at which contact counts: nothing to measure.
+  test::TempDir dir;
+  const fs::path out = dir / "run";
+  const auto result = test::RunGlide({"run", (test::SourceDir() / "datasets/mirror").string(), "--out", out.string(),
+                                      "--desired-force", "0.5", "--quiet"});
+  EXPECT_EQ(result.exit_code, 1) << result.err;
+  EXPECT_NE(result.err.find("control stage: no contact"), std::string::npos) << result.err;
+  EXPECT_NE(result.err.find("force metrics are null"), std::string::npos) << result.err;
+  const auto run = ReadJson(out / "run.json");
+  EXPECT_FALSE(run["ok"].get<bool>());
+  EXPECT_EQ(run["failed_stage"], "control");
+  const auto& control = run["control"];
+  EXPECT_TRUE(control["reached"].get<bool>());
+  EXPECT_FALSE(control["contact"].get<bool>());
+  EXPECT_EQ(control["samples"], 0);
+  EXPECT_EQ(control["contact_samples"], 0);
+  EXPECT_GT(control["ticks"].get<std::size_t>(), 250u);  // the approach and the 2 s hold
+  for (const char* key : {"contact_time_s", "contact_overshoot_N", "settle_time_s", "force_mean_N",
+                          "force_rms_error_N", "force_max_abs_error_N"}) {
+    EXPECT_TRUE(control[key].is_null()) << key << ": " << control[key];
+  }
+  EXPECT_TRUE(ReadJson(out / "force.json")["force_rms_error_N"].is_null());
+}
+
+TEST(CliRun, NegativeOrNonFiniteHoldExitsTwoNamingTheOptionBeforeReadingTheCapture) {
+  test::TempDir dir;
+  const fs::path capture = dir / "empty";  // no depth.png: were it read first, the error would name it
+  fs::create_directories(capture);
+  for (const char* bad : {"-1", "nan", "inf"}) {
+    const auto result = test::RunGlide({"run", capture.string(), "--out", (dir / "run").string(), "--hold", bad});
+    EXPECT_EQ(result.exit_code, 2) << bad << ": " << result.err;
+    EXPECT_EQ(result.err.rfind("glide: error: --hold", 0), 0u) << bad << ": " << result.err;
+    EXPECT_EQ(std::count(result.err.begin(), result.err.end(), '\n'), 1) << result.err;
+    EXPECT_FALSE(fs::exists(dir / "run")) << bad;
+  }
 }
 
 TEST(SlowEndToEnd, GlideRunOnAnotherSceneNeedsNoOptionChanges) {
