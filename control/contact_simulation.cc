@@ -178,8 +178,8 @@ void ValidateTrajectory(const std::vector<TrajectorySample>& trajectory, const s
 
 void ValidateHold(double hold_s, const std::string& what) {
   if (!std::isfinite(hold_s) || hold_s < 0.0) {
-    throw InputError(fmt::format("{} {}: expected a hold time >= 0 [s] (0 ends at the trajectory's last point)", what,
-                                 hold_s));
+    throw InputError(
+        fmt::format("{} {}: expected a hold time >= 0 [s] (0 ends at the trajectory's last point)", what, hold_s));
   }
 }
 

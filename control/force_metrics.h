@@ -25,15 +25,15 @@ struct MetricsOptions {
 struct ForceMetrics {
   static constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-  std::size_t ticks = 0;            // ticks in the log: what `contact` and `contact_time_s` are over
-  bool contact = false;             // did the true force ever reach the contact threshold
-  double contact_time_s = kNaN;     // first tick with f_true >= threshold [s]; NaN without contact
-  std::size_t contact_samples = 0;  // ticks from first contact on: what overshoot and settle time are over
-  double contact_overshoot_N = kNaN;  // max(f_true - f_desired, 0) from first contact on [N]
-  double settle_time_s = kNaN;      // from first contact until f_true stays within the band [s]; -1 never
-  std::size_t samples = 0;          // ticks from the transient's end on: what mean, RMS and max are over
-  double force_mean_N = kNaN;       // mean true force after the transient [N]
-  double force_rms_error_N = kNaN;  // RMS of f_true - f_desired after the transient [N]
+  std::size_t ticks = 0;                // ticks in the log: what `contact` and `contact_time_s` are over
+  bool contact = false;                 // did the true force ever reach the contact threshold
+  double contact_time_s = kNaN;         // first tick with f_true >= threshold [s]; NaN without contact
+  std::size_t contact_samples = 0;      // ticks from first contact on: what overshoot and settle time are over
+  double contact_overshoot_N = kNaN;    // max(f_true - f_desired, 0) from first contact on [N]
+  double settle_time_s = kNaN;          // from first contact until f_true stays within the band [s]; -1 never
+  std::size_t samples = 0;              // ticks from the transient's end on: what mean, RMS and max are over
+  double force_mean_N = kNaN;           // mean true force after the transient [N]
+  double force_rms_error_N = kNaN;      // RMS of f_true - f_desired after the transient [N]
   double force_max_abs_error_N = kNaN;  // max |f_true - f_desired| after the transient [N]
 
   /// The after-transient statistics exist (samples > 0); false whenever they are NaN.

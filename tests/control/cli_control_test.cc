@@ -109,9 +109,9 @@ std::string PlanOntoDomeCsv(double descent_s, double slide_s) {
   return text;
 }
 
-constexpr double kPeriod = 0.008;       // the default --period [s]
-constexpr double kDefaultHold = 2.0;    // the default --hold [s]
-constexpr double kTransient = 0.5;      // MetricsOptions::transient [s]
+constexpr double kPeriod = 0.008;     // the default --period [s]
+constexpr double kDefaultHold = 2.0;  // the default --hold [s]
+constexpr double kTransient = 0.5;    // MetricsOptions::transient [s]
 
 TEST(CliControl, HoldsAtThePlansLastPointSoTheMetricsAreOverAtLeastTheHold) {
   Files f;
