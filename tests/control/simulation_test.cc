@@ -7,6 +7,7 @@
 #include <map>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "control/force_metrics.h"
 #include "control/stability.h"
@@ -356,14 +357,14 @@ TEST(ContactSimulation, ReplayRejectsBadTrajectories) {
   PlaneSurface plane({0.0, 0.0, 0.0}, {0.0, 0.0, 1.0});
   std::vector<TrajectorySample> trajectory(3);
   for (int i = 0; i < 3; ++i) trajectory[static_cast<std::size_t>(i)].t = 0.1 * i;
-  EXPECT_NO_THROW(ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0));
+  EXPECT_NO_THROW(ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0, 0.0));
   trajectory[1].x.y() = std::nan("");
-  EXPECT_THROW(ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0), InputError);
+  EXPECT_THROW(ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0, 0.0), InputError);
   trajectory[1].x.y() = 0.0;
   trajectory[2].t = 0.05;
-  EXPECT_THROW(ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0), InputError);
+  EXPECT_THROW(ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0, 0.0), InputError);
   trajectory.resize(1);
-  EXPECT_THROW(ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0), InputError);
+  EXPECT_THROW(ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0, 0.0), InputError);
 }
 
 TEST(ContactSimulation, ReplayResamplesAtThePeriod) {
@@ -371,12 +372,119 @@ TEST(ContactSimulation, ReplayResamplesAtThePeriod) {
   std::vector<TrajectorySample> trajectory(2);
   trajectory[1].t = 2.0;
   trajectory[1].x = Eigen::Vector3d(0.1, 0.0, 0.0);
-  const auto log = ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0);
+  const auto log = ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0, 0.0);
   ASSERT_EQ(log.size(), 251u);
   EXPECT_NEAR(log[125].reference.x(), 0.05, 1e-12);
   EXPECT_NEAR(log.back().t, 2.0, 1e-9);
   const ForceMetrics m = ComputeForceMetrics(log);
   EXPECT_NEAR(m.force_mean_N, 10.0, 0.1);
+}
+
+// A made-up log at T = `period`: no contact for `free` ticks, then a true force 0.5 N above F_d = 10 N.
+std::vector<SimulationTick> LogWithContactAt(std::size_t free, std::size_t total, double period) {
+  std::vector<SimulationTick> log(total);
+  for (std::size_t i = 0; i < total; ++i) {
+    log[i].t = static_cast<double>(i) * period;
+    log[i].f_desired = 10.0;
+    log[i].f_true = i < free ? 0.0 : 10.5;
+  }
+  return log;
+}
+
+TEST(ForceMetrics, NoSampleAfterTheTransientGivesNaNStatisticsWithCountZero) {
+  // Contact at tick 100 (0.8 s), the log ends 0.4 s later: inside the 0.5 s transient.
+  const auto log = LogWithContactAt(100, 150, 0.008);
+  const ForceMetrics m = ComputeForceMetrics(log);
+  ASSERT_TRUE(m.contact);
+  EXPECT_EQ(m.ticks, 150u);
+  EXPECT_EQ(m.contact_samples, 50u);
+  EXPECT_EQ(m.samples, 0u);
+  EXPECT_FALSE(m.HasSteadyState());
+  EXPECT_TRUE(std::isnan(m.force_mean_N));
+  EXPECT_TRUE(std::isnan(m.force_rms_error_N));
+  EXPECT_TRUE(std::isnan(m.force_max_abs_error_N));
+  // Over the ticks in contact, which exist:
+  EXPECT_NEAR(m.contact_overshoot_N, 0.5, 1e-12);
+  EXPECT_DOUBLE_EQ(m.settle_time_s, 0.0);
+  EXPECT_NE(NullMetricsReason(m).find("no samples after the transient"), std::string::npos) << NullMetricsReason(m);
+
+  // JSON: the statistics are null, every count is there.
+  const nlohmann::json json = nlohmann::json::parse(MetricsJson(m).dump());
+  for (const char* key : {"force_mean_N", "force_rms_error_N", "force_max_abs_error_N"}) {
+    EXPECT_TRUE(json[key].is_null()) << key << ": " << json[key];
+  }
+  EXPECT_EQ(json["samples"], 0);
+  EXPECT_EQ(json["contact_samples"], 50);
+  EXPECT_EQ(json["ticks"], 150);
+}
+
+TEST(ForceMetrics, NoContactGivesNaNForEveryStatisticFromContactOn) {
+  const auto log = LogWithContactAt(200, 200, 0.008);
+  const ForceMetrics m = ComputeForceMetrics(log);
+  EXPECT_FALSE(m.contact);
+  EXPECT_EQ(m.ticks, 200u);
+  EXPECT_EQ(m.contact_samples, 0u);
+  EXPECT_EQ(m.samples, 0u);
+  for (double value : {m.contact_time_s, m.contact_overshoot_N, m.settle_time_s, m.force_mean_N, m.force_rms_error_N,
+                       m.force_max_abs_error_N}) {
+    EXPECT_TRUE(std::isnan(value)) << value;
+  }
+  EXPECT_NE(NullMetricsReason(m).find("no contact"), std::string::npos) << NullMetricsReason(m);
+  const nlohmann::json json = nlohmann::json::parse(MetricsJson(m).dump());
+  EXPECT_TRUE(json["contact_time_s"].is_null());
+  EXPECT_TRUE(json["contact_overshoot_N"].is_null());
+}
+
+TEST(ForceMetrics, EachStatisticCountsTheTicksItIsOver) {
+  // Contact at tick 50 (0.4 s); the transient ends at 0.9 s, tick 112.5 -> from tick 113.
+  const auto log = LogWithContactAt(50, 300, 0.008);
+  const ForceMetrics m = ComputeForceMetrics(log);
+  EXPECT_EQ(m.ticks, 300u);
+  EXPECT_EQ(m.contact_samples, 250u);
+  EXPECT_EQ(m.samples, 300u - 113u);
+  EXPECT_TRUE(m.HasSteadyState());
+  EXPECT_TRUE(NullMetricsReason(m).empty());
+  EXPECT_NEAR(m.force_mean_N, 10.5, 1e-12);
+  EXPECT_NEAR(m.force_rms_error_N, 0.5, 1e-12);
+  EXPECT_NEAR(m.force_max_abs_error_N, 0.5, 1e-12);
+}
+
+TEST(ContactSimulation, ReplayHoldsAtTheLastPointForTheHoldTime) {
+  // Two samples 1 s apart over a plane 1 mm below the path: 126 ticks of trajectory, then
+  // a 2 s hold is 250 more at the last sample's position.
+  PlaneSurface plane({0.0, 0.0, -0.001}, {0.0, 0.0, 1.0});
+  std::vector<TrajectorySample> trajectory(2);
+  trajectory[1].t = 1.0;
+  trajectory[1].x = Eigen::Vector3d(0.05, 0.0, 0.0);
+  const auto log = ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0, 2.0);
+  ASSERT_EQ(log.size(), 126u + 250u);
+  for (std::size_t i = 126; i < log.size(); ++i) {
+    ASSERT_EQ(log[i].reference, trajectory[1].x) << i;
+    ASSERT_NEAR(log[i].t, 1.0 + 0.008 * static_cast<double>(i - 125), 1e-9) << i;
+  }
+  const ForceMetrics m = ComputeForceMetrics(log);
+  EXPECT_GE(m.samples, 250u);
+  EXPECT_NEAR(m.force_mean_N, 10.0, 0.1);
+
+  const auto no_hold = ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0, 0.0);
+  EXPECT_EQ(no_hold.size(), 126u);
+  for (std::size_t i = 0; i < no_hold.size(); ++i) EXPECT_EQ(no_hold[i].f_true, log[i].f_true) << i;
+}
+
+TEST(ContactSimulation, HoldTimeMustBeFiniteAndNonNegative) {
+  EXPECT_NO_THROW(ValidateHold(0.0, "--hold"));
+  EXPECT_NO_THROW(ValidateHold(2.0, "--hold"));
+  for (double bad : {-0.1, std::nan(""), HUGE_VAL, -HUGE_VAL}) {
+    try {
+      ValidateHold(bad, "--hold");
+      ADD_FAILURE() << bad << " was accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("--hold"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_EQ(HoldTicks(0.0, 0.008), 0u);
+  EXPECT_EQ(HoldTicks(2.0, 0.008), 250u);
+  EXPECT_EQ(HoldTicks(0.001, 0.008), 1u);
 }
 
 }  // namespace
