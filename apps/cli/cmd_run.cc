@@ -16,8 +16,8 @@ void RegisterRun(CLI::App& app) {
   struct Args {
     std::string capture;
     std::string out;
-    std::string from = "0.356,-0.100,0.37";
-    std::string to = "0.356,0.040,0.315";
+    std::string from;
+    std::string to;
     std::string preset = "auto";
     std::string controller = "iaac";
     bool one_piece = false;
@@ -32,12 +32,13 @@ void RegisterRun(CLI::App& app) {
       ->check(CLI::ExistingDirectory);
   sub->add_option("--out", args->out, "Output folder (must be empty or new unless --overwrite)")->required();
   sub->add_flag("--overwrite", args->options.overwrite, "Replace the files of an earlier run in --out");
-  sub->add_option("--from", args->from, "Start x0 in the base frame [m] (default: the paper's)")
-      ->check(Vector3Validator())
-      ->capture_default_str();
-  sub->add_option("--to", args->to, "Target x* on the surface, base frame [m] (default: the paper's)")
-      ->check(Vector3Validator())
-      ->capture_default_str();
+  sub->add_option("--from", args->from,
+                  "Start x0 in the base frame [m] (default: the capture's recorded start, else 5.5 cm above the face)")
+      ->check(Vector3Validator());
+  sub->add_option("--to", args->to,
+                  "Target x* on the surface, base frame [m] (default: the capture's recorded target, else well inside "
+                  "the seen face)")
+      ->check(Vector3Validator());
   sub->add_option("--preset", args->preset, "Field preset: auto | paper")->capture_default_str();
   sub->add_option("--time-budget", args->options.fit.time_budget_s, "Fit time budget [s]")->capture_default_str();
   sub->add_flag("--one-piece", args->one_piece, "Fit one field for the whole cloud (no face / wall-side split)");
@@ -61,8 +62,8 @@ void RegisterRun(CLI::App& app) {
   sub->callback([args] {
     control::ValidateHold(args->options.loop.hold_time, "--hold");  // before reading the capture
     RunOptions options = args->options;
-    options.from = ParseVector3(args->from, "--from");
-    options.to = ParseVector3(args->to, "--to");
+    if (!args->from.empty()) options.from = ParseVector3(args->from, "--from");
+    if (!args->to.empty()) options.to = ParseVector3(args->to, "--to");
     options.fit.preset = ParseFieldPreset(args->preset);
     options.fit.split_pieces = !args->one_piece;
     options.controller.kind = control::ParseControllerKind(args->controller);

@@ -38,8 +38,8 @@ void WriteJson(const fs::path& path, const json& document) {
 }
 
 json OptionsJson(const RunOptions& o) {
-  return {{"from", Vec(o.from)},
-          {"to", Vec(o.to)},
+  return {{"from", o.from ? Vec(*o.from) : json(nullptr)},
+          {"to", o.to ? Vec(*o.to) : json(nullptr)},
           {"overwrite", o.overwrite},
           {"perception", {{"voxel_size_m", o.perception.voxel_size}, {"plane_distance_m", o.perception.plane_distance}}},
           {"fit", {{"preset", ToString(o.fit.preset)}, {"time_budget_s", o.fit.time_budget_s}, {"split_pieces", o.fit.split_pieces}, {"max_points", o.fit.max_points}, {"seed", o.fit.seed}}},
@@ -151,6 +151,7 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
   std::optional<FieldMetrics> vs_truth_unseen;
   report::FieldError field_error;
   Eigen::AlignedBox3d box;
+  Eigen::Vector3d from = Eigen::Vector3d::Zero(), to = Eigen::Vector3d::Zero();
   PlannedTrajectory plan;
   GateReport gate;
   ClosedLoopResult loop;
@@ -180,6 +181,52 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
                          {"sigma_m", fit->params.sigma},
                          {"C", fit->params.C},
                          {"epsilon_m", fit->params.epsilon}};
+       }},
+      {"points",
+       [&] {
+         // x0 and x*: given, recorded by the capture, or chosen from the data.
+         const auto recorded = [&](const char* key) -> std::optional<Eigen::Vector3d> {
+           if (!capture.scene || !capture.scene->contains("details")) return std::nullopt;
+           const json& details = capture.scene->at("details");
+           if (!details.is_object() || !details.contains(key)) return std::nullopt;
+           const json& v = details.at(key);
+           if (!v.is_array() || v.size() != 3 || !v[0].is_number() || !v[1].is_number() || !v[2].is_number()) {
+             throw InputError(fmt::format("{}: details.{} must be 3 numbers", (capture_dir / "scene.json").string(), key));
+           }
+           return Eigen::Vector3d(v[0].get<double>(), v[1].get<double>(), v[2].get<double>());
+         };
+         const auto source_of = [](bool given, bool was_recorded) {
+           return given ? "given" : was_recorded ? "scene.json" : "chosen";
+         };
+         const std::optional<Eigen::Vector3d> recorded_to = recorded("paper_target_m");
+         const std::optional<Eigen::Vector3d> recorded_from = recorded("paper_start_m");
+         RunPointsOptions choose = options.points;
+         choose.tool_radius_m = options.lmds.tool_radius;
+         RunPoints chosen;
+         json points = json::object();
+         if (options.to || recorded_to) {
+           to = options.to ? *options.to : *recorded_to;
+           chosen.target = to;
+         } else {
+           chosen = ChooseTarget(fit->field, perceived.cloud, choose);
+           to = chosen.target;
+           points["target_inset_m"] = chosen.target_inset_m;
+         }
+         if (options.from || recorded_from) {
+           from = options.from ? *options.from : *recorded_from;
+         } else {
+           ChooseStart(fit->field, perceived.cloud, choose, chosen);
+           from = chosen.start;
+           points["start_lateral_m"] = chosen.start_lateral_m;
+         }
+         points["from_m"] = Vec(from);
+         points["to_m"] = Vec(to);
+         points["from_source"] = source_of(options.from.has_value(), recorded_from.has_value());
+         points["to_source"] = source_of(options.to.has_value(), recorded_to.has_value());
+         run["points"] = points;
+         spdlog::info("run: x0 = ({:.4f}, {:.4f}, {:.4f}) m ({}), x* = ({:.4f}, {:.4f}, {:.4f}) m ({})", from.x(), from.y(),
+                      from.z(), points["from_source"].get<std::string>(), to.x(), to.y(), to.z(),
+                      points["to_source"].get<std::string>());
        }},
       {"reconstruct",
        [&] {
@@ -211,8 +258,8 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
        }},
       {"plan",
        [&] {
-         lmds = std::make_unique<Lmds<DistanceField>>(fit->field, options.to, options.lmds);
-         plan = IntegrateTrajectory(*lmds, options.from, options.integration);
+         lmds = std::make_unique<Lmds<DistanceField>>(fit->field, to, options.lmds);
+         plan = IntegrateTrajectory(*lmds, from, options.integration);
          WriteTrajectoryCsv(out / "trajectory.csv", plan.samples);
          run["plan"] = {{"reached", plan.reached},
                         {"stop", StopReasonName(plan.stop)},
@@ -249,7 +296,7 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          control::SimulationOptions simulation = options.simulation;
          simulation.environment.tool_radius = options.lmds.tool_radius;
          control::ContactSimulation sim(surface, options.controller, simulation);
-         loop = RunClosedLoop(fit->field, options.to, options.lmds, sim, options.from, options.loop);
+         loop = RunClosedLoop(fit->field, to, options.lmds, sim, from, options.loop);
          control::WriteForceLogCsv(out / "force.csv", loop.ticks);
          const control::ForceMetrics metrics = control::ComputeForceMetrics(loop.ticks);
          json control_json = control::MetricsJson(metrics);
@@ -274,8 +321,7 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          report::HtmlReport page;
          page.title = fmt::format("glide run: {}", capture_dir.filename().string());
          page.notes.push_back(fmt::format("From x0 = ({:.3f}, {:.3f}, {:.3f}) to x* = ({:.3f}, {:.3f}, {:.3f}) m.",
-                                          options.from.x(), options.from.y(), options.from.z(), options.to.x(),
-                                          options.to.y(), options.to.z()));
+                                          from.x(), from.y(), from.z(), to.x(), to.y(), to.z()));
          page.metrics = RunMetricRows(run, options, field_error, vs_reference ? &*vs_reference : nullptr,
                                       vs_truth ? &*vs_truth : nullptr, vs_truth_unseen ? &*vs_truth_unseen : nullptr);
          page.plots.push_back(DepthFramePlot(capture.depth));
@@ -284,7 +330,7 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
                                               vs_reference ? &*vs_reference : nullptr, vs_truth ? &*vs_truth : nullptr, box)) {
            page.plots.push_back(std::move(plot));
          }
-         page.plots.push_back(FieldSlicePlot(*lmds, plan.samples, options.from));
+         page.plots.push_back(FieldSlicePlot(*lmds, plan.samples, from));
          page.plots.push_back(TrajectoryPlot(truth != nullptr ? *truth : reconstruction->mesh, plan.samples, loop.ticks));
          page.plots.push_back(ForcePlot(loop.ticks, 1.5));
          report::WriteHtmlReport(out / "report.html", page);

@@ -5,6 +5,7 @@
 // failing stage stops the run and run.json names it.
 
 #include <filesystem>
+#include <optional>
 #include <string>
 
 #include <Eigen/Core>
@@ -16,6 +17,7 @@
 #include "perception/perception.h"
 #include "planning/lmds.h"
 #include "planning/penetration_gate.h"
+#include "planning/run_points.h"
 #include "planning/trajectory.h"
 #include "surface/field_metrics.h"
 #include "surface/reconstruction.h"
@@ -38,8 +40,12 @@ inline LmdsOptions RunLmdsDefaults() {
 }
 
 struct RunOptions {
-  Eigen::Vector3d from = kPaperStart;  // x0 [m]
-  Eigen::Vector3d to = kPaperTarget;   // x* [m]
+  // x0 and x* [m]. Unset: the capture's recorded points (scene.json `details.paper_start_m`,
+  // `details.paper_target_m`: the bundled mirror records the paper's), else chosen from the
+  // data after the fit (planning/run_points.h).
+  std::optional<Eigen::Vector3d> from;
+  std::optional<Eigen::Vector3d> to;
+  RunPointsOptions points;  // how unset points are chosen (tool_radius_m: lmds.tool_radius's)
   bool overwrite = false;              // allow a non-empty output folder
   PerceptionOptions perception;
   FitOptions fit;

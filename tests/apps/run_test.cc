@@ -12,6 +12,8 @@
 #include "apps/synth/synth.h"
 #include "io/capture.h"
 #include "surface/mesh_scene.h"
+#include "io/formats.h"
+#include "tests/support/analytic_shapes.h"
 #include "tests/support/browser.h"
 #include "tests/support/test_support.h"
 
@@ -145,6 +147,57 @@ TEST(SlowEndToEnd, GlideRunOnAnotherSceneNeedsNoOptionChanges) {
   const RunResult result = RunEndToEnd(dir / "plane", dir / "run", run_options);
   EXPECT_TRUE(result.ok) << result.failed_stage << ": " << result.error;
   ExpectSuccessfulRun(ReadJson(dir / "run" / "run.json"));
+}
+
+// A capture of `mesh` (synth --mesh, `seed`), run with no --from / --to: the points are
+// chosen from the data; x* lies on the truth (within 1 mm) at least 1 cm inside the seen face.
+nlohmann::json RunWithChosenPoints(const TriangleMesh& mesh, const std::string& name, std::uint64_t seed) {
+  test::TempDir dir;
+  WriteMeshPly(dir / (name + ".ply"), mesh);
+  synth::SynthOptions options;
+  options.scene = "mesh";
+  options.mesh_path = dir / (name + ".ply");
+  options.seed = seed;
+  synth::WriteCapture(dir / "capture", synth::Synthesize(options), false);
+  const RunResult result = RunEndToEnd(dir / "capture", dir / "run");
+  const nlohmann::json run = ReadJson(dir / "run" / "run.json");
+  EXPECT_TRUE(run.contains("points")) << run.dump(2);
+  if (!run.contains("points")) return run;
+  const nlohmann::json& points = run.at("points");
+  EXPECT_EQ(points.at("to_source"), "chosen");
+  EXPECT_EQ(points.at("from_source"), "chosen");
+  EXPECT_GE(points.at("target_inset_m").get<double>(), 0.01);
+  const Eigen::Vector3d to(points.at("to_m")[0].get<double>(), points.at("to_m")[1].get<double>(),
+                           points.at("to_m")[2].get<double>());
+  const MeshScene truth(ReadMeshPly(dir / "capture" / "truth.ply"));
+  EXPECT_LE(std::abs(truth.SignedDistance(to)), 0.001) << name;
+  std::printf("%s (seed %llu): x* %.1f mm inside the face, %.3f mm off the truth; x0 %.1f cm from it laterally; "
+              "ok %d, force RMS %s N, max %s N, overshoot %s N\n",
+              name.c_str(), static_cast<unsigned long long>(seed), points.at("target_inset_m").get<double>() * 1e3,
+              truth.SignedDistance(to) * 1e3, points.at("start_lateral_m").get<double>() * 1e2, result.ok ? 1 : 0,
+              run.contains("control") ? run["control"]["force_rms_error_N"].dump().c_str() : "-",
+              run.contains("control") ? run["control"]["force_max_abs_error_N"].dump().c_str() : "-",
+              run.contains("control") ? run["control"]["contact_overshoot_N"].dump().c_str() : "-");
+  return run;
+}
+
+TEST(SlowEndToEnd, GlideRunWithoutFromOrToChoosesThemAndSucceedsOnAnalyticShapes) {
+  for (const auto& [shape, seed] : {std::pair{test::SphereCap(), 621}, std::pair{test::LyingCylinder(), 622},
+                                    std::pair{test::TorusTop(), 623}}) {
+    SCOPED_TRACE(shape.name);
+    ExpectSuccessfulRun(RunWithChosenPoints(test::Triangulate(shape), shape.name, static_cast<std::uint64_t>(seed)));
+  }
+}
+
+TEST(SlowEndToEnd, GlideRunWithoutFromOrToChoosesAReachableTargetOnTheScannedPart) {
+  const auto real = test::RealDataDir();
+  if (!real) GTEST_SKIP() << "GLIDE_REAL_DATA is not set";
+  const nlohmann::json run = RunWithChosenPoints(ReadMeshPly(*real / "rosind_training_snp_part_scan.ply"), "scanned_part", 624);
+  // Reached and penetration-free; the force's contact transient on this part is not yet within
+  // the run's thresholds, which the run's verdict reports.
+  ASSERT_TRUE(run.contains("plan"));
+  EXPECT_TRUE(run["plan"]["reached"].get<bool>());
+  EXPECT_TRUE(run["plan"]["penetration_free"].get<bool>());
 }
 
 TEST(SlowEndToEnd, GlideProcessIsolatesAFailureAndSkipsFinishedItems) {
