@@ -30,6 +30,13 @@ void RegisterSynth(CLI::App& app) {
   sub->add_option("scene", args->scene, "Built-in scene: mirror, plane or wave (or give --mesh FILE)");
   sub->add_option("--mesh", args->mesh, "PLY triangle mesh to place on the table instead of a built-in scene")
       ->check(CLI::ExistingFile);
+  sub->add_option("--mesh-up", args->options.mesh.up,
+                  "The mesh's axis that points up on the table: auto (its mean normal), +x, -x, +y, -y, +z, -z")
+      ->capture_default_str();
+  sub->add_option("--mesh-yaw", args->options.mesh.yaw_deg, "Turn the mesh about the vertical after --mesh-up [deg]")
+      ->capture_default_str();
+  sub->add_option("--mesh-scale", args->options.mesh.scale, "Scale the mesh about its centre (0.001: millimetres)")
+      ->capture_default_str();
   sub->add_option("--out", args->out, "Output folder (must be empty unless --overwrite)")->required();
   sub->add_flag("--overwrite", args->overwrite, "Replace the capture in a non-empty output folder");
   sub->add_option("--seed", args->options.seed, "Random seed (noise, dropouts, contacts)")->capture_default_str();

@@ -3,7 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <iterator>
 #include <numbers>
+
+#include <Eigen/Geometry>
 
 #include <fmt/format.h>
 
@@ -195,33 +198,80 @@ SceneGeometry WaveScene() {
   return scene;
 }
 
-SceneGeometry MeshFileScene(const std::filesystem::path& path) {
-  TriangleMesh mesh = ReadMeshPly(path);
-  // Orient: the area-weighted mean normal must point up (the camera looks from above).
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (Eigen::Index f = 0; f < mesh.triangles.cols(); ++f) {
-    const Eigen::Vector3d a = mesh.vertices.col(mesh.triangles(0, f));
-    mean += (mesh.vertices.col(mesh.triangles(1, f)) - a).cross(mesh.vertices.col(mesh.triangles(2, f)) - a);
+namespace {
+
+// The rotation taking the mesh's `up` axis to +z.
+Eigen::Matrix3d UpRotation(const std::string& up) {
+  // auto keeps the mesh's pose: a mean normal pointing down only turns the winding (below).
+  if (up == "auto") return Eigen::Matrix3d::Identity();
+  const double sign = up[0] == '-' ? -1.0 : 1.0;
+  const char name = up.back();
+  const Eigen::Vector3d axis =
+      sign * (name == 'x' ? Eigen::Vector3d::UnitX() : name == 'y' ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitZ());
+  return Eigen::Quaterniond::FromTwoVectors(axis, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+}
+
+}  // namespace
+
+void ValidateMeshPlacement(const MeshPlacement& placement) {
+  static const char* const kUps[] = {"auto", "+x", "-x", "+y", "-y", "+z", "-z", "x", "y", "z"};
+  if (std::find(std::begin(kUps), std::end(kUps), placement.up) == std::end(kUps)) {
+    throw InputError(fmt::format("synth: mesh up axis '{}'; expected auto, +x, -x, +y, -y, +z or -z", placement.up));
   }
+  if (!std::isfinite(placement.yaw_deg)) {
+    throw InputError(fmt::format("synth: mesh yaw {} deg; expected a finite angle", placement.yaw_deg));
+  }
+  if (!(std::isfinite(placement.scale) && placement.scale > 0.0)) {
+    throw InputError(fmt::format("synth: mesh scale {}; expected a finite value > 0", placement.scale));
+  }
+}
+
+SceneGeometry MeshFileScene(const std::filesystem::path& path, const MeshPlacement& placement) {
+  ValidateMeshPlacement(placement);
+  TriangleMesh mesh = ReadMeshPly(path);
+  const auto mean_normal = [&mesh] {
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    for (Eigen::Index f = 0; f < mesh.triangles.cols(); ++f) {
+      const Eigen::Vector3d a = mesh.vertices.col(mesh.triangles(0, f));
+      mean += (mesh.vertices.col(mesh.triangles(1, f)) - a).cross(mesh.vertices.col(mesh.triangles(2, f)) - a);
+    }
+    return mean;
+  };
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(placement.yaw_deg * M_PI / 180.0, Eigen::Vector3d::UnitZ()) *
+                            UpRotation(placement.up);
+  const Eigen::Vector3d centre = 0.5 * (mesh.vertices.rowwise().minCoeff() + mesh.vertices.rowwise().maxCoeff());
+  mesh.vertices = ((R * (mesh.vertices.colwise() - centre)) * placement.scale).colwise() + centre;
+  // Orient: the area-weighted mean normal must point up (the camera looks from above).
+  const Eigen::Vector3d mean = mean_normal();
   if (mean.z() < 0.0) mesh.triangles.row(1).swap(mesh.triangles.row(2));
   const Eigen::Vector3d lo = mesh.vertices.rowwise().minCoeff();
   const Eigen::Vector3d hi = mesh.vertices.rowwise().maxCoeff();
   const Eigen::Vector3d extent = hi - lo;
-  if (!(extent.maxCoeff() > 0.0) || extent.maxCoeff() > 3.0) {
-    throw InputError(fmt::format("{}: mesh spans {:.3f} x {:.3f} x {:.3f} m (expected a workpiece in metres, "
-                                 "between 0 and 3 m across)",
+  if (!(extent.maxCoeff() >= 1e-3) || extent.maxCoeff() > 3.0) {
+    throw InputError(fmt::format("{}: placed mesh spans {:.4f} x {:.4f} x {:.4f} m (expected a workpiece in metres, "
+                                 "between 1 mm and 3 m across: see the mesh scale)",
                                  path.string(), extent.x(), extent.y(), extent.z()));
   }
   constexpr double kTableZ = 0.0;
   const Eigen::Vector3d target(0.40, 0.0, kTableZ);
   const Eigen::Vector3d shift(target.x() - 0.5 * (lo.x() + hi.x()), target.y() - 0.5 * (lo.y() + hi.y()), kTableZ - lo.z());
   mesh.vertices.colwise() += shift;
+  nlohmann::json rotation = nlohmann::json::array();
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) rotation.push_back(R(i, j));
+  }
   SceneGeometry scene;
   scene.name = "mesh";
   scene.workpiece = std::move(mesh);
   scene.table_z_m = kTableZ;
   scene.look_at = {target.x(), target.y(), kTableZ + 0.5 * extent.z()};
+  // Placed vertex = R (v - centre) scale + centre + translation.
   scene.extra = {{"source_mesh", path.filename().string()},
+                 {"up", placement.up},
+                 {"yaw_deg", placement.yaw_deg},
+                 {"scale", placement.scale},
+                 {"rotation_row_major", rotation},
+                 {"centre_m", {centre.x(), centre.y(), centre.z()}},
                  {"translation_m", {shift.x(), shift.y(), shift.z()}},
                  {"winding_flipped", mean.z() < 0.0}};
   return scene;
@@ -233,7 +283,7 @@ SceneGeometry MakeScene(const SynthOptions& options) {
   if (options.scene == "wave") return WaveScene();
   if (options.scene == "mesh") {
     if (options.mesh_path.empty()) throw InputError("synth: scene 'mesh' needs a mesh file (--mesh FILE)");
-    return MeshFileScene(options.mesh_path);
+    return MeshFileScene(options.mesh_path, options.mesh);
   }
   throw InputError(fmt::format("synth: unknown scene '{}' (expected mirror, plane, wave, or --mesh FILE)", options.scene));
 }

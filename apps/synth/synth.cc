@@ -311,11 +311,13 @@ void ValidateOptions(const SynthOptions& o) {
           ">= force_min_N > 0 N");
   Require(t.max_rows >= 0, "contacts.max_rows", t.max_rows, ">= 0");
   Require(o.table_half_size_m > 0.05, "table_half_size_m", o.table_half_size_m, "> 0.05 m");
+  ValidateMeshPlacement(o.mesh);
 }
 
 nlohmann::json OptionsToJson(const SynthOptions& o) {
   return {{"scene", o.scene},
           {"mesh", o.mesh_path.string()},
+          {"mesh_placement", {{"up", o.mesh.up}, {"yaw_deg", o.mesh.yaw_deg}, {"scale", o.mesh.scale}}},
           {"seed", o.seed},
           {"distortion", o.distortion},
           {"table_half_size_m", o.table_half_size_m},

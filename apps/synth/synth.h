@@ -62,9 +62,19 @@ struct ContactOptions {
   int max_rows = 4000;
 };
 
+/// How a mesh file is placed on the table (scene "mesh"): rotated so `up` points along +z,
+/// then turned by yaw_deg about z, scaled by `scale` about its centre, then moved onto the
+/// table (centred at (0.40, 0.0), its lowest point at the table).
+struct MeshPlacement {
+  std::string up = "auto";  // auto (the area-weighted mean normal), +x, -x, +y, -y, +z or -z
+  double yaw_deg = 0.0;     // [deg] about the vertical, after the up rotation
+  double scale = 1.0;       // [-] e.g. 0.001 for a mesh in millimetres
+};
+
 struct SynthOptions {
   std::string scene = "mirror";      // mirror, plane, wave, or mesh (then mesh_path)
   std::filesystem::path mesh_path;   // PLY mesh for scene == "mesh"
+  MeshPlacement mesh;                // how the mesh is placed
   std::uint64_t seed = 1;
   NoiseOptions noise;
   CameraPlacement camera;
@@ -116,9 +126,13 @@ SceneGeometry MirrorScene();
 SceneGeometry PlaneScene();
 /// A smooth non-convex (wavy) patch on a block.
 SceneGeometry WaveScene();
-/// Any mesh: oriented so its mean normal points up, centred at (0.40, 0.0), resting on the
-/// table at z = 0.0. @throws InputError if the file cannot be read.
-SceneGeometry MeshFileScene(const std::filesystem::path& path);
+/// Any mesh, placed as `placement` says (by default oriented so its mean normal points up),
+/// centred at (0.40, 0.0), resting on the table at z = 0.0; the winding is turned outward-up
+/// when its mean normal points down after the rotation. @throws InputError if the file
+/// cannot be read, `placement` is invalid or the placed mesh is not 1 mm to 3 m across.
+SceneGeometry MeshFileScene(const std::filesystem::path& path, const MeshPlacement& placement = {});
+/// @throws InputError naming the bad field of `placement`.
+void ValidateMeshPlacement(const MeshPlacement& placement);
 /// Dispatches on options.scene. @throws InputError on an unknown scene name.
 SceneGeometry MakeScene(const SynthOptions& options);
 

@@ -151,12 +151,14 @@ TEST(SlowEndToEnd, GlideRunOnAnotherSceneNeedsNoOptionChanges) {
 
 // A capture of `mesh` (synth --mesh, `seed`), run with no --from / --to: the points are
 // chosen from the data; x* lies on the truth (within 1 mm) at least 1 cm inside the seen face.
-nlohmann::json RunWithChosenPoints(const TriangleMesh& mesh, const std::string& name, std::uint64_t seed) {
+nlohmann::json RunWithChosenPoints(const TriangleMesh& mesh, const std::string& name, std::uint64_t seed,
+                                   const synth::MeshPlacement& placement = {}) {
   test::TempDir dir;
   WriteMeshPly(dir / (name + ".ply"), mesh);
   synth::SynthOptions options;
   options.scene = "mesh";
   options.mesh_path = dir / (name + ".ply");
+  options.mesh = placement;
   options.seed = seed;
   synth::WriteCapture(dir / "capture", synth::Synthesize(options), false);
   const RunResult result = RunEndToEnd(dir / "capture", dir / "run");
@@ -198,6 +200,15 @@ TEST(SlowEndToEnd, GlideRunWithoutFromOrToChoosesAReachableTargetOnTheScannedPar
   ASSERT_TRUE(run.contains("plan"));
   EXPECT_TRUE(run["plan"]["reached"].get<bool>());
   EXPECT_TRUE(run["plan"]["penetration_free"].get<bool>());
+}
+
+TEST(SlowEndToEnd, GlideRunWithoutFromOrToSucceedsOnTheStanfordBunnyStoodUpright) {
+  const auto real = test::RealDataDir();
+  if (!real) GTEST_SKIP() << "GLIDE_REAL_DATA is not set";
+  // The bunny is y-up and about 15 cm across as it comes.
+  synth::MeshPlacement upright;
+  upright.up = "+y";
+  ExpectSuccessfulRun(RunWithChosenPoints(ReadMeshPly(*real / "stanford_bunny_bun_zipper.ply"), "bunny", 625, upright));
 }
 
 TEST(SlowEndToEnd, GlideProcessIsolatesAFailureAndSkipsFinishedItems) {

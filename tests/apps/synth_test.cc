@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <numeric>
 
+#include <tuple>
+
 #include <gtest/gtest.h>
 
 #include "io/capture.h"
@@ -315,6 +317,47 @@ TEST(SynthRealData, ScannedPartRenderedWithMeshLandsOnItsTruth) {
   EXPECT_GT(distances.size(), 5000U) << "the part should be well visible";
   EXPECT_LT(Median(distances), 0.002);
   EXPECT_LT(Quantile(distances, 0.9), 0.006);
+}
+
+TEST(Synth, AMeshIsStoodOnItsGivenUpAxisTurnedAndScaled) {
+  // A 4 x 2 x 1 cm box-like mesh: two triangles at each of its six faces' corners suffice.
+  TriangleMesh box;
+  box.vertices.resize(3, 8);
+  for (int i = 0; i < 8; ++i) box.vertices.col(i) = Eigen::Vector3d((i & 1) ? 0.04 : 0.0, (i & 2) ? 0.02 : 0.0, (i & 4) ? 0.01 : 0.0);
+  box.triangles.resize(3, 12);
+  box.triangles << 0, 0, 4, 4, 0, 0, 2, 2, 0, 0, 1, 1,  //
+      2, 3, 5, 7, 1, 5, 6, 7, 4, 6, 3, 7,               //
+      3, 1, 7, 6, 5, 4, 7, 3, 6, 2, 7, 5;
+  test::TempDir dir;
+  WriteMeshPly(dir / "box.ply", box);
+  const auto extent = [](const TriangleMesh& m) {
+    return Eigen::Vector3d(m.vertices.rowwise().maxCoeff() - m.vertices.rowwise().minCoeff());
+  };
+  synth::MeshPlacement placement;
+  placement.up = "+x";  // the 4 cm side stands up
+  placement.scale = 0.5;
+  const synth::SceneGeometry scene = synth::MeshFileScene(dir / "box.ply", placement);
+  EXPECT_NEAR(extent(scene.workpiece).z(), 0.02, 1e-9);
+  EXPECT_NEAR(extent(scene.workpiece).head<2>().maxCoeff(), 0.01, 1e-9);
+  EXPECT_NEAR(scene.workpiece.vertices.row(2).minCoeff(), scene.table_z_m, 1e-9);
+  placement.yaw_deg = 90.0;
+  placement.up = "+z";
+  placement.scale = 1.0;
+  const synth::SceneGeometry turned = synth::MeshFileScene(dir / "box.ply", placement);
+  EXPECT_NEAR(extent(turned.workpiece).x(), 0.02, 1e-9);  // the 4 cm side now along y
+  EXPECT_NEAR(extent(turned.workpiece).y(), 0.04, 1e-9);
+  for (const auto& [up, scale, name] : {std::tuple{"sideways", 1.0, "up axis"}, std::tuple{"+z", 0.0, "scale"},
+                                        std::tuple{"+z", 1e-4, "1 mm"}}) {
+    synth::MeshPlacement bad;
+    bad.up = up;
+    bad.scale = scale;
+    try {
+      (void)synth::MeshFileScene(dir / "box.ply", bad);
+      ADD_FAILURE() << "accepted " << name;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+    }
+  }
 }
 
 }  // namespace
