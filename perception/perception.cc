@@ -167,8 +167,11 @@ void Summarize(const CloudXYZ& cloud, const std::optional<Plane>& plane, const E
       hi = std::max(hi, h);
     }
   }
+  Eigen::AlignedBox3d box;
+  for (int i : cluster.indices) box.extend(T_out_cloud * Eigen::Vector3d(cloud[i].getVector3fMap().cast<double>()));
   cluster.summary.points = static_cast<long long>(cluster.indices.size());
   cluster.summary.centroid = T_out_cloud * (sum / static_cast<double>(cluster.indices.size()));
+  cluster.summary.extent = box.sizes();
   cluster.summary.min_height = plane ? lo : 0.0;
   cluster.summary.max_height = plane ? hi : 0.0;
 }
@@ -197,6 +200,42 @@ int SelectCluster(std::vector<Cluster>& clusters, const CloudXYZ& cloud, const s
 void CopyClusters(const std::vector<Cluster>& clusters, int selected, PerceptionResult& result) {
   for (const auto& c : clusters) result.clusters.push_back(c.summary);
   result.selected_cluster = selected;
+  // Each cluster, so that a user can choose another with --seed.
+  for (std::size_t k = 0; k < clusters.size(); ++k) {
+    const ClusterSummary& s = clusters[k].summary;
+    spdlog::info("perceive: cluster {}{}: {} points, centroid ({:.3f}, {:.3f}, {:.3f}) m, extent {:.3f} x {:.3f} x {:.3f} m",
+                 k, static_cast<int>(k) == selected ? " (workpiece)" : "", s.points, s.centroid.x(), s.centroid.y(),
+                 s.centroid.z(), s.extent.x(), s.extent.y(), s.extent.z());
+  }
+}
+
+// A camera looking at a workpiece on a table sees the table from above: its normal within this
+// of the optical axis. A floor seen along a tunnel or a wall beside the scene lie beyond it.
+constexpr double kMaxTableViewDeg = 70.0;
+
+// Organized input: whether a plane holding `fraction` of the points is the table: a majority
+// of the points, or at least a third of the valid pixels of the frame's bottom tenth of rows
+// seen from above (kMaxTableViewDeg). When it is not, `why` says why.
+bool IsTable(const CloudXYZ& cloud, const std::vector<int>& candidates, const Plane& plane, double fraction,
+             const PerceptionOptions& o, std::string& why) {
+  if (fraction >= o.min_table_majority) return true;
+  const auto bottom_row = static_cast<int>(std::floor(0.9 * cloud.height));
+  long long bottom = 0, on_plane = 0;
+  for (int i : candidates) {
+    if (i / static_cast<int>(cloud.width) < bottom_row) continue;
+    ++bottom;
+    if (std::abs(plane.Distance(cloud[i].getVector3fMap().cast<double>())) <= o.plane_distance) ++on_plane;
+  }
+  const double view_deg = std::acos(std::min(1.0, std::abs(plane.n.z()))) * 180.0 / M_PI;  // sensor z: the optical axis
+  if (bottom == 0 || 3 * on_plane < bottom) {
+    why = fmt::format("holds {} of the {} valid pixels of the frame's bottom rows", on_plane, bottom);
+    return false;
+  }
+  if (view_deg > kMaxTableViewDeg) {
+    why = fmt::format("is seen edge-on (its normal {:.1f} deg from the optical axis)", view_deg);
+    return false;
+  }
+  return true;
 }
 
 // ---------------------------------------------------------------- output helpers
@@ -508,6 +547,7 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
     throw InputError(fmt::format("{}: no valid point is left after the edge filter and the region of interest", what));
   }
   std::optional<Plane> table;
+  std::optional<TableSearch> table_found;
   if (o.remove_table) {
     std::string why;
     auto toward_sensor = [](Plane& p) {
@@ -520,6 +560,17 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
     if (!found) {
       throw InputError(fmt::format("{}: no table plane found: {} (pass --no-table for a scene without one)", what, why));
     }
+    std::string not_table;
+    if (IsTable(cloud, candidates, found->plane, found->fraction, o, not_table)) {
+      table_found = found;
+    } else {
+      spdlog::info("perceive: no table: the largest plane holds {:.1f}% of the points (a table holds at least {:.0f}%, "
+                   "or fills the frame's bottom rows seen from above) and {}; nothing is removed",
+                   100.0 * found->fraction, 100.0 * o.min_table_majority, not_table);
+    }
+  }
+  if (table_found) {
+    const auto& found = table_found;
     table = found->plane;
     TablePlane info;
     info.normal = T_out_sensor.linear() * found->plane.n;

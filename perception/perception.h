@@ -28,6 +28,12 @@ struct PerceptionOptions {
   bool remove_table = true;             // false: no plane search, every valid point is a candidate
   double plane_distance = 0.008;        // [m] inlier band of the table plane; points below it go too
   double min_plane_fraction = 0.10;     // [-] the table must hold at least this share of the points
+  // Organized input: a plane holding less than this share of the points is a table only if it
+  // fills the frame's bottom rows (a third of their valid pixels) seen from above (its normal
+  // within 70 deg of the optical axis): a camera looks down at the table the workpiece stands
+  // on. Otherwise (a tunnel's floor seen edge-on, a wall) it is part of the scene and nothing
+  // is removed.
+  double min_table_majority = 0.5;      // [-]
   int plane_max_iterations = 200;       // RANSAC iterations
   int plane_sample_points = 20000;      // RANSAC runs on at most this many points (a fixed stride)
 
@@ -83,6 +89,7 @@ struct TablePlane {
 struct ClusterSummary {
   long long points = 0;
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();  // [m]
+  Eigen::Vector3d extent = Eigen::Vector3d::Zero();    // [m] sides of its axis-aligned bounding box (output frame)
   double max_height = 0.0;   // [m] highest point above the table plane (0 without a plane)
   double min_height = 0.0;   // [m] lowest point above the table plane
 };

@@ -37,6 +37,7 @@ void ValidatePerceptionOptions(const PerceptionOptions& o) {
   RequireRange(o.edge_jump_ratio, 0.0, 1.0, "edge_jump_ratio", "0 (off) to 1, a relative depth jump");
   RequireRange(o.plane_distance, 1e-5, 1.0, "plane_distance", "1e-5 to 1 m");
   RequireRange(o.min_plane_fraction, 0.0, 1.0, "min_plane_fraction", "0 to 1");
+  RequireRange(o.min_table_majority, 0.0, 1.0, "min_table_majority", "0 to 1");
   RequireRange(o.plane_max_iterations, 1, 1e6, "plane_max_iterations", "1 to 1e6");
   RequireRange(o.plane_sample_points, 3, 1e8, "plane_sample_points", "at least 3");
   RequireRange(o.cluster_tolerance, 1e-5, 1.0, "cluster_tolerance", "1e-5 to 1 m");

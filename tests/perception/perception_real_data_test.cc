@@ -131,6 +131,11 @@ TEST(PerceiveRealData, KinectMineFrameGivesTheSameOutcomeEveryTime) {
     }
     EXPECT_EQ(outcome[0], outcome[1]) << frame;
     std::cout << frame << ": " << outcome[0] << "\n";
+    // A rock tunnel has no table: the largest plane holds a minority of the frame away from its
+    // bottom, so nothing is removed as one.
+    const PerceptionResult seen = PerceiveCapture(capture, PerceptionOptions{});
+    EXPECT_FALSE(seen.table.has_value()) << frame << ": a plane of " << seen.table->inlier_fraction * 100.0
+                                         << "% was taken for a table";
     // No table in a rock tunnel: without the plane search the largest surface patch comes out.
     PerceptionOptions no_table;
     no_table.remove_table = false;
