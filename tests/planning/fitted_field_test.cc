@@ -220,45 +220,32 @@ TEST_F(FittedField, PlanCommandRefusesAPenetratingPlanWithExitThree) {
   EXPECT_LT(j.at("min_clearance_m").get<double>(), -1e-3);
 }
 
-TEST_F(FittedField, PlanCommandRefusesAStartOrTargetInUnknownSpaceWithExitThreeAndWritesNothing) {
+TEST_F(FittedField, PlanCommandRefusesBadPointsWithExitTwoAndUnknownSpaceWithExitThreeWritingNothing) {
   const test::TempDir dir;
   WriteFieldModel(dir / "cap.model.json", *fit_);
   const std::string model = (dir / "cap.model.json").string();
   const std::string out = (dir / "traj.csv").string();
   struct Case {
-    std::string from, to, expect;
+    std::string from, to;
+    int exit_code;
+    std::string expect;
   };
-  for (const Case& c : {Case{"0.356,-0.100,0.70", "0.356,0.040,0.315", "start (0.3560, -0.1000, 0.7000) is in unknown"},
-                        Case{"0.356,-0.100,0.37", "0.900,0.040,0.315", "target (0.9000, 0.0400, 0.3150) is in unknown"}}) {
+  for (const Case& c : {Case{"0.356,-0.100,0.37", "0.356,0.040,0.40", 2, "off the surface"},
+                        Case{"0.356,-0.100,0.30", "0.356,0.040,0.315", 2, "below the surface"},
+                        Case{"0.356,-0.100", "0.356,0.040,0.315", 2, "--from"},
+                        Case{"0.356,-0.100,0.70", "0.356,0.040,0.315", 3, "start (0.3560, -0.1000, 0.7000) is in unknown"},
+                        Case{"0.356,-0.100,0.37", "0.900,0.040,0.315", 3, "target (0.9000, 0.0400, 0.3150) is in unknown"}}) {
     const auto result =
         test::RunGlide({"plan", "--quiet", "--model", model, "--from", c.from, "--to", c.to, "--out", out});
-    EXPECT_EQ(result.exit_code, 3) << c.expect << ": " << result.err;
+    EXPECT_EQ(result.exit_code, c.exit_code) << c.expect << ": " << result.err;
     // One line says why (a warning about the missing --mesh may precede it).
     const std::string last = result.err.substr(result.err.rfind('\n', result.err.size() - 2) + 1);
     EXPECT_THAT(last, HasSubstr(c.expect));
-    EXPECT_THAT(last, HasSubstr("refusing to plan"));
     EXPECT_EQ(std::count(last.begin(), last.end(), '\n'), 1) << result.err;
+    if (c.exit_code == 3) EXPECT_THAT(last, HasSubstr("refusing to plan"));
     for (const char* name : {"traj.csv", "traj.json", "traj.rejected.csv"}) {
-      EXPECT_FALSE(std::filesystem::exists(dir / name)) << name;
+      EXPECT_FALSE(std::filesystem::exists(dir / name)) << c.expect << ": " << name;
     }
-  }
-}
-
-TEST_F(FittedField, PlanCommandBadInputExitsTwo) {
-  const test::TempDir dir;
-  WriteFieldModel(dir / "cap.model.json", *fit_);
-  const std::string model = (dir / "cap.model.json").string();
-  const std::string out = (dir / "traj.csv").string();
-  struct Case {
-    std::string from, to, expect;
-  };
-  for (const Case& c : {Case{"0.356,-0.100,0.37", "0.356,0.040,0.40", "off the surface"},
-                        Case{"0.356,-0.100,0.30", "0.356,0.040,0.315", "below the surface"},
-                        Case{"0.356,-0.100", "0.356,0.040,0.315", "--from"}}) {
-    const auto result = test::RunGlide({"plan", "--model", model, "--from", c.from, "--to", c.to, "--out", out});
-    EXPECT_EQ(result.exit_code, 2) << c.expect << ": " << result.err;
-    EXPECT_THAT(result.err, HasSubstr(c.expect));
-    EXPECT_FALSE(std::filesystem::exists(out));
   }
   const auto missing = test::RunGlide({"plan", "--model", (dir / "none.json").string(), "--from", "0,0,0.4", "--to",
                                        "0,0,0.3", "--out", out});
