@@ -180,6 +180,7 @@ void ObservedSpaceOptions::Validate() const {
   CheckPositive(free_margin_m, "free_margin_m", true);
   CheckPositive(noise_m, "noise_m", true);
   CheckPositive(shell_height_m, "shell_height_m", true);
+  CheckPositive(shell_lateral_m, "shell_lateral_m", true);
   if (max_voxels < 1) throw InputError(fmt::format("observed space: max_voxels = {}; expected >= 1", max_voxels));
 }
 
@@ -288,9 +289,11 @@ ObservedSpace BuildObservedSpace(const SurfaceCloud& surface, const DistanceFiel
     CarveAlongRays(grid, *view, margin);
     camera = view->camera;
   } else if (options.shell_height_m > 0.0) {
+    // The tool came down over the whole taught region, between its strokes too.
+    const double shell_lateral = std::max(lateral, options.shell_lateral_m);
     for (Eigen::Index i : OnePerCell(surface, points, lateral)) {
       grid.MarkCylinder(surface.points.col(i), surface.normals.col(i).normalized(), 0.0, options.shell_height_m,
-                        lateral, ObservedSpace::kFreeBit);
+                        shell_lateral, ObservedSpace::kFreeBit);
     }
   }
   return ObservedSpace(grid.origin, grid.voxel, grid.dims, std::move(grid.labels), std::move(camera));

@@ -7,7 +7,8 @@
 //   free     seen to be empty: for a depth capture, nearer to the camera than the depth the
 //            camera read along the same pixel (by more than `free_margin_m`), for taught
 //            contacts and clouds without a camera, up to `shell_height_m` above a surface point
-//            along its normal (the side the tool came from);
+//            along its normal and within max(lateral, shell_lateral_m) across (the side the tool
+//            came from, over the whole taught region);
 //   unknown  everything else: behind the surface, beyond the silhouette, the band removed
 //            with the table, outside the grid.
 // Trusted wins where both hold. A third label, the seen surface, marks voxels within the lateral
@@ -38,6 +39,8 @@ struct ObservedSpaceOptions {
                                     //     this; 0: 2 voxels + 3 x noise_m
   double noise_m = 0.0;             // [m] the points' noise (the fit's estimate), for the default margin
   double shell_height_m = 0.10;     // [m] without a camera: free up to this above the surface
+  double shell_lateral_m = 0.015;   // [m] ... within at least this of a surface point across its normal (taught
+                                    //     strokes lie a centimetre or so apart)
 
   /// @throws InputError naming the option on a non-finite or out-of-range value.
   void Validate() const;
