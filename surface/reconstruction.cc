@@ -227,6 +227,13 @@ Reconstruction ReconstructSurface(const SurfaceCloud& cloud, const Reconstructio
     throw InputError(fmt::format("{}: the reconstruction found no surface in {} points (collinear or too sparse?)",
                                  what, points.size()));
   }
+  // AFSR returns the same surface from run to run but in an order (and windings) that follow
+  // its triangulation's memory layout, which differs between runs. Everything sampled from
+  // the mesh later (the vs_reference figures) would differ with it: put the facets in a
+  // canonical order (indices ascending within a facet, facets sorted); OrientFaces then
+  // sets the windings from that order alone.
+  for (auto& t : facets) std::sort(t.begin(), t.end());
+  std::sort(facets.begin(), facets.end());
 
   std::vector<Eigen::Vector3d> positions(points.size()), normals(points.size());
   for (std::size_t i = 0; i < points.size(); ++i) {
