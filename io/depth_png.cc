@@ -5,6 +5,9 @@
 #include <array>
 #include <cstdint>
 #include <fstream>
+#include <iterator>
+#include <string>
+#include <vector>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -75,6 +78,51 @@ void CheckPngHeader(const std::filesystem::path& path) {
   }
 }
 
+std::uint32_t Crc32(const unsigned char* data, std::size_t size) {
+  static const std::array<std::uint32_t, 256> table = [] {
+    std::array<std::uint32_t, 256> t{};
+    for (std::uint32_t n = 0; n < 256; ++n) {
+      std::uint32_t c = n;
+      for (int k = 0; k < 8; ++k) c = (c & 1U) ? 0xEDB88320U ^ (c >> 1) : c >> 1;
+      t[n] = c;
+    }
+    return t;
+  }();
+  std::uint32_t c = 0xFFFFFFFFU;
+  for (std::size_t i = 0; i < size; ++i) c = table[(c ^ data[i]) & 0xFFU] ^ (c >> 8);
+  return c ^ 0xFFFFFFFFU;
+}
+
+// Walks the chunks (length, type, data, CRC) up to IEND, so that a truncated or damaged
+// file is refused here with its reason instead of inside libpng, whose default handler
+// prints "libpng error: ..." on stderr past glide's logging (and --quiet).
+void CheckPngChunks(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  const std::vector<unsigned char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::size_t at = 8;  // after the signature (CheckPngHeader)
+  bool has_data = false;
+  while (true) {
+    if (at + 8 > bytes.size()) {
+      throw InputError(fmt::format("{}: truncated PNG ({} bytes, no IEND chunk)", path.string(), bytes.size()));
+    }
+    const std::uint32_t length = BigEndian32(bytes.data() + at);
+    const std::string type(reinterpret_cast<const char*>(bytes.data() + at + 4), 4);
+    if (length > 0x7FFFFFFFU || at + 12 + std::size_t{length} > bytes.size()) {
+      throw InputError(fmt::format("{}: truncated PNG (its {} chunk at byte {} runs past the end of the {}-byte file)",
+                                   path.string(), type, at, bytes.size()));
+    }
+    const std::uint32_t stored = BigEndian32(bytes.data() + at + 8 + length);
+    if (Crc32(bytes.data() + at + 4, std::size_t{length} + 4) != stored) {
+      throw InputError(fmt::format("{}: corrupt PNG (the CRC of its {} chunk at byte {} does not match)", path.string(),
+                                   type, at));
+    }
+    if (type == "IDAT") has_data = true;
+    at += 12 + std::size_t{length};
+    if (type == "IEND") break;
+  }
+  if (!has_data) throw InputError(fmt::format("{}: PNG without image data (no IDAT chunk)", path.string()));
+}
+
 }  // namespace
 
 DepthImage ReadDepthPng(const std::filesystem::path& path) {
@@ -82,6 +130,7 @@ DepthImage ReadDepthPng(const std::filesystem::path& path) {
     throw InputError(fmt::format("{}: depth image not found", path.string()));
   }
   CheckPngHeader(path);
+  CheckPngChunks(path);
   cv::Mat image;
   try {
     image = cv::imread(path.string(), cv::IMREAD_UNCHANGED);
