@@ -1,12 +1,16 @@
 // glide process DATASET --out DIR: offline processing of a dataset folder (apps/pipeline/process.h).
 #include <cstdio>
+#include <cstdlib>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
 
 #include "apps/cli/cli_common.h"
 #include "apps/pipeline/process.h"
+#include "io/error.h"
 
 namespace glide::cli {
 
@@ -16,16 +20,29 @@ void RegisterProcess(CLI::App& app) {
     std::string out;
     std::string preset = "auto";
     bool one_piece = false;
+    std::string shard;
+    int shard_count = 0;
+    std::vector<std::string> merge;
     ProcessOptions options;
   };
   auto args = std::make_shared<Args>();
   args->options.fit.time_budget_s = 5.0;
   CLI::App* sub = app.add_subcommand(
       "process", "Offline processing of a dataset folder: perceive, fit and report every capture subfolder (with a "
-                 "depth.png) and every top-level contacts CSV");
+                 "depth.png) and every top-level contacts CSV; or, with --merge, combine the summaries of its shards");
   AddCommonOptions(sub);
-  sub->add_option("dataset", args->dataset, "Dataset folder")->required()->check(CLI::ExistingDirectory);
+  sub->add_option("dataset", args->dataset, "Dataset folder (not with --merge)")->check(CLI::ExistingDirectory);
   sub->add_option("--out", args->out, "Output folder: one subfolder per item, summary.csv, summary.json")->required();
+  sub->add_option("--shard", args->shard,
+                  "Process only shard I of N (I/N, I from 0): the sorted item names dealt round robin; default: from "
+                  "SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX when set, else the whole dataset");
+  sub->add_option("--shard-count", args->shard_count,
+                  "Number of shards when the index comes from the environment (required with JOB_COMPLETION_INDEX; "
+                  "overrides SLURM_ARRAY_TASK_COUNT)")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--merge", args->merge,
+                  "Combine the summaries of every shard (their --out folders) into --out's summary.csv and summary.json")
+      ->expected(1, -1);
   sub->add_option("--jobs,-j", args->options.batch.jobs, "Items processed in parallel (0: one per core)")
       ->capture_default_str();
   sub->add_flag("--overwrite", args->options.batch.overwrite, "Redo items that finished in an earlier run");
@@ -40,17 +57,55 @@ void RegisterProcess(CLI::App& app) {
                   "Contact force threshold of taught contacts [N]")
       ->capture_default_str();
   sub->callback([args] {
+    if (!args->merge.empty()) {
+      if (!args->dataset.empty()) throw InputError("--merge: give the shards' output folders, not a dataset");
+      if (!args->shard.empty() || args->shard_count > 0) throw InputError("--merge: --shard and --shard-count do not apply");
+      std::vector<std::filesystem::path> shards(args->merge.begin(), args->merge.end());
+      const BatchResult result = MergeBatchSummaries(shards, args->out);
+      std::printf("glide process: merged %zu shards: %zu items, %d failed, %d skipped; summary in %s/summary.json\n",
+                  shards.size(), result.items.size(), result.failed, result.skipped, args->out.c_str());
+      if (result.failed > 0) throw ExitCode{1};
+      return;
+    }
+    if (args->dataset.empty()) throw InputError("dataset: a dataset folder is required (or --merge DIR...)");
     ProcessOptions options = args->options;
     options.fit.preset = ParseFieldPreset(args->preset);
     options.fit.split_pieces = !args->one_piece;
+    if (!args->shard.empty()) {
+      if (args->shard_count > 0) throw InputError("--shard-count: not with --shard (I/N gives the count)");
+      options.batch.shard = ParseShard(args->shard);
+    } else if (const auto shard = ShardFromEnvironment(
+                   [](const std::string& name) -> std::optional<std::string> {
+                     const char* value = std::getenv(name.c_str());
+                     if (value == nullptr || *value == '\0') return std::nullopt;
+                     return std::string(value);
+                   },
+                   args->shard_count)) {
+      options.batch.shard = *shard;
+    } else if (args->shard_count > 0) {
+      throw InputError("--shard-count: neither SLURM_ARRAY_TASK_ID nor JOB_COMPLETION_INDEX is set (give --shard I/N)");
+    }
+    // What the figures depend on (the number of parallel items does not change them):
+    // recorded in every item's metrics and in the summary, compared by --merge.
     options.batch.options = {{"preset", args->preset},
                              {"time_budget_s", options.fit.time_budget_s},
                              {"split_pieces", options.fit.split_pieces},
                              {"tool_radius_m", options.perception.tool_radius},
-                             {"jobs", options.batch.jobs}};
+                             {"contact_threshold_N", options.perception.contact_force_threshold}};
+    options.batch.progress = spdlog::get_level() <= spdlog::level::info;
+    if (options.batch.shard.sharded()) {
+      spdlog::info("shard {}/{} (from {})", options.batch.shard.index, options.batch.shard.count,
+                   options.batch.shard.source);
+    }
     const BatchResult result = ProcessDataset(args->dataset, args->out, options);
-    std::printf("glide process: %zu items, %d failed, %d skipped; summary in %s/summary.json\n", result.items.size(),
-                result.failed, result.skipped, args->out.c_str());
+    if (result.shard.sharded()) {
+      std::printf("glide process: shard %d/%d: %zu of %zu items, %d failed, %d skipped; summary in %s/summary.json\n",
+                  result.shard.index, result.shard.count, result.items.size(), result.dataset_items, result.failed,
+                  result.skipped, args->out.c_str());
+    } else {
+      std::printf("glide process: %zu items, %d failed, %d skipped; summary in %s/summary.json\n", result.items.size(),
+                  result.failed, result.skipped, args->out.c_str());
+    }
     if (result.failed > 0) throw ExitCode{1};
   });
 }

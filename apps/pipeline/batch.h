@@ -9,12 +9,15 @@
 
 #include <nlohmann/json.hpp>
 
+#include "apps/pipeline/shard.h"
+
 namespace glide {
 
 enum class BatchItemKind { kCapture, kContacts };
 
 struct BatchItem {
   std::string name;             // unique within the batch: the subfolder name or the CSV's stem
+  std::size_t index = 0;        // position in the dataset (DiscoverBatchItems' order)
   BatchItemKind kind = BatchItemKind::kCapture;
   std::filesystem::path input;  // the capture folder, or the contacts CSV
 };
@@ -33,11 +36,15 @@ struct BatchOptions {
   int jobs = 0;            // parallel items; 0 = the number of cores
   bool overwrite = false;  // redo items that finished in an earlier run
   bool progress = true;    // progress on stderr: a bar on a terminal, plain lines otherwise
-  nlohmann::json options = nlohmann::json::object();  // recorded in summary.json's provenance
+  nlohmann::json options = nlohmann::json::object();  // recorded in summary.json's provenance; what the figures
+                                                      // depend on (a merge refuses shards whose options differ)
+  Shard shard;             // the slice of the dataset this run takes (ShardPositions); 0/1: all of it
+  bool item_logs = true;   // log lines of an item's thread go to out/<name>/log.txt, not the terminal
 };
 
 struct BatchItemResult {
   std::string name;
+  std::size_t index = 0;    // position in the dataset
   std::string kind;         // "capture" | "contacts"
   bool ok = false;
   bool skipped = false;     // finished in an earlier run, not redone
@@ -47,18 +54,36 @@ struct BatchItemResult {
 };
 
 struct BatchResult {
-  std::vector<BatchItemResult> items;  // in the order of DiscoverBatchItems
+  std::vector<BatchItemResult> items;  // in the order of DiscoverBatchItems (the shard's items only)
   int failed = 0;
   int skipped = 0;
+  Shard shard;
+  std::size_t dataset_items = 0;       // items in the whole dataset
 };
+
+/// What summary.json records of the dataset, so that a merge can tell shards of one run
+/// from shards of another: `path` (absolute), `items` (count) and `items_hash`
+/// (ItemListHash over one line per item: name, kind and the input file's size).
+nlohmann::json DatasetIdentity(const std::filesystem::path& dataset, const std::vector<BatchItem>& items);
 
 /// Runs `work` on every item of `dataset` into `out/<name>/`, `jobs` at a time. One item's
 /// failure never stops the others. A finished item is `out/<name>/` with its item.json
 /// (nothing of a failed or killed attempt is left under that name); finished items are
 /// skipped unless options.overwrite. Writes `out/summary.csv` and
-/// `out/summary.json` (`items`: name, kind, ok, error, skipped, seconds, metrics).
+/// `out/summary.json` (`items`: name, index, kind, ok, error, skipped, seconds, metrics;
+/// `shard` {index, count}, `dataset` (DatasetIdentity), `provenance` (with the options)). With options.shard, only the shard's
+/// items run and the summaries hold only them.
 /// @throws InputError for a bad dataset or an output path that is not a folder.
 BatchResult RunBatch(const std::filesystem::path& dataset, const std::filesystem::path& out, const BatchWork& work,
                      const BatchOptions& options = {});
+
+/// Combines the summaries of a sharded run (each folder in `shards` holds one shard's
+/// summary.json) into `out/summary.csv` and `out/summary.json`, item for item in the
+/// dataset's order: the same files one unsharded run writes (but for `shard`, which
+/// says `merged`, and the provenance of the merging binary).
+/// @throws InputError (naming the folder) for a missing or unreadable summary, shards of
+/// different datasets, options or shard counts, a shard given twice, a missing shard, or a
+/// shard whose items are not its slice.
+BatchResult MergeBatchSummaries(const std::vector<std::filesystem::path>& shards, const std::filesystem::path& out);
 
 }  // namespace glide

@@ -1,10 +1,15 @@
 #include "apps/pipeline/batch.h"
 
+#include <algorithm>
 #include <fstream>
+#include <mutex>
+#include <sstream>
 #include <stdexcept>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
 
 #include "io/error.h"
 #include "tests/support/test_support.h"
@@ -81,6 +86,58 @@ TEST(Batch, OneFailureDoesNotStopTheOthersAndFinishedItemsAreSkipped) {
   options.overwrite = true;
   RunBatch(dir / "data", out, work, options);
   EXPECT_EQ(calls, 4);
+}
+
+TEST(Batch, ItemLogLinesGoToTheItemsLogFileNotTheTerminal) {
+  test::TempDir dir;
+  MakeDataset(dir / "data");
+  std::ostringstream terminal;
+  const auto previous = spdlog::default_logger();
+  auto logger = std::make_shared<spdlog::logger>("test", std::make_shared<spdlog::sinks::ostream_sink_mt>(terminal));
+  logger->set_level(spdlog::level::warn);  // as --quiet: the item logs still get info
+  spdlog::set_default_logger(logger);
+  BatchWork work = [](const BatchItem& item, const fs::path&) {
+    spdlog::info("working on {}", item.name);
+    if (item.name == "broken") throw InputError("broken/depth.png: not a PNG file");
+    return nlohmann::json::object();
+  };
+  BatchOptions options;
+  options.jobs = 2;
+  options.progress = false;
+  RunBatch(dir / "data", dir / "out", work, options);
+  spdlog::warn("after the batch");
+  spdlog::set_default_logger(previous);
+  EXPECT_NE(test::ReadText(dir / "out" / "alpha" / "log.txt").find("working on alpha"), std::string::npos);
+  EXPECT_EQ(test::ReadText(dir / "out" / "alpha" / "log.txt").find("beta"), std::string::npos);
+  const std::string failed = test::ReadText(dir / "out" / "broken.failed.log");
+  EXPECT_NE(failed.find("not a PNG file"), std::string::npos) << failed;
+  EXPECT_EQ(terminal.str().find("working on"), std::string::npos) << terminal.str();
+  EXPECT_NE(terminal.str().find("after the batch"), std::string::npos) << terminal.str();  // the logger is restored
+  EXPECT_EQ(logger->level(), spdlog::level::warn);
+}
+
+TEST(Batch, AShardRunsOnlyItsSliceAndRecordsIt) {
+  test::TempDir dir;
+  MakeDataset(dir / "data");  // alpha, beta, broken, taught
+  std::vector<std::string> ran;
+  std::mutex mutex;
+  BatchWork work = [&](const BatchItem& item, const fs::path&) {
+    std::lock_guard lock(mutex);
+    ran.push_back(item.name);
+    return nlohmann::json::object();
+  };
+  BatchOptions options;
+  options.progress = false;
+  options.shard = {1, 2, "--shard"};
+  const BatchResult result = RunBatch(dir / "data", dir / "out", work, options);
+  std::sort(ran.begin(), ran.end());
+  EXPECT_EQ(ran, (std::vector<std::string>{"beta", "taught"}));
+  EXPECT_EQ(result.dataset_items, 4u);
+  const auto summary = nlohmann::json::parse(test::ReadText(dir / "out" / "summary.json"));
+  EXPECT_EQ(summary["shard"]["index"], 1);
+  EXPECT_EQ(summary["shard"]["count"], 2);
+  EXPECT_EQ(summary["dataset"]["items"], 4);
+  EXPECT_EQ(summary["items"][1]["index"], 3);
 }
 
 }  // namespace
