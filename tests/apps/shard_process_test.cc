@@ -209,7 +209,7 @@ TEST(CliProcess, QuietRunShowsOnlyTheFailureLineAndNothingFromLibpng) {
   EXPECT_EQ(result.err.find("libpng"), std::string::npos) << result.err;
   EXPECT_EQ(std::count(result.err.begin(), result.err.end(), '\n'), 1) << result.err;
   EXPECT_NE(result.err.find("corrupt: FAILED: "), std::string::npos) << result.err;
-  EXPECT_NE(result.err.find("truncated PNG"), std::string::npos) << result.err;
+  EXPECT_NE(result.err.find("truncated or corrupt PNG (its IDAT chunk"), std::string::npos) << result.err;
   // The failed attempt's log is kept beside the outputs, not under the item's name.
   EXPECT_TRUE(fs::exists(dir / "out" / "corrupt.failed.log"));
   EXPECT_FALSE(fs::exists(dir / "out" / "corrupt"));

@@ -66,6 +66,7 @@ TEST(DepthPng, RejectsCorruptData) {
   const auto path = dir / "corrupt.png";
   test::WriteText(path, bytes);
   test::ExpectInputError([&] { ReadDepthPng(path); }, path, "PNG");
+  test::ExpectInputError([&] { ReadDepthPng(path); }, path, "CRC");  // caught before the decoder sees it
 }
 
 TEST(DepthPng, RejectsNotPngAndMissing) {
