@@ -57,6 +57,17 @@ nlohmann::json ReadFinished(const fs::path& item_out) {
   return nullptr;
 }
 
+// What the item's report says of its thresholds: ", all metrics pass" or ", failing:
+// <metric>, ..." (nothing when the metrics have no pass map).
+std::string Verdict(const nlohmann::json& metrics) {
+  if (!metrics.is_object() || !metrics.contains("pass") || !metrics["pass"].is_object()) return "";
+  std::string failing;
+  for (auto it = metrics["pass"].begin(); it != metrics["pass"].end(); ++it) {
+    if (it.value().is_boolean() && !it.value().get<bool>()) failing += (failing.empty() ? "" : ", ") + it.key();
+  }
+  return failing.empty() ? ", all metrics pass" : ", failing: " + failing;
+}
+
 // Progress on stderr: one redrawn bar on a terminal, one line per finished item otherwise.
 class Progress {
  public:
@@ -73,7 +84,8 @@ class Progress {
     if (!item.ok) ++failed_;
     const double elapsed = std::chrono::duration<double>(Clock::now() - start_).count();
     const double left = done_ > 0 ? elapsed / static_cast<double>(done_) * static_cast<double>(total_ - done_) : 0.0;
-    const std::string what = item.skipped ? "skipped (finished before)" : item.ok ? "ok" : "FAILED: " + item.error;
+    const std::string what =
+        item.skipped ? "skipped (finished before)" : item.ok ? "ok" + Verdict(item.metrics) : "FAILED: " + item.error;
     if (tty_) {
       constexpr int kWidth = 30;
       const int filled = static_cast<int>(kWidth * done_ / std::max<std::size_t>(total_, 1));

@@ -27,8 +27,8 @@ struct BatchItem {
 /// @throws InputError if `dataset` is not a folder or holds no item.
 std::vector<BatchItem> DiscoverBatchItems(const std::filesystem::path& dataset);
 
-/// The work of one item: writes its outputs into `item_out` (an existing, empty staging
-/// folder, renamed to `out/<name>` when the item succeeds) and returns its metrics; throws
+/// The work of one item: writes its outputs into `item_out` (an existing staging folder,
+/// empty but for the item's log.txt, renamed to `out/<name>` when the item succeeds) and returns its metrics; throws
 /// (any exception) to fail the item with its message.
 using BatchWork = std::function<nlohmann::json(const BatchItem& item, const std::filesystem::path& item_out)>;
 
