@@ -103,18 +103,20 @@ void CheckPngChunks(const std::filesystem::path& path) {
   bool has_data = false;
   while (true) {
     if (at + 8 > bytes.size()) {
-      throw InputError(fmt::format("{}: truncated or corrupt PNG ({} bytes and no IEND chunk)", path.string(), bytes.size()));
+      throw InputError(
+          fmt::format("{}: truncated or corrupt PNG ({} bytes and no IEND chunk)", path.string(), bytes.size()));
     }
     const std::uint32_t length = BigEndian32(bytes.data() + at);
     const std::string type(reinterpret_cast<const char*>(bytes.data() + at + 4), 4);
     if (length > 0x7FFFFFFFU || at + 12 + std::size_t{length} > bytes.size()) {
-      throw InputError(fmt::format("{}: truncated or corrupt PNG (its {} chunk at byte {} runs past the end of the {}-byte file)",
-                                   path.string(), type, at, bytes.size()));
+      throw InputError(
+          fmt::format("{}: truncated or corrupt PNG (its {} chunk at byte {} runs past the end of the {}-byte file)",
+                      path.string(), type, at, bytes.size()));
     }
     const std::uint32_t stored = BigEndian32(bytes.data() + at + 8 + length);
     if (Crc32(bytes.data() + at + 4, std::size_t{length} + 4) != stored) {
-      throw InputError(fmt::format("{}: truncated or corrupt PNG (the CRC of its {} chunk at byte {} does not match)", path.string(),
-                                   type, at));
+      throw InputError(fmt::format("{}: truncated or corrupt PNG (the CRC of its {} chunk at byte {} does not match)",
+                                   path.string(), type, at));
     }
     if (type == "IDAT") has_data = true;
     at += 12 + std::size_t{length};

@@ -28,8 +28,9 @@ void RegisterProcess(CLI::App& app) {
   auto args = std::make_shared<Args>();
   args->options.fit.time_budget_s = 5.0;
   CLI::App* sub = app.add_subcommand(
-      "process", "Offline processing of a dataset folder: perceive, fit and report every capture subfolder (with a "
-                 "depth.png) and every top-level contacts CSV; or, with --merge, combine the summaries of its shards");
+      "process",
+      "Offline processing of a dataset folder: perceive, fit and report every capture subfolder (with a "
+      "depth.png) and every top-level contacts CSV; or, with --merge, combine the summaries of its shards");
   AddCommonOptions(sub);
   sub->add_option("dataset", args->dataset, "Dataset folder (not with --merge)")->check(CLI::ExistingDirectory);
   sub->add_option("--out", args->out, "Output folder: one subfolder per item, summary.csv, summary.json")->required();
@@ -40,8 +41,9 @@ void RegisterProcess(CLI::App& app) {
                   "Number of shards when the index comes from the environment (required with JOB_COMPLETION_INDEX; "
                   "overrides SLURM_ARRAY_TASK_COUNT)")
       ->check(CLI::PositiveNumber);
-  sub->add_option("--merge", args->merge,
-                  "Combine the summaries of every shard (their --out folders) into --out's summary.csv and summary.json")
+  sub->add_option(
+         "--merge", args->merge,
+         "Combine the summaries of every shard (their --out folders) into --out's summary.csv and summary.json")
       ->expected(1, -1);
   sub->add_option("--jobs,-j", args->options.batch.jobs, "Items processed in parallel (0: one per core)")
       ->capture_default_str();
@@ -59,7 +61,8 @@ void RegisterProcess(CLI::App& app) {
   sub->callback([args] {
     if (!args->merge.empty()) {
       if (!args->dataset.empty()) throw InputError("--merge: give the shards' output folders, not a dataset");
-      if (!args->shard.empty() || args->shard_count > 0) throw InputError("--merge: --shard and --shard-count do not apply");
+      if (!args->shard.empty() || args->shard_count > 0)
+        throw InputError("--merge: --shard and --shard-count do not apply");
       std::vector<std::filesystem::path> shards(args->merge.begin(), args->merge.end());
       const BatchResult result = MergeBatchSummaries(shards, args->out);
       std::printf("glide process: merged %zu shards: %zu items, %d failed, %d skipped; summary in %s/summary.json\n",

@@ -84,8 +84,9 @@ class Progress {
     if (!item.ok) ++failed_;
     const double elapsed = std::chrono::duration<double>(Clock::now() - start_).count();
     const double left = done_ > 0 ? elapsed / static_cast<double>(done_) * static_cast<double>(total_ - done_) : 0.0;
-    const std::string what =
-        item.skipped ? "skipped (finished before)" : item.ok ? "ok" + Verdict(item.metrics) : "FAILED: " + item.error;
+    const std::string what = item.skipped ? "skipped (finished before)"
+                             : item.ok    ? "ok" + Verdict(item.metrics)
+                                          : "FAILED: " + item.error;
     if (tty_) {
       constexpr int kWidth = 30;
       const int filled = static_cast<int>(kWidth * done_ / std::max<std::size_t>(total_, 1));
@@ -306,9 +307,8 @@ void WriteSummaries(const fs::path& out, const BatchResult& batch, const nlohman
                      {"seconds", item.seconds},
                      {"metrics", item.metrics}});
   }
-  const nlohmann::json summary = {{"items", items},      {"failed", batch.failed},
-                                  {"skipped", batch.skipped}, {"shard", shard},
-                                  {"dataset", dataset},   {"provenance", Provenance(options)}};
+  const nlohmann::json summary = {{"items", items}, {"failed", batch.failed}, {"skipped", batch.skipped},
+                                  {"shard", shard}, {"dataset", dataset},     {"provenance", Provenance(options)}};
   WriteFileAtomically(out / "summary.json", [&](std::ostream& s) { s << summary.dump(2) << "\n"; });
 }
 
@@ -420,7 +420,9 @@ BatchResult MergeBatchSummaries(const std::vector<fs::path>& shards, const fs::p
   for (const auto& folder : shards) {
     const fs::path file = fs::is_directory(folder) ? folder / "summary.json" : folder;
     std::ifstream in(file);
-    if (!in) throw InputError(fmt::format("{}: no summary.json (expected the --out folder of a glide process shard)", file.string()));
+    if (!in)
+      throw InputError(
+          fmt::format("{}: no summary.json (expected the --out folder of a glide process shard)", file.string()));
     nlohmann::json summary;
     try {
       summary = nlohmann::json::parse(in);
@@ -429,14 +431,16 @@ BatchResult MergeBatchSummaries(const std::vector<fs::path>& shards, const fs::p
     }
     if (!summary.is_object() || !summary.contains("shard") || !summary.contains("dataset") ||
         !summary.contains("items") || !summary["items"].is_array() || !summary["shard"].is_object()) {
-      throw InputError(fmt::format("{}: not a glide process summary with a shard and a dataset (written by an older "
-                                   "glide?)",
-                                   file.string()));
+      throw InputError(
+          fmt::format("{}: not a glide process summary with a shard and a dataset (written by an older "
+                      "glide?)",
+                      file.string()));
     }
     reads.push_back({file, std::move(summary), 0});
   }
   const nlohmann::json& first = reads.front().summary;
-  const nlohmann::json options = first.contains("provenance") ? first["provenance"].value("options", nlohmann::json()) : nlohmann::json();
+  const nlohmann::json options =
+      first.contains("provenance") ? first["provenance"].value("options", nlohmann::json()) : nlohmann::json();
   int count = 0;
   try {
     count = first["shard"].at("count").get<int>();
@@ -454,7 +458,8 @@ BatchResult MergeBatchSummaries(const std::vector<fs::path>& shards, const fs::p
                                      first["dataset"].value(key, nlohmann::json()).dump()));
       }
     }
-    const nlohmann::json own = s.contains("provenance") ? s["provenance"].value("options", nlohmann::json()) : nlohmann::json();
+    const nlohmann::json own =
+        s.contains("provenance") ? s["provenance"].value("options", nlohmann::json()) : nlohmann::json();
     if (own != options) {
       throw InputError(fmt::format("{}: a shard run with other options ({} vs {}'s {})", where, own.dump(),
                                    reads.front().folder.string(), options.dump()));
@@ -468,7 +473,8 @@ BatchResult MergeBatchSummaries(const std::vector<fs::path>& shards, const fs::p
       throw InputError(fmt::format("{}: shard index {} is outside 0..{}", where, read.index, count - 1));
     }
     if (const auto it = seen.find(read.index); it != seen.end()) {
-      throw InputError(fmt::format("{}: shard {}/{} given twice (also {})", where, read.index, count, it->second.string()));
+      throw InputError(
+          fmt::format("{}: shard {}/{} given twice (also {})", where, read.index, count, it->second.string()));
     }
     seen[read.index] = read.folder;
   }
@@ -477,7 +483,8 @@ BatchResult MergeBatchSummaries(const std::vector<fs::path>& shards, const fs::p
     for (int i = 0; i < count; ++i) {
       if (!seen.count(i)) missing += (missing.empty() ? "" : ", ") + fmt::format("{}/{}", i, count);
     }
-    throw InputError(fmt::format("--merge: shard {} missing (the run has {} shards, {} given)", missing, count, seen.size()));
+    throw InputError(
+        fmt::format("--merge: shard {} missing (the run has {} shards, {} given)", missing, count, seen.size()));
   }
 
   const std::size_t total = first["dataset"].value("items", std::size_t{0});
@@ -487,13 +494,14 @@ BatchResult MergeBatchSummaries(const std::vector<fs::path>& shards, const fs::p
   std::vector<bool> filled(total, false);
   for (const auto& read : reads) {
     const std::string where = read.folder.string();
-    const std::size_t expected =
-        total > static_cast<std::size_t>(read.index) ? (total - static_cast<std::size_t>(read.index) + count - 1) / count : 0;
+    const std::size_t expected = total > static_cast<std::size_t>(read.index)
+                                     ? (total - static_cast<std::size_t>(read.index) + count - 1) / count
+                                     : 0;
     // A shard's items are the positions index, index + count, ... of the sorted names;
     // the item's recorded index is its position in the dataset's order.
     if (read.summary["items"].size() != expected) {
-      throw InputError(fmt::format("{}: shard {}/{} lists {} items, its slice of the {} items has {}", where, read.index,
-                                   count, read.summary["items"].size(), total, expected));
+      throw InputError(fmt::format("{}: shard {}/{} lists {} items, its slice of the {} items has {}", where,
+                                   read.index, count, read.summary["items"].size(), total, expected));
     }
     for (const auto& j : read.summary["items"]) {
       BatchItemResult item;

@@ -38,8 +38,8 @@ struct BatchOptions {
   bool progress = true;    // progress on stderr: a bar on a terminal, plain lines otherwise
   nlohmann::json options = nlohmann::json::object();  // recorded in summary.json's provenance; what the figures
                                                       // depend on (a merge refuses shards whose options differ)
-  Shard shard;             // the slice of the dataset this run takes (ShardPositions); 0/1: all of it
-  bool item_logs = true;   // log lines of an item's thread go to out/<name>/log.txt, not the terminal
+  Shard shard;            // the slice of the dataset this run takes (ShardPositions); 0/1: all of it
+  bool item_logs = true;  // log lines of an item's thread go to out/<name>/log.txt, not the terminal
 };
 
 struct BatchItemResult {
@@ -58,7 +58,7 @@ struct BatchResult {
   int failed = 0;
   int skipped = 0;
   Shard shard;
-  std::size_t dataset_items = 0;       // items in the whole dataset
+  std::size_t dataset_items = 0;  // items in the whole dataset
 };
 
 /// What summary.json records of the dataset, so that a merge can tell shards of one run
@@ -71,8 +71,8 @@ nlohmann::json DatasetIdentity(const std::filesystem::path& dataset, const std::
 /// (nothing of a failed or killed attempt is left under that name); finished items are
 /// skipped unless options.overwrite. Writes `out/summary.csv` and
 /// `out/summary.json` (`items`: name, index, kind, ok, error, skipped, seconds, metrics;
-/// `shard` {index, count}, `dataset` (DatasetIdentity), `provenance` (with the options)). With options.shard, only the shard's
-/// items run and the summaries hold only them.
+/// `shard` {index, count}, `dataset` (DatasetIdentity), `provenance` (with the options)).
+/// With options.shard, only the shard's items run and the summaries hold only them.
 /// @throws InputError for a bad dataset or an output path that is not a folder.
 BatchResult RunBatch(const std::filesystem::path& dataset, const std::filesystem::path& out, const BatchWork& work,
                      const BatchOptions& options = {});

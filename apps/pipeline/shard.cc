@@ -56,7 +56,8 @@ Shard ParseShard(const std::string& text, const std::string& what) {
 std::optional<Shard> ShardFromEnvironment(const EnvironmentLookup& env, int count) {
   if (const auto id = env("SLURM_ARRAY_TASK_ID")) {
     const long long task = RequireInteger("SLURM_ARRAY_TASK_ID", *id);
-    const long long min = env("SLURM_ARRAY_TASK_MIN") ? RequireInteger("SLURM_ARRAY_TASK_MIN", *env("SLURM_ARRAY_TASK_MIN")) : 0;
+    const long long min =
+        env("SLURM_ARRAY_TASK_MIN") ? RequireInteger("SLURM_ARRAY_TASK_MIN", *env("SLURM_ARRAY_TASK_MIN")) : 0;
     const long long step =
         env("SLURM_ARRAY_TASK_STEP") ? RequireInteger("SLURM_ARRAY_TASK_STEP", *env("SLURM_ARRAY_TASK_STEP")) : 1;
     long long n = count;
@@ -69,8 +70,8 @@ std::optional<Shard> ShardFromEnvironment(const EnvironmentLookup& env, int coun
     }
     if (step < 1) throw InputError(fmt::format("SLURM_ARRAY_TASK_STEP: {} is not a positive step", step));
     if ((task - min) % step != 0) {
-      throw InputError(fmt::format("SLURM_ARRAY_TASK_ID: {} is not SLURM_ARRAY_TASK_MIN {} plus a multiple of the step {}",
-                                   task, min, step));
+      throw InputError(fmt::format(
+          "SLURM_ARRAY_TASK_ID: {} is not SLURM_ARRAY_TASK_MIN {} plus a multiple of the step {}", task, min, step));
     }
     return Checked((task - min) / step, n, "SLURM_ARRAY_TASK_ID", "SLURM_ARRAY_TASK_ID");
   }
@@ -78,7 +79,8 @@ std::optional<Shard> ShardFromEnvironment(const EnvironmentLookup& env, int coun
     if (count <= 0) {
       throw InputError("JOB_COMPLETION_INDEX is set: give the Job's completions as --shard-count N");
     }
-    return Checked(RequireInteger("JOB_COMPLETION_INDEX", *index), count, "JOB_COMPLETION_INDEX", "JOB_COMPLETION_INDEX");
+    return Checked(RequireInteger("JOB_COMPLETION_INDEX", *index), count, "JOB_COMPLETION_INDEX",
+                   "JOB_COMPLETION_INDEX");
   }
   return std::nullopt;
 }
@@ -88,7 +90,8 @@ std::vector<std::size_t> ShardPositions(const std::vector<std::string>& names, c
   std::iota(order.begin(), order.end(), std::size_t{0});
   std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return names[a] < names[b]; });
   std::vector<std::size_t> mine;
-  for (std::size_t k = static_cast<std::size_t>(shard.index); k < order.size(); k += static_cast<std::size_t>(shard.count)) {
+  for (std::size_t k = static_cast<std::size_t>(shard.index); k < order.size();
+       k += static_cast<std::size_t>(shard.count)) {
     mine.push_back(order[k]);
   }
   std::sort(mine.begin(), mine.end());

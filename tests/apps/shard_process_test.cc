@@ -37,8 +37,8 @@ void MakeContactsDataset(const fs::path& folder, int count, int first, int rows)
 }
 
 std::vector<std::string> ProcessArgs(const fs::path& data, const fs::path& out, int jobs) {
-  return {"process", data.string(), "--out", out.string(), "--time-budget", "0.3", "--one-piece",
-          "--tool-radius", "0.005", "--jobs", std::to_string(jobs), "--quiet"};
+  return {"process",     data.string(),   "--out", out.string(), "--time-budget",      "0.3",
+          "--one-piece", "--tool-radius", "0.005", "--jobs",     std::to_string(jobs), "--quiet"};
 }
 
 // summary.json's items without their wall times (the item's seconds, the fit's fit_s).
@@ -115,7 +115,8 @@ void ExpectRefused(const test::CommandResult& result, const std::string& what) {
 
 // One test, not several over a shared fixture: ctest runs every test in its own process,
 // and the runs are the expensive part.
-TEST(SlowShardedProcess, ThreeShardsMergedGiveTheSummaryOfOneUnshardedRunAndForeignDuplicatedOrMissingShardsAreRefused) {
+TEST(SlowShardedProcess,
+     ThreeShardsMergedGiveTheSummaryOfOneUnshardedRunAndForeignDuplicatedOrMissingShardsAreRefused) {
   test::TempDir dir;
   const fs::path data = dir / "data";
   MakeContactsDataset(data, 12, 0, 220);
@@ -143,7 +144,8 @@ TEST(SlowShardedProcess, ThreeShardsMergedGiveTheSummaryOfOneUnshardedRunAndFore
 
   // The merge, shards in any order: item for item, figures equal to the unsharded run's.
   const fs::path merged = dir / "merged";
-  const auto result = Merge({ShardFolder(dir.path(), 2), ShardFolder(dir.path(), 0), ShardFolder(dir.path(), 1)}, merged);
+  const auto result =
+      Merge({ShardFolder(dir.path(), 2), ShardFolder(dir.path(), 0), ShardFolder(dir.path(), 1)}, merged);
   ASSERT_EQ(result.exit_code, 0) << result.err;
   const auto combined = ReadJson(merged / "summary.json");
   ASSERT_EQ(combined["items"].size(), 12u);
@@ -151,7 +153,8 @@ TEST(SlowShardedProcess, ThreeShardsMergedGiveTheSummaryOfOneUnshardedRunAndFore
   EXPECT_EQ(combined["dataset"], whole["dataset"]);
   EXPECT_EQ(combined["provenance"]["options"], whole["provenance"]["options"]);
   EXPECT_EQ(combined["failed"], 0);
-  EXPECT_EQ(CsvFigures(test::ReadText(merged / "summary.csv")), CsvFigures(test::ReadText(dir / "whole" / "summary.csv")));
+  EXPECT_EQ(CsvFigures(test::ReadText(merged / "summary.csv")),
+            CsvFigures(test::ReadText(dir / "whole" / "summary.csv")));
 
   // Refused: a shard of another dataset (same names, other contents and folder), a shard
   // twice, a shard missing, a folder that is no shard.
@@ -180,7 +183,8 @@ TEST(SlowShardedProcess, TwoRunsGiveIdenticalSummariesWithOneAndTwoJobs) {
   ASSERT_EQ(first["items"].size(), 6u);
   ExpectSameFigures(Figures(first), Figures(second));  // bit-identical figures
   EXPECT_EQ(first["provenance"]["options"], second["provenance"]["options"]);
-  EXPECT_EQ(CsvFigures(test::ReadText(dir / "one" / "summary.csv")), CsvFigures(test::ReadText(dir / "two" / "summary.csv")));
+  EXPECT_EQ(CsvFigures(test::ReadText(dir / "one" / "summary.csv")),
+            CsvFigures(test::ReadText(dir / "two" / "summary.csv")));
 }
 
 TEST(CliProcess, ShardOptionsAreCheckedBeforeAnythingRuns) {
