@@ -6,6 +6,7 @@
 #include <functional>
 #include <limits>
 #include <random>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -66,6 +67,24 @@ MeshError CompareWithTruth(const TriangleMesh& mesh, const std::function<double(
   }
   error.mean = sum / static_cast<double>(mesh.vertices.cols() + mesh.triangles.cols());
   return error;
+}
+
+TEST(Reconstruction, TheSameCloudGivesTheSameMeshVertexForVertexAndFaceForFace) {
+  // AFSR's facet order follows its triangulation's memory layout; the mesh must not (the
+  // metrics sample it face by face). A second reconstruction in the same process runs on
+  // another heap layout.
+  const Dome dome;
+  const SurfaceCloud cloud = SampleSurface([&](double x, double y) { return dome.Project(x, y); },
+                                           [&](const Eigen::Vector3d& p) { return dome.Normal(p); }, 0.08, 0.003,
+                                           0.002, 5);
+  const Reconstruction first = ReconstructSurface(cloud);
+  std::vector<std::vector<double>> ballast;  // shift what the allocator hands out next
+  for (int i = 0; i < 100; ++i) ballast.emplace_back(static_cast<std::size_t>(37 * i + 11), 1.0);
+  const Reconstruction second = ReconstructSurface(cloud);
+  ASSERT_EQ(first.mesh.vertices.cols(), second.mesh.vertices.cols());
+  ASSERT_EQ(first.mesh.triangles.cols(), second.mesh.triangles.cols());
+  EXPECT_TRUE(first.mesh.vertices == second.mesh.vertices);
+  EXPECT_TRUE(first.mesh.triangles == second.mesh.triangles);
 }
 
 TEST(Reconstruction, NoisyDomeWithin2mmAndNoFlippedFaces) {
