@@ -374,19 +374,9 @@ FieldReportResult WriteFieldReport(const std::filesystem::path& dir, const Dista
   if (vs_reference) AddComparisonRows(rows, "vs_reference", *vs_reference, t);
   if (vs_truth) AddComparisonRows(rows, "vs_truth", *vs_truth, t);
   if (vs_truth_unseen) AddComparisonRows(rows, "vs_truth_unseen", *vs_truth_unseen, t);
-  nlohmann::json pass = nlohmann::json::object();
-  bool all_pass = true;
-  int passed = 0, thresholded = 0;
-  for (const auto& row : rows) {
-    if (const auto p = row.Pass()) {
-      pass[row.key] = *p;
-      all_pass = all_pass && *p;
-      ++thresholded;
-      passed += *p ? 1 : 0;
-    }
-  }
-  result.all_pass = all_pass && result.validated;
-  metrics["pass"] = pass;
+  const Verdict verdict = JudgeMetrics(rows);
+  result.all_pass = verdict.AllPass() && result.validated;
+  metrics["pass"] = verdict.pass;
   metrics["validated"] = result.validated;
   metrics["all_pass"] = result.all_pass;
   metrics["provenance"] = Provenance(in.options, in.seeds);
@@ -397,7 +387,7 @@ FieldReportResult WriteFieldReport(const std::filesystem::path& dir, const Dista
   html.title = fmt::format("glide surface-fit report: {} on {}", in.model_name, in.cloud_name);
   html.notes = notes;
   html.notes.push_back(fmt::format("{}: {} of {} thresholded metrics pass (thresholds: docs/metrics.md). glide {} ({}).",
-                                   result.all_pass ? "PASS" : "FAIL", passed, thresholded, GlideVersion(),
+                                   result.all_pass ? "PASS" : "FAIL", verdict.passed, verdict.thresholded, GlideVersion(),
                                    GlideCommit()));
   html.metrics = rows;
   html.plots = FieldPlots(field, in.cloud, result.reconstruction ? &result.reconstruction->mesh : nullptr,

@@ -2,12 +2,14 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include "io/atomic_file.h"
 #include "io/error.h"
@@ -68,6 +70,36 @@ std::optional<bool> MetricRow::Pass() const {
   if (!threshold) return std::nullopt;
   if (!std::isfinite(value)) return false;
   return upper_bound ? value <= *threshold : value >= *threshold;
+}
+
+Verdict JudgeMetrics(const std::vector<MetricRow>& rows) {
+  Verdict verdict;
+  for (const auto& row : rows) {
+    const auto pass = row.Pass();
+    if (!pass) continue;
+    verdict.pass[row.key] = *pass;
+    ++verdict.thresholded;
+    if (*pass) {
+      ++verdict.passed;
+    } else {
+      verdict.failing.push_back(row);
+    }
+  }
+  return verdict;
+}
+
+std::string DescribeFailure(const MetricRow& row) {
+  const std::string value = std::isfinite(row.value) ? fmt::format("{:.3g}", row.value) : "n/a";
+  if (!row.threshold) return fmt::format("{} {}", row.key, value);
+  return fmt::format("{} {} {} {:.3g}", row.key, value, row.upper_bound ? ">" : "<", *row.threshold);
+}
+
+std::string Verdict::Summary() const {
+  if (AllPass()) return fmt::format("PASS: {} of {} thresholded metrics pass", passed, thresholded);
+  std::vector<std::string> reasons;
+  for (const auto& row : failing) reasons.push_back(DescribeFailure(row));
+  return fmt::format("FAIL: {} of {} thresholded metrics fail ({})", thresholded - passed, thresholded,
+                     fmt::join(reasons, ", "));
 }
 
 std::string EscapeHtml(const std::string& text) {
@@ -148,7 +180,10 @@ window.addEventListener('unhandledrejection', function (event) {
   if (!report.metrics.empty()) {
     html += "<h2>Metrics</h2>\n<table id=\"metrics\">\n<tr><th>metric</th><th>value</th><th>threshold</th>"
             "<th>result</th><th>meaning</th></tr>\n";
-    for (const auto& row : report.metrics) {
+    // The failing rows first: what needs looking at is at the top of the table.
+    std::vector<MetricRow> rows = report.metrics;
+    std::stable_partition(rows.begin(), rows.end(), [](const MetricRow& r) { return r.Pass() == false; });
+    for (const auto& row : rows) {
       const auto pass = row.Pass();
       const std::string threshold =
           row.threshold ? fmt::format("{} {}", row.upper_bound ? "&le;" : "&ge;", FormatValue(*row.threshold)) : "";

@@ -33,10 +33,29 @@ struct MetricRow {
   [[nodiscard]] std::optional<bool> Pass() const;
 };
 
+/// The verdict over a metric table: the pass/fail of every thresholded row. The one
+/// judgement `glide report` and `glide run` both record (metrics.json, run.json) and show.
+struct Verdict {
+  nlohmann::json pass = nlohmann::json::object();  // row key -> pass, thresholded rows only
+  int thresholded = 0;
+  int passed = 0;
+  std::vector<MetricRow> failing;  // the failing rows, in table order
+  [[nodiscard]] bool AllPass() const { return passed == thresholded; }
+  /// "PASS: 21 of 21 thresholded metrics pass" or "FAIL: 2 of 21 thresholded metrics fail
+  /// (control.force_rms_error_N 0.96 > 0.5, plan.reached 0 < 1)"; a missing value reads n/a.
+  [[nodiscard]] std::string Summary() const;
+};
+
+/// Judges every row with a threshold (MetricRow::Pass).
+Verdict JudgeMetrics(const std::vector<MetricRow>& rows);
+
+/// "control.force_rms_error_N 0.96 > 0.5": a failing row, its value against its threshold.
+std::string DescribeFailure(const MetricRow& row);
+
 struct HtmlReport {
   std::string title;
   std::vector<std::string> notes;  // paragraphs under the title (plain text, escaped)
-  std::vector<MetricRow> metrics;
+  std::vector<MetricRow> metrics;  // the table lists the failing rows first, then the rest in order
   std::vector<PlotSpec> plots;
 };
 
