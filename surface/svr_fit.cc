@@ -963,7 +963,41 @@ double OutsideFraction(const DistanceField& field, const Eigen::Matrix3Xd& point
 
 }  // namespace
 
+void ValidateFitOptions(const FitOptions& options) {
+  CheckTimeBudget(options);
+  if (options.max_points < 20) {
+    throw InputError(fmt::format("--max-points {}; expected at least 20", options.max_points));
+  }
+  const auto positive_below = [](const char* option, double value, double limit, const char* unit) {
+    if (!(std::isfinite(value) && value > 0.0 && value < limit)) {
+      throw InputError(fmt::format("{} {}{}; expected 0 < {} < {}", option, value, unit, option + 2, limit));
+    }
+  };
+  if (options.sigma) positive_below("--sigma", *options.sigma, 10.0, " m");
+  if (options.fine_sigma) positive_below("--fine-sigma", *options.fine_sigma, 10.0, " m");
+  if (options.C && !(std::isfinite(*options.C) && *options.C > 0.0)) {
+    throw InputError(fmt::format("--C {}; expected C > 0", *options.C));
+  }
+  if (options.epsilon && !(std::isfinite(*options.epsilon) && *options.epsilon >= 0.0 && *options.epsilon < 1.0)) {
+    throw InputError(fmt::format("--epsilon {} m; expected 0 <= epsilon < 1", *options.epsilon));
+  }
+  for (double d : options.offsets) positive_below("--offset", d, 1.0, " m");
+  if (options.shell_heights) {
+    for (double h : *options.shell_heights) positive_below("--shell", h, 1.0, " m");
+  }
+  if (!(std::isfinite(options.min_gradient_norm) && options.min_gradient_norm >= 0.0)) {
+    throw InputError(fmt::format("--min-gradient-norm {}; expected a number >= 0", options.min_gradient_norm));
+  }
+  if (!(std::isfinite(options.solver_tolerance) && options.solver_tolerance > 0.0)) {
+    throw InputError(fmt::format("solver tolerance {}; expected > 0", options.solver_tolerance));
+  }
+  if (options.fine_sigma && (options.preset != FieldPreset::kAuto || !options.fine_levels)) {
+    throw InputError("--fine-sigma: a fine level needs --preset auto (and no --single-level)");
+  }
+}
+
 FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, const std::string& what) {
+  ValidateFitOptions(options);
   if (options.preset != FieldPreset::kAuto || !options.split_pieces) return FitOnePiece(cloud, options, what, nullptr);
   const auto start = std::chrono::steady_clock::now();
   CheckTimeBudget(options);

@@ -142,6 +142,11 @@ struct FieldFit {
   std::vector<PieceSummary> pieces;
 };
 
+/// Checks every option on its own, before any point is looked at; the messages name the
+/// `glide fit` options (--sigma, --C, --epsilon, --fine-sigma, --offset, --shell,
+/// --time-budget, --max-points, --min-gradient-norm). @throws InputError.
+void ValidateFitOptions(const FitOptions& options);
+
 /// Fits a distance field to surface points with outward normals. `what` names the input
 /// in error messages. @throws InputError (too few points, identical points, NaN, bad options).
 FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, const std::string& what = "cloud");
