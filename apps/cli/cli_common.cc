@@ -1,8 +1,10 @@
 #include "apps/cli/cli_common.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <sstream>
 #include <vector>
 
@@ -15,7 +17,73 @@
 namespace glide::cli {
 namespace {
 
+// A CLI11 validator of a number: `ok` says whether the finite value is accepted.
+CLI::Validator NumberValidator(const char* expected, bool (*ok)(double)) {
+  return CLI::Validator(
+      [expected, ok](std::string& text) -> std::string {
+        double value = 0.0;
+        try {
+          std::size_t used = 0;
+          value = std::stod(text, &used);
+          if (text.find_first_not_of(" \t", used) != std::string::npos) throw std::invalid_argument("");
+        } catch (const std::exception&) {
+          return fmt::format("'{}' is not a number (expected {})", text, expected);
+        }
+        if (!std::isfinite(value) || !ok(value)) return fmt::format("{} (expected {})", text, expected);
+        return {};
+      },
+      expected);
+}
+
 }  // namespace
+
+const CLI::Validator& FiniteNumber() {
+  static const CLI::Validator v = NumberValidator("a finite number", [](double) { return true; });
+  return v;
+}
+const CLI::Validator& PositiveNumber() {
+  static const CLI::Validator v = NumberValidator("a number > 0", [](double x) { return x > 0.0; });
+  return v;
+}
+const CLI::Validator& NonNegativeNumber() {
+  static const CLI::Validator v = NumberValidator("a number >= 0", [](double x) { return x >= 0.0; });
+  return v;
+}
+const CLI::Validator& FractionNumber() {
+  static const CLI::Validator v = NumberValidator("a number in [0, 1]", [](double x) { return x >= 0.0 && x <= 1.0; });
+  return v;
+}
+
+void RethrowNamingOptions(const OptionNames& names) {
+  try {
+    throw;
+  } catch (const InputError& e) {
+    const std::string message = e.what();
+    // The longest field name the message holds as a whole word ("max_depth_m" before "depth_m").
+    const std::pair<std::string, std::string>* best = nullptr;
+    for (const auto& entry : names) {
+      const std::string& field = entry.first;
+      for (std::size_t at = message.find(field); at != std::string::npos; at = message.find(field, at + 1)) {
+        const auto word = [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; };
+        const bool starts = at == 0 || !word(message[at - 1]);
+        const bool ends = at + field.size() >= message.size() || !word(message[at + field.size()]);
+        if (starts && ends && (best == nullptr || field.size() > best->first.size())) best = &entry;
+      }
+    }
+    if (best == nullptr) throw;
+    throw InputError(fmt::format("{}: {}", best->second, message));
+  }
+}
+
+void RethrowNamingOption(const std::string& option) {
+  try {
+    throw;
+  } catch (const InputError& e) {
+    throw InputError(fmt::format("{}: {}", option, e.what()));
+  } catch (const std::invalid_argument& e) {
+    throw InputError(fmt::format("{}: {}", option, e.what()));
+  }
+}
 
 void AddCommonOptions(CLI::App* command) {
   // Consumed by ExpandConfigFile before parsing; declared here so --help lists it.
@@ -54,7 +122,9 @@ const CLI::Validator& Vector3Validator() {
         try {
           ParseVector3(text, "value");
         } catch (const std::exception& e) {
-          return e.what();
+          // CLI11 puts the option's name first: "--from: expected three numbers x,y,z, got '0.3,0.1'".
+          const std::string message = e.what();
+          return message.rfind("value: ", 0) == 0 ? message.substr(7) : message;
         }
         return {};
       },
@@ -66,7 +136,48 @@ const CLI::Validator& Vector3Validator() {
 
 namespace glide::cli {
 
-std::vector<std::string> ExpandConfigFile(std::vector<std::string> args) {
+namespace {
+
+// The subcommand the arguments select (e.g. `camera import`), or nullptr without `app`.
+const CLI::App* SelectedSubcommand(const std::vector<std::string>& args, const CLI::App* app) {
+  if (app == nullptr) return nullptr;
+  const CLI::App* current = app;
+  for (const auto& a : args) {
+    for (const CLI::App* sub : current->get_subcommands(std::function<bool(const CLI::App*)>{})) {
+      if (sub->check_name(a)) {
+        current = sub;
+        break;
+      }
+    }
+  }
+  return current == app ? nullptr : current;
+}
+
+std::string CommandName(const CLI::App* sub) {
+  std::string name;
+  for (const CLI::App* a = sub; a != nullptr; a = a->get_parent()) {
+    name = name.empty() ? a->get_name() : a->get_name() + " " + name;
+  }
+  return name;
+}
+
+}  // namespace
+
+std::string NameConfigFile(const std::string& message, const ConfigOrigin& origin) {
+  if (origin.path.empty()) return message;
+  for (const auto& flag : origin.options) {
+    for (std::size_t at = message.find(flag); at != std::string::npos; at = message.find(flag, at + 1)) {
+      const std::size_t end = at + flag.size();
+      const bool whole = end >= message.size() || !(std::isalnum(static_cast<unsigned char>(message[end])) ||
+                                                    message[end] == '-' || message[end] == '_');
+      if (whole) return fmt::format("{} ({} is set by config file {})", message, flag, origin.path);
+    }
+  }
+  return message;
+}
+
+std::vector<std::string> ExpandConfigFile(std::vector<std::string> args, const CLI::App* app,
+                                          ConfigOrigin* from_file) {
   std::string path;
   for (std::size_t i = 0; i < args.size(); ++i) {
     if (args[i] == "--config") {
@@ -82,6 +193,8 @@ std::vector<std::string> ExpandConfigFile(std::vector<std::string> args) {
     }
   }
   if (path.empty()) return args;
+  if (from_file != nullptr) from_file->path = path;
+  const CLI::App* command = SelectedSubcommand(args, app);
   std::ifstream in(path);
   if (!in) throw InputError(fmt::format("{}: cannot read the config file", path));
   YAML::Node root;
@@ -113,7 +226,14 @@ std::vector<std::string> ExpandConfigFile(std::vector<std::string> args) {
       throw InputError(fmt::format("{}: key '{}' is not an option name", path, entry.first.as<std::string>()));
     }
     const std::string flag = "--" + name;
+    const CLI::Option* option = command != nullptr ? command->get_option_no_throw(flag) : nullptr;
+    if (command != nullptr && option == nullptr) {
+      throw InputError(fmt::format("{}: line {}: key '{}' is not an option of `{}` (see glide {} --help)", path,
+                                   entry.first.Mark().line + 1, entry.first.as<std::string>(), CommandName(command),
+                                   CommandName(command).substr(6)));
+    }
     if (given(flag)) continue;
+    if (from_file != nullptr) from_file->options.push_back(flag);
     const YAML::Node& value = entry.second;
     if (value.IsScalar()) {
       const std::string text = value.as<std::string>();
@@ -124,10 +244,22 @@ std::vector<std::string> ExpandConfigFile(std::vector<std::string> args) {
         args.push_back(text);
       }
     } else if (value.IsSequence()) {
+      std::vector<std::string> elements;
       for (const auto& element : value) {
         if (!element.IsScalar()) throw InputError(fmt::format("{}: key '{}' must hold plain values", path, name));
+        elements.push_back(element.as<std::string>());
+      }
+      if (option != nullptr && option->get_expected_max() <= 1) {
+        // One value (a point x,y,z): the list is its comma-separated components.
+        std::string joined;
+        for (const auto& e : elements) joined += (joined.empty() ? "" : ",") + e;
         args.push_back(flag);
-        args.push_back(element.as<std::string>());
+        args.push_back(joined);
+      } else {
+        for (const auto& e : elements) {
+          args.push_back(flag);
+          args.push_back(e);
+        }
       }
     } else {
       throw InputError(fmt::format("{}: key '{}' must be a value or a list of values", path, name));

@@ -4,6 +4,7 @@
 // 0 ok, 1 runtime failure, 2 bad input or usage, 3 a safety gate refused.
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <CLI/CLI.hpp>
@@ -23,13 +24,70 @@ void AddCommonOptions(CLI::App* command);
 /// file sets: each key `name: value` becomes `--name value` (lists repeat the option,
 /// `true` is a bare flag, `false` is left out), appended after the command line's own
 /// arguments, and skipped where the command line sets the same option.
-/// @throws InputError naming the file when it cannot be read or is not a map of values.
-std::vector<std::string> ExpandConfigFile(std::vector<std::string> args);
+/// With `app` (the `glide` command), each key must be an option of the subcommand the
+/// arguments name, and a list given to an option that takes one value is joined by commas
+/// (`from: [0.393, 0.123, 0.160]` is `--from 0.393,0.123,0.160`). `from_file` (optional)
+/// receives the path and the options the file set, for errors to name the file.
+/// @throws InputError naming the file when it cannot be read, is not a map of values, or
+/// has a key that is no option.
+struct ConfigOrigin {
+  std::string path;                  // empty: no --config
+  std::vector<std::string> options;  // "--sigma", ... as the file set them
+};
+std::vector<std::string> ExpandConfigFile(std::vector<std::string> args, const CLI::App* app = nullptr,
+                                          ConfigOrigin* from_file = nullptr);
+
+/// `message` with "(--name is set by config file PATH)" appended when it names an option the
+/// config file set.
+std::string NameConfigFile(const std::string& message, const ConfigOrigin& origin);
 
 /// Parses "x,y,z" (metres). @throws InputError naming `what`.
 Eigen::Vector3d ParseVector3(const std::string& text, const std::string& what);
 
 /// CLI11 validator accepting "x,y,z" with three finite numbers.
 const CLI::Validator& Vector3Validator();
+
+/// CLI11 validators of a number option, checked while the command line is parsed (before
+/// any file is read); CLI11 names the option in the error (exit 2).
+const CLI::Validator& FiniteNumber();      // any finite number (no nan, inf)
+const CLI::Validator& PositiveNumber();    // finite and > 0
+const CLI::Validator& NonNegativeNumber(); // finite and >= 0
+const CLI::Validator& FractionNumber();    // finite, in [0, 1]
+
+/// Rethrows an InputError (or std::invalid_argument) of `check` with `option` first, so
+/// that an options struct's own validation names the command-line option it came from.
+template <typename F>
+void NamingOption(const std::string& option, F&& check);
+
+void RethrowNamingOption(const std::string& option);
+
+/// Field names of an options struct (as its Validate function's messages spell them, e.g.
+/// "voxel_size") to the command-line options that set them ("--voxel-size").
+using OptionNames = std::vector<std::pair<std::string, std::string>>;
+
+/// Runs `check`; an InputError whose message names one of the fields is rethrown with that
+/// field's option first ("--voxel-size: perception option voxel_size = -1 ...").
+template <typename F>
+void NamingOptions(const OptionNames& names, F&& check);
+
+void RethrowNamingOptions(const OptionNames& names);
+
+template <typename F>
+void NamingOptions(const OptionNames& names, F&& check) {
+  try {
+    check();
+  } catch (...) {
+    RethrowNamingOptions(names);
+  }
+}
+
+template <typename F>
+void NamingOption(const std::string& option, F&& check) {
+  try {
+    check();
+  } catch (...) {
+    RethrowNamingOption(option);
+  }
+}
 
 }  // namespace glide::cli

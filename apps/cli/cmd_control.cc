@@ -51,7 +51,7 @@ void Run(const ControlArgs& args) {
     throw InputError(fmt::format("--out {}: expected a .csv file name (FORCE.json is written beside it)", args.out));
   }
   ControllerOptions controller;
-  controller.kind = ParseControllerKind(args.controller);
+  NamingOption("--controller", [&] { controller.kind = ParseControllerKind(args.controller); });
   controller.period = args.period;
   controller.gains.m(2) = args.m;
   controller.gains.b(2) = args.b;
@@ -125,25 +125,38 @@ void RegisterControl(CLI::App& app) {
   sub->add_option("--out", args->out, "Force log FORCE.csv (FORCE.json is written beside it)")->required();
   sub->add_option("--controller", args->controller, "iaac | admittance | pos-adaptive | vel-adaptive")
       ->capture_default_str();
-  sub->add_option("--period", args->period, "Control and sensor period T [s]")->capture_default_str();
-  sub->add_option("--desired-force", args->desired_force, "Desired press F_d, compressive [N]")->capture_default_str();
+  sub->add_option("--period", args->period, "Control and sensor period T [s]")->check(PositiveNumber())
+      ->capture_default_str();
+  sub->add_option("--desired-force", args->desired_force, "Desired press F_d, compressive [N]")->check(PositiveNumber())
+      ->capture_default_str();
   sub->add_option("--hold", args->hold,
                   "Keep pressing at the trajectory's last point for this long [s] (0: end at the last point)")
       ->capture_default_str();
-  sub->add_option("--m", args->m, "Virtual mass along the tool axis [kg]")->capture_default_str();
-  sub->add_option("--b", args->b, "Damping along the tool axis [N s/m]")->capture_default_str();
-  sub->add_option("--k", args->k, "Stiffness along the tool axis [N/m]")->capture_default_str();
+  sub->add_option("--m", args->m, "Virtual mass along the tool axis [kg]")->check(PositiveNumber())
+      ->capture_default_str();
+  sub->add_option("--b", args->b, "Damping along the tool axis [N s/m]")->check(PositiveNumber())
+      ->capture_default_str();
+  sub->add_option("--k", args->k, "Stiffness along the tool axis [N/m]")->check(NonNegativeNumber())
+      ->capture_default_str();
   sub->add_option("--ki", args->ki, "Integral gain k_i [1/s] (sigma = k_i T for the adaptive baselines)")
+      ->check(NonNegativeNumber())
       ->capture_default_str();
   sub->add_option("--ke", args->ke, "Environment stiffness k_e [N/m] (simulated, and assumed by the bound)")
+      ->check(PositiveNumber())
       ->capture_default_str();
-  sub->add_option("--noise", args->noise, "Force sensor noise, standard deviation [N]")->capture_default_str();
-  sub->add_option("--bias", args->bias, "Force sensor bias along the tool axis [N]")->capture_default_str();
-  sub->add_option("--friction", args->friction, "Coulomb friction coefficient")->capture_default_str();
-  sub->add_option("--tool-radius", args->tool_radius, "Ball tool radius [m]")->capture_default_str();
+  sub->add_option("--noise", args->noise, "Force sensor noise, standard deviation [N]")->check(NonNegativeNumber())
+      ->capture_default_str();
+  sub->add_option("--bias", args->bias, "Force sensor bias along the tool axis [N]")->check(FiniteNumber())
+      ->capture_default_str();
+  sub->add_option("--friction", args->friction, "Coulomb friction coefficient")->check(NonNegativeNumber())
+      ->capture_default_str();
+  sub->add_option("--tool-radius", args->tool_radius, "Ball tool radius [m]")->check(NonNegativeNumber())
+      ->capture_default_str();
   sub->add_option("--robot-lag", args->robot_lag, "Robot position-loop time constant [s] (0 = perfect)")
+      ->check(NonNegativeNumber())
       ->capture_default_str();
-  sub->add_option("--robot-delay", args->robot_delay, "Robot dead time [control periods]")->capture_default_str();
+  sub->add_option("--robot-delay", args->robot_delay, "Robot dead time [control periods]")->check(CLI::Range(0, 100))
+      ->capture_default_str();
   sub->add_option("--seed", args->seed, "Seed of the sensor noise")->capture_default_str();
   AddCommonOptions(sub);
   sub->callback([args] { Run(*args); });

@@ -91,6 +91,7 @@ void Run(FitArgs& args) {
   } else if (!args.shell.empty()) {
     o.shell_heights = args.shell;
   }
+  ValidateFitOptions(o);  // every option, before INPUT is read
   const LoadedSurface surface = LoadSurface(args);
   FieldFit fit = FitDistanceField(surface.cloud, o, args.input);
   AttachObservedSpace(fit.field, surface.cloud, fit.stats.scale.noise,

@@ -27,6 +27,33 @@ struct PerceiveArgs {
   PerceptionOptions options;
 };
 
+const OptionNames kPerceptionOptionNames = {
+    {"roi_min", "--roi-min"},
+    {"roi_max", "--roi-max"},
+    {"roi", "--roi-min/--roi-max"},
+    {"seed", "--seed"},
+    {"viewpoint", "--viewpoint"},
+    {"edge_jump_ratio", "--edge-jump-ratio"},
+    {"plane_distance", "--plane-distance"},
+    {"min_plane_fraction", "--min-plane-fraction"},
+    {"plane_max_iterations", "--plane-iterations"},
+    {"plane_sample_points", "--plane-sample-points"},
+    {"cluster_tolerance", "--cluster-tolerance"},
+    {"min_cluster_points", "--min-cluster-points"},
+    {"outlier_neighbours", "--outlier-neighbours"},
+    {"outlier_stddev", "--outlier-stddev"},
+    {"voxel_size", "--voxel-size"},
+    {"normal_smoothing_px", "--normal-smoothing"},
+    {"rim_px", "--rim"},
+    {"normal_neighbours", "--normal-neighbours"},
+    {"max_surface_variation", "--max-surface-variation"},
+    {"max_view_angle_deg", "--max-view-angle"},
+    {"contact_force_threshold", "--force-threshold"},
+    {"tool_radius", "--tool-radius"},
+    {"contact_smoothing_radius", "--contact-smoothing-radius"},
+    {"contact_max_spread_deg", "--contact-max-spread"},
+};
+
 std::string Lower(std::string s) {
   std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   return s;
@@ -39,7 +66,7 @@ void Run(PerceiveArgs& args) {
   if (!args.seed.empty()) o.seed = ParseVector3(args.seed, "--seed");
   if (!args.viewpoint.empty()) o.viewpoint = ParseVector3(args.viewpoint, "--viewpoint");
   o.remove_table = !args.no_table;
-  ValidatePerceptionOptions(o);
+  NamingOptions(kPerceptionOptionNames, [&] { ValidatePerceptionOptions(o); });
 
   const std::filesystem::path out(args.out);
   const std::string ext = Lower(out.extension().string());

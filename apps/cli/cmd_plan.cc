@@ -51,15 +51,31 @@ void WriteJson(const std::filesystem::path& path, const nlohmann::json& j) {
 void Run(PlanArgs& args) {
   const Eigen::Vector3d from = ParseVector3(args.from, "--from");
   const Eigen::Vector3d to = ParseVector3(args.to, "--to");
+  // Every option before the model is read (CLI11 checked each on its own).
+  args.gate.tool_radius = args.lmds.tool_radius;
+  NamingOptions({{"kappa", "--kappa"},
+                 {"v", "--v"},
+                 {"taper_radius", "--taper-radius"},
+                 {"tool_radius", "--tool-radius"},
+                 {"contact_gain", "--contact-gain"},
+                 {"contact_band", "--contact-band"},
+                 {"max_target_offset", "--max-target-offset"},
+                 {"time_step", "--time-step"},
+                 {"max_steps", "--max-steps"},
+                 {"convergence_tolerance", "--convergence-tolerance"},
+                 {"max_start_penetration", "--max-start-penetration"},
+                 {"tolerance", "--tolerance"},
+                 {"search_radius", "--search-radius"}},
+                [&] {
+                  ValidateLmdsOptions(args.lmds);
+                  ValidateIntegrationOptions(args.integration);
+                  ValidateGateOptions(args.gate);
+                });
   const std::filesystem::path out(args.out);
   if (out.extension() != ".csv") throw InputError(fmt::format("--out {}: expected a .csv file name", args.out));
   if (out.has_parent_path() && !std::filesystem::is_directory(out.parent_path())) {
     throw InputError(fmt::format("--out {}: folder {} does not exist", args.out, out.parent_path().string()));
   }
-  ValidateLmdsOptions(args.lmds);
-  ValidateIntegrationOptions(args.integration);
-  args.gate.tool_radius = args.lmds.tool_radius;
-  ValidateGateOptions(args.gate);
 
   const FieldModel model = ReadFieldModel(args.model);
   std::optional<MeshScene> scene;
@@ -135,27 +151,40 @@ void RegisterPlan(CLI::App& app) {
   sub->add_option("--out", args->out, "Trajectory CSV (t,x,y,z,vx,vy,vz,nx,ny,nz,gamma); metrics beside it as .json")
       ->required();
   LmdsOptions& l = args->lmds;
-  sub->add_option("--kappa", l.kappa, "Speed scaling kappa [m/s] (Eq. 3)")->capture_default_str();
-  sub->add_option("--v", l.v, "Rotation speed coefficient v [1/m] (Eq. 4)")->capture_default_str();
+  sub->add_option("--kappa", l.kappa, "Speed scaling kappa [m/s] (Eq. 3)")->check(PositiveNumber())
+      ->capture_default_str();
+  sub->add_option("--v", l.v, "Rotation speed coefficient v [1/m] (Eq. 4)")->check(PositiveNumber())
+      ->capture_default_str();
   sub->add_option("--taper-radius", l.taper_radius, "Speed tapers within this distance of the target [m]")
+      ->check(PositiveNumber())
       ->capture_default_str();
   sub->add_option("--tool-radius", l.tool_radius, "Tool radius [m]: the centre follows Gamma = tool radius")
+      ->check(NonNegativeNumber())
       ->capture_default_str();
-  sub->add_option("--contact-gain", l.contact_gain, "Contact-keeping gain [1/s] (0 = off)")->capture_default_str();
+  sub->add_option("--contact-gain", l.contact_gain, "Contact-keeping gain [1/s] (0 = off)")->check(NonNegativeNumber())
+      ->capture_default_str();
   sub->add_option("--contact-band", l.contact_band, "Contact-keeping term saturates beyond this [m]")
+      ->check(PositiveNumber())
       ->capture_default_str();
   sub->add_option("--max-target-offset", l.max_target_offset, "Refuse a target farther than this off the surface [m]")
+      ->check(PositiveNumber())
       ->capture_default_str();
   IntegrationOptions& i = args->integration;
-  sub->add_option("--time-step", i.time_step, "Integration step [s] (RK4)")->capture_default_str();
-  sub->add_option("--max-steps", i.max_steps, "Step limit")->capture_default_str();
+  sub->add_option("--time-step", i.time_step, "Integration step [s] (RK4)")->check(PositiveNumber())
+      ->capture_default_str();
+  sub->add_option("--max-steps", i.max_steps, "Step limit")->check(PositiveNumber())
+      ->capture_default_str();
   sub->add_option("--convergence-tolerance", i.convergence_tolerance, "Reached when this close to the target [m]")
+      ->check(PositiveNumber())
       ->capture_default_str();
   sub->add_option("--max-start-penetration", i.max_start_penetration, "Refuse a start deeper below the surface [m]")
+      ->check(NonNegativeNumber())
       ->capture_default_str();
   GateOptions& g = args->gate;
-  sub->add_option("--tolerance", g.tolerance, "Gate: deepest penetration accepted [m]")->capture_default_str();
+  sub->add_option("--tolerance", g.tolerance, "Gate: deepest penetration accepted [m]")->check(PositiveNumber())
+      ->capture_default_str();
   sub->add_option("--search-radius", g.search_radius, "Gate: band whose samples are queried [m] (0 = 2 x tolerance)")
+      ->check(NonNegativeNumber())
       ->capture_default_str();
   AddCommonOptions(sub);
   sub->callback([args] { Run(*args); });

@@ -25,10 +25,10 @@ struct ReconstructArgs {
 };
 
 void Run(const ReconstructArgs& args) {
-  if (!std::filesystem::is_regular_file(args.cloud)) throw InputError(fmt::format("{}: no such file", args.cloud));
   if (std::filesystem::path(args.out).extension() != ".ply") {
     throw InputError(fmt::format("--out {}: expected a .ply file name", args.out));
   }
+  if (!std::filesystem::is_regular_file(args.cloud)) throw InputError(fmt::format("{}: no such file", args.cloud));
   ReconstructionOptions options;
   if (args.neighbors > 0) options.smoothing_neighbors = args.neighbors;
   options.smooth = !args.no_smoothing;

@@ -1,6 +1,7 @@
 // `glide synth SCENE|--mesh FILE --out DIR`: a synthetic Kinect V2 capture with ground truth.
 
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -28,8 +29,7 @@ void RegisterSynth(CLI::App& app) {
   CLI::App* sub = app.add_subcommand("synth", "Render a synthetic Kinect V2 capture (depth, camera, truth, contacts)");
   AddCommonOptions(sub);
   sub->add_option("scene", args->scene, "Built-in scene: mirror, plane or wave (or give --mesh FILE)");
-  sub->add_option("--mesh", args->mesh, "PLY triangle mesh to place on the table instead of a built-in scene")
-      ->check(CLI::ExistingFile);
+  sub->add_option("--mesh", args->mesh, "PLY triangle mesh to place on the table instead of a built-in scene");
   sub->add_option("--out", args->out, "Output folder (must be empty unless --overwrite)")->required();
   sub->add_flag("--overwrite", args->overwrite, "Replace the capture in a non-empty output folder");
   sub->add_option("--seed", args->options.seed, "Random seed (noise, dropouts, contacts)")->capture_default_str();
@@ -63,6 +63,19 @@ void RegisterSynth(CLI::App& app) {
     }
     options.noise.enabled = !args->no_noise;
     options.distortion = !args->no_distortion;
+    // Every option before the mesh is read or anything is rendered.
+    NamingOptions({{"noise.sigma_ref_m", "--noise-sigma"},
+                   {"noise.sigma_max_m", "--noise-max"},
+                   {"noise.dropout_rate", "--dropout"},
+                   {"noise.flying_pixel_rate", "--flying"},
+                   {"noise.max_incidence_deg", "--max-incidence"},
+                   {"contacts.tool_radius_m", "--tool-radius"},
+                   {"camera.distance_m", "--camera-distance"},
+                   {"camera.elevation_deg", "--camera-elevation"}},
+                  [&] { synth::ValidateOptions(options); });
+    if (!args->mesh.empty() && !std::filesystem::is_regular_file(args->mesh)) {
+      throw InputError(fmt::format("--mesh {}: no such file", args->mesh));
+    }
     const synth::SynthCapture capture = synth::Synthesize(options);
     synth::WriteCapture(args->out, capture, args->overwrite);
     spdlog::info("synth: scene {}, {} contact rows, seed {}", capture.scene.name, capture.contacts.size(), options.seed);

@@ -53,8 +53,14 @@ int main(int argc, char** argv) {
 #include "commands.inc"
 #undef GLIDE_COMMAND
 
+  glide::cli::ConfigOrigin config;
+  // An error about an option the config file set names the file.
+  const auto Fail = [&config](int code, const std::string& message) {
+    return ::Fail(code, glide::cli::NameConfigFile(message, config));
+  };
   try {
-    std::vector<std::string> args = glide::cli::ExpandConfigFile(std::vector<std::string>(argv + 1, argv + argc));
+    std::vector<std::string> args =
+        glide::cli::ExpandConfigFile(std::vector<std::string>(argv + 1, argv + argc), &app, &config);
     std::reverse(args.begin(), args.end());  // CLI11 takes the arguments last first
     app.parse(args);
   } catch (const CLI::CallForHelp& e) {
