@@ -1,5 +1,6 @@
 // glide run CAPTURE --out DIR: the end-to-end run (apps/pipeline/run.h).
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -9,6 +10,7 @@
 #include "apps/cli/cli_common.h"
 #include "apps/pipeline/run.h"
 #include "control/contact_simulation.h"
+#include "io/error.h"
 
 namespace glide::cli {
 
@@ -21,15 +23,16 @@ void RegisterRun(CLI::App& app) {
     std::string preset = "auto";
     std::string controller = "iaac";
     bool one_piece = false;
+    bool strict = false;
     RunOptions options;
   };
   auto args = std::make_shared<Args>();
   CLI::App* sub = app.add_subcommand("run", "End-to-end run from a depth capture: perceive, fit, validate, plan, gate, "
                                             "closed-loop control simulation, report");
   AddCommonOptions(sub);
+  // The capture folder's existence is checked after every option (a bad option is named first).
   sub->add_option("capture", args->capture, "Capture folder (depth.png, camera.json, extrinsics.json, ...)")
-      ->required()
-      ->check(CLI::ExistingDirectory);
+      ->required();
   sub->add_option("--out", args->out, "Output folder (must be empty or new unless --overwrite)")->required();
   sub->add_flag("--overwrite", args->options.overwrite, "Replace the files of an earlier run in --out");
   sub->add_option("--from", args->from, "Start x0 in the base frame [m] (default: the paper's)")
@@ -38,41 +41,67 @@ void RegisterRun(CLI::App& app) {
   sub->add_option("--to", args->to, "Target x* on the surface, base frame [m] (default: the paper's)")
       ->check(Vector3Validator())
       ->capture_default_str();
-  sub->add_option("--preset", args->preset, "Field preset: auto | paper")->capture_default_str();
-  sub->add_option("--time-budget", args->options.fit.time_budget_s, "Fit time budget [s]")->capture_default_str();
+  sub->add_flag("--strict", args->strict, "Exit 1 when the verdict fails (a thresholded metric fails)");
+  sub->add_option("--preset", args->preset, "Field preset: auto | paper")
+      ->check(CLI::IsMember({"auto", "paper"}))
+      ->capture_default_str();
+  sub->add_option("--time-budget", args->options.fit.time_budget_s, "Fit time budget [s]")
+      ->check(PositiveNumber())
+      ->capture_default_str();
   sub->add_flag("--one-piece", args->one_piece, "Fit one field for the whole cloud (no face / wall-side split)");
   sub->add_option("--fit-seed", args->options.fit.seed, "Seed of the fit's subsampling and split")->capture_default_str();
   sub->add_option("--tool-radius", args->options.lmds.tool_radius, "Tool radius [m] (0: point contact)")
+      ->check(NonNegativeNumber())
+      ->capture_default_str();
+  sub->add_option("--gate-tolerance", args->options.gate.tolerance,
+                  "Non-penetration gate: deepest penetration of the plan accepted [m]")
+      ->check(PositiveNumber())
       ->capture_default_str();
   sub->add_option("--controller", args->controller, "iaac | admittance | pos-adaptive | vel-adaptive")
       ->capture_default_str();
-  sub->add_option("--period", args->options.controller.period, "Control period T [s]")->capture_default_str();
-  sub->add_option("--desired-force", args->options.loop.desired_force, "Desired contact force [N], compressive")
+  sub->add_option("--period", args->options.controller.period, "Control period T [s]")
+      ->check(PositiveNumber())
       ->capture_default_str();
+  sub->add_option("--desired-force", args->options.loop.desired_force, "Desired contact force [N], compressive")
+      ->check(PositiveNumber())
+      ->capture_default_str();
+  // --hold is checked in the callback: its message says what 0 means.
   sub->add_option("--hold", args->options.loop.hold_time,
                   "Keep pressing at the target for this long after arrival [s] (0: stop on arrival)")
       ->capture_default_str();
   sub->add_option("--ke", args->options.simulation.environment.stiffness, "Simulated environment stiffness [N/m]")
+      ->check(PositiveNumber())
       ->capture_default_str();
   sub->add_option("--noise", args->options.simulation.sensor.noise_std, "Simulated force-sensor noise [N]")
+      ->check(NonNegativeNumber())
       ->capture_default_str();
   sub->add_option("--sensor-seed", args->options.simulation.sensor.seed, "Seed of the sensor noise")
       ->capture_default_str();
   sub->callback([args] {
-    control::ValidateHold(args->options.loop.hold_time, "--hold");  // before reading the capture
+    // Every option is checked before the capture is read.
+    control::ValidateHold(args->options.loop.hold_time, "--hold");
     RunOptions options = args->options;
     options.from = ParseVector3(args->from, "--from");
     options.to = ParseVector3(args->to, "--to");
     options.fit.preset = ParseFieldPreset(args->preset);
     options.fit.split_pieces = !args->one_piece;
-    options.controller.kind = control::ParseControllerKind(args->controller);
+    NamingOption("--controller", [&] { options.controller.kind = control::ParseControllerKind(args->controller); });
     options.controller.plant = control::PlantOf(options.simulation);
+    ValidateRunOptions(options);
+    if (!std::filesystem::is_directory(args->capture)) {
+      throw InputError(fmt::format("{}: no such capture folder", args->capture));
+    }
     const RunResult result = RunEndToEnd(args->capture, args->out, options);
-    std::printf("glide run: %s; output in %s\n", result.ok ? "ok" : ("failed at " + result.failed_stage).c_str(),
+    std::printf("glide run: %s; verdict %s; output in %s\n",
+                result.ok ? "ok" : ("failed at " + result.failed_stage).c_str(), result.verdict.c_str(),
                 args->out.c_str());
     if (!result.ok) {
       std::fprintf(stderr, "glide: error: %s stage: %s\n", result.failed_stage.c_str(), result.error.c_str());
       throw ExitCode{result.exit_code};
+    }
+    if (args->strict && !result.all_pass) {
+      std::fprintf(stderr, "glide: error: run: the verdict fails (--strict): %s\n", result.verdict.c_str());
+      throw ExitCode{1};
     }
   });
 }

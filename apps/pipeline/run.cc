@@ -15,6 +15,7 @@
 #include "apps/report/field_report.h"
 #include "apps/report/html_report.h"
 #include "control/contact_surface.h"
+#include "control/controller.h"
 #include "control/force_metrics.h"
 #include "io/atomic_file.h"
 #include "io/capture.h"
@@ -109,10 +110,28 @@ int ExitCodeOf(const std::exception_ptr& error) {
 
 }  // namespace
 
+void ValidateRunOptions(const RunOptions& options) {
+  if (!options.from.allFinite()) throw InputError("--from: a non-finite coordinate");
+  if (!options.to.allFinite()) throw InputError("--to: a non-finite coordinate");
+  ValidatePerceptionOptions(options.perception);
+  ValidateFitOptions(options.fit);
+  ValidateLmdsOptions(options.lmds);
+  ValidateIntegrationOptions(options.integration);
+  GateOptions gate = options.gate;
+  gate.tool_radius = options.lmds.tool_radius;
+  ValidateGateOptions(gate);
+  if (!(std::isfinite(options.loop.desired_force) && options.loop.desired_force > 0.0)) {
+    throw InputError(fmt::format("--desired-force {}: expected a force > 0 [N]", options.loop.desired_force));
+  }
+  control::ValidateHold(options.loop.hold_time, "--hold");
+  const control::ForceController check(options.controller);  // the gains, the period, their stability
+  (void)check;
+}
+
 const std::vector<std::string>& RunOutputFiles() {
-  static const std::vector<std::string> files = {"cloud.ply",      "field.model",     "reconstruction.ply", "metrics.json",
-                                                 "trajectory.csv", "trajectory.json", "force.csv",          "force.json",
-                                                 "report.html",    "run.json"};
+  static const std::vector<std::string> files = {
+      "cloud.ply",  "field.model", "reconstruction.ply", "metrics.json", "trajectory.csv", "trajectory.rejected.csv",
+      "trajectory.json", "force.csv", "force.json", "report.html", "run.json"};
   return files;
 }
 
@@ -149,11 +168,19 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
   std::optional<FieldMetrics> vs_reference;
   std::optional<FieldMetrics> vs_truth;
   std::optional<FieldMetrics> vs_truth_unseen;
-  report::FieldError field_error;
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  report::FieldError field_error{kNaN, kNaN, kNaN};  // NaN (fails its threshold) until the fit ran
+  json metrics_file;                                 // metrics.json once the validate stage wrote it
   Eigen::AlignedBox3d box;
   PlannedTrajectory plan;
   GateReport gate;
   ClosedLoopResult loop;
+  // The verdict over every thresholded metric so far (a missing one fails).
+  const auto judge = [&] {
+    return report::JudgeMetrics(RunMetricRows(run, options, field_error, vs_reference ? &*vs_reference : nullptr,
+                                              vs_truth ? &*vs_truth : nullptr,
+                                              vs_truth_unseen ? &*vs_truth_unseen : nullptr));
+  };
 
   const std::vector<std::pair<std::string, std::function<void()>>> stages = {
       {"perceive",
@@ -208,12 +235,12 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          }
          metrics["provenance"] = Provenance(OptionsJson(options), seeds);
          WriteJson(out / "metrics.json", metrics);
+         metrics_file = metrics;
        }},
       {"plan",
        [&] {
          lmds = std::make_unique<Lmds<DistanceField>>(fit->field, options.to, options.lmds);
          plan = IntegrateTrajectory(*lmds, options.from, options.integration);
-         WriteTrajectoryCsv(out / "trajectory.csv", plan.samples);
          run["plan"] = {{"reached", plan.reached},
                         {"stop", StopReasonName(plan.stop)},
                         {"final_error_m", plan.final_error_m},
@@ -221,9 +248,14 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
                         {"duration_s", plan.duration_s},
                         {"path_length_m", plan.path_length_m},
                         {"target", Vec(plan.target)}};
-         if (plan.stop == StopReason::kLeftTrustedRegion && fit->field.Space(plan.refused_step) == FieldSpace::kUnknown) {
-           internal::RefuseUnknownSpace("the plan's next step", plan.refused_step);
+         const bool into_unknown =
+             plan.stop == StopReason::kLeftTrustedRegion && fit->field.Space(plan.refused_step) == FieldSpace::kUnknown;
+         if (into_unknown || !plan.reached) {
+           // A refused plan is kept for inspection under a name that says so, never as trajectory.csv.
+           WriteTrajectoryCsv(out / "trajectory.rejected.csv", plan.samples);
+           run["plan"]["rejected_trajectory"] = "trajectory.rejected.csv";
          }
+         if (into_unknown) internal::RefuseUnknownSpace("the plan's next step", plan.refused_step);
          if (!plan.reached) {
            throw Error(fmt::format("the plan stopped ({}) {:.4f} m from the target", StopReasonName(plan.stop),
                                    plan.final_error_m));
@@ -238,6 +270,12 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          run["plan"]["penetration_free"] = gate.penetration_free;
          json plan_json = run["plan"];
          plan_json["provenance"] = Provenance(OptionsJson(options), seeds);
+         if (!gate.penetration_free) {
+           plan_json["rejected_trajectory"] = run["plan"]["rejected_trajectory"] = "trajectory.rejected.csv";
+           WriteTrajectoryCsv(out / "trajectory.rejected.csv", plan.samples);
+         } else {
+           WriteTrajectoryCsv(out / "trajectory.csv", plan.samples);
+         }
          WriteJson(out / "trajectory.json", plan_json);
          RequirePenetrationFree(gate, "planned trajectory");
        }},
@@ -273,6 +311,7 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
        [&] {
          report::HtmlReport page;
          page.title = fmt::format("glide run: {}", capture_dir.filename().string());
+         page.notes.push_back("Verdict " + judge().Summary() + " (thresholds: docs/metrics.md).");
          page.notes.push_back(fmt::format("From x0 = ({:.3f}, {:.3f}, {:.3f}) to x* = ({:.3f}, {:.3f}, {:.3f}) m.",
                                           options.from.x(), options.from.y(), options.from.z(), options.to.x(),
                                           options.to.y(), options.to.z()));
@@ -310,8 +349,19 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
     run["failed_stage"] = result.failed_stage;
     run["error"] = result.error;
   }
+  const report::Verdict verdict = judge();
+  result.verdict = verdict.Summary();
+  result.all_pass = result.ok && verdict.AllPass();
+  run["pass"] = verdict.pass;
+  run["all_pass"] = result.all_pass;
+  run["verdict"] = result.verdict;
   run["provenance"] = Provenance(OptionsJson(options), seeds);
   WriteJson(out / "run.json", run);
+  if (!metrics_file.is_null()) {
+    metrics_file["pass"] = verdict.pass;
+    metrics_file["all_pass"] = result.all_pass;
+    WriteJson(out / "metrics.json", metrics_file);
+  }
   return result;
 }
 

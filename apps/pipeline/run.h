@@ -58,8 +58,14 @@ struct RunResult {
   std::string failed_stage;  // empty when ok
   std::string error;         // the failing stage's reason
   int exit_code = 0;         // 0 ok, 1 runtime failure, 2 bad input, 3 a safety gate refused
+  bool all_pass = false;     // ok, and every thresholded metric passed (run.json all_pass)
+  std::string verdict;       // "PASS: 21 of 21 thresholded metrics pass" or "FAIL: ..." (report::Verdict)
   nlohmann::json run;        // what run.json holds
 };
+
+/// Checks every option (perception, fit, planner, integration, gate, controller and its
+/// stability, simulation, closed loop) before anything is read. @throws InputError.
+void ValidateRunOptions(const RunOptions& options);
 
 /// The files a run writes into its folder (and removes first when overwriting).
 const std::vector<std::string>& RunOutputFiles();

@@ -51,6 +51,10 @@ void ExpectSuccessfulRun(const nlohmann::json& run) {
     EXPECT_TRUE(run["timings_s"].contains(stage)) << stage;
   }
   EXPECT_TRUE(run["provenance"].contains("commit"));
+  for (const char* key : {"field.validation_rms_m", "plan.reached", "plan.penetration_free",
+                          "control.force_rms_error_N", "control.force_max_abs_error_N"}) {
+    EXPECT_TRUE(run["pass"].contains(key)) << key;
+  }
 }
 
 TEST(SlowEndToEnd, GlideRunOnTheBundledMirrorDoesThePapersExperiment) {
@@ -70,7 +74,14 @@ TEST(SlowEndToEnd, GlideRunOnTheBundledMirrorDoesThePapersExperiment) {
               run["control"]["contact_time_s"].get<double>(), run["control"]["ticks"].get<std::size_t>(),
               run["control"]["contact_samples"].get<std::size_t>(), run["control"]["samples"].get<std::size_t>());
   EXPECT_TRUE(run.contains("vs_truth"));
-  for (const auto& name : RunOutputFiles()) EXPECT_TRUE(fs::exists(out / name)) << name;
+  EXPECT_TRUE(run["all_pass"].get<bool>()) << run["verdict"];
+  EXPECT_EQ(result.out.rfind("glide run: ok; verdict PASS: ", 0), 0u) << result.out;
+  for (const auto& name : RunOutputFiles()) {
+    EXPECT_EQ(fs::exists(out / name), name != "trajectory.rejected.csv") << name;
+  }
+  const auto metrics = ReadJson(out / "metrics.json");
+  EXPECT_EQ(metrics["pass"], run["pass"]);
+  EXPECT_TRUE(metrics["all_pass"].get<bool>());
 
   if (!test::ChromiumInstalled()) GTEST_SKIP() << "chromium is not installed (scripts/test installs it)";
   const std::string dom = test::StripScripts(test::DumpDom(out / "report.html", dir));
@@ -110,6 +121,66 @@ TEST(SlowEndToEnd, GlideRunWithoutContactHasNullForceMetricsAndFailsTheControlSt
   EXPECT_TRUE(ReadJson(out / "force.json")["force_rms_error_N"].is_null());
 }
 
+// Force control that finishes but misses its thresholds (3 N of sensor noise: the true
+// force swings over 1.5 N off the press): the run is ok, its verdict is not.
+TEST(SlowEndToEnd, GlideRunWhoseForceFailsItsThresholdsSaysSoEverywhereAndExitsOneWithStrict) {
+  test::TempDir dir;
+  const fs::path out = dir / "run";
+  const auto result = test::RunGlide({"run", (test::SourceDir() / "datasets/mirror").string(), "--out", out.string(),
+                                      "--noise", "3", "--strict", "--quiet"});
+  EXPECT_EQ(result.exit_code, 1) << result.out << result.err;
+  const auto run = ReadJson(out / "run.json");
+  EXPECT_TRUE(run["ok"].get<bool>()) << run["error"];  // every stage finished
+  EXPECT_FALSE(run["all_pass"].get<bool>());
+  EXPECT_FALSE(run["pass"]["control.force_rms_error_N"].get<bool>()) << run["control"].dump(2);
+  EXPECT_TRUE(run["pass"]["plan.penetration_free"].get<bool>());
+  EXPECT_EQ(run["verdict"].get<std::string>().rfind("FAIL: ", 0), 0u) << run["verdict"];
+  EXPECT_FALSE(ReadJson(out / "metrics.json")["all_pass"].get<bool>());
+  // The terminal: the stages' outcome, then the verdict naming the failing metric.
+  EXPECT_EQ(result.out.rfind("glide run: ok; verdict FAIL: ", 0), 0u) << result.out;
+  EXPECT_NE(result.out.find("control.force_rms_error_N"), std::string::npos) << result.out;
+  EXPECT_NE(result.err.find("--strict"), std::string::npos) << result.err;
+  // The report opens with the verdict, and the failing rows head its table.
+  const std::string html = test::ReadText(out / "report.html");
+  const auto body = html.find("<body>");
+  ASSERT_NE(body, std::string::npos);
+  const auto verdict = html.find("<p>Verdict FAIL: ", body);
+  ASSERT_NE(verdict, std::string::npos);
+  EXPECT_LT(verdict, html.find("<p>From x0", body));
+  const auto table = html.find("<table id=\"metrics\">", body);
+  ASSERT_NE(table, std::string::npos);
+  const auto first_row = html.find("<tr><td>", table);
+  EXPECT_NE(html.find("class=\"fail\"", first_row), std::string::npos);
+  EXPECT_LT(html.find("class=\"fail\"", first_row), html.find("class=\"pass\"", first_row));
+
+  // Without --strict the same run exits 0.
+  const auto lenient = test::RunGlide({"run", (test::SourceDir() / "datasets/mirror").string(), "--out",
+                                       (dir / "lenient").string(), "--noise", "3", "--quiet"});
+  EXPECT_EQ(lenient.exit_code, 0) << lenient.err;
+  EXPECT_EQ(lenient.out.rfind("glide run: ok; verdict FAIL: ", 0), 0u) << lenient.out;
+}
+
+// The gate's tolerance is an option; a plan it refuses is kept only as trajectory.rejected.csv.
+TEST(SlowEndToEnd, GlideRunWritesAPlanTheGateRefusesAsTrajectoryRejectedCsv) {
+  test::TempDir dir;
+  const fs::path out = dir / "run";
+  // 0.01 mm: the mirror's plan slides about 0.03 mm into the reconstruction.
+  const auto result = test::RunGlide({"run", (test::SourceDir() / "datasets/mirror").string(), "--out", out.string(),
+                                      "--gate-tolerance", "0.00001", "--quiet"});
+  EXPECT_EQ(result.exit_code, 3) << result.out << result.err;
+  EXPECT_NE(result.err.find("gate stage"), std::string::npos) << result.err;
+  EXPECT_EQ(result.out.rfind("glide run: failed at gate; verdict FAIL: ", 0), 0u) << result.out;
+  EXPECT_TRUE(fs::exists(out / "trajectory.rejected.csv"));
+  EXPECT_FALSE(fs::exists(out / "trajectory.csv"));
+  const auto run = ReadJson(out / "run.json");
+  EXPECT_EQ(run["failed_stage"], "gate");
+  EXPECT_EQ(run["plan"]["rejected_trajectory"], "trajectory.rejected.csv");
+  EXPECT_DOUBLE_EQ(run["provenance"]["options"]["gate"]["tolerance_m"].get<double>(), 1e-5);
+  EXPECT_FALSE(run["all_pass"].get<bool>());
+  EXPECT_FALSE(run["pass"]["plan.penetration_free"].get<bool>());
+  EXPECT_FALSE(ReadJson(out / "metrics.json")["all_pass"].get<bool>());
+}
+
 TEST(CliRun, NegativeOrNonFiniteHoldExitsTwoNamingTheOptionBeforeReadingTheCapture) {
   test::TempDir dir;
   const fs::path capture = dir / "empty";  // no depth.png: were it read first, the error would name it
@@ -145,6 +216,9 @@ TEST(SlowEndToEnd, GlideRunOnAnotherSceneNeedsNoOptionChanges) {
   const RunResult result = RunEndToEnd(dir / "plane", dir / "run", run_options);
   EXPECT_TRUE(result.ok) << result.failed_stage << ": " << result.error;
   ExpectSuccessfulRun(ReadJson(dir / "run" / "run.json"));
+  // The verdict is recorded, not required here: on this seed the field's normals near the
+  // plate's rim miss vs_truth.normal_p95_deg (about 13 deg against 10).
+  std::printf("[run, plane] verdict %s\n", result.verdict.c_str());
 }
 
 TEST(SlowEndToEnd, GlideProcessIsolatesAFailureAndSkipsFinishedItems) {
