@@ -18,7 +18,7 @@ namespace glide::cli {
 namespace {
 
 // A CLI11 validator of a number: `ok` says whether the finite value is accepted.
-CLI::Validator NumberValidator(const char* expected, bool (*ok)(double)) {
+CLI::Validator NumberValidator(const char* help, const char* expected, bool (*ok)(double)) {
   return CLI::Validator(
       [expected, ok](std::string& text) -> std::string {
         double value = 0.0;
@@ -32,25 +32,25 @@ CLI::Validator NumberValidator(const char* expected, bool (*ok)(double)) {
         if (!std::isfinite(value) || !ok(value)) return fmt::format("{} (expected {})", text, expected);
         return {};
       },
-      expected);
+      help);
 }
 
 }  // namespace
 
 const CLI::Validator& FiniteNumber() {
-  static const CLI::Validator v = NumberValidator("a finite number", [](double) { return true; });
+  static const CLI::Validator v = NumberValidator("FINITE", "a finite number", [](double) { return true; });
   return v;
 }
 const CLI::Validator& PositiveNumber() {
-  static const CLI::Validator v = NumberValidator("a number > 0", [](double x) { return x > 0.0; });
+  static const CLI::Validator v = NumberValidator("POSITIVE", "a number > 0", [](double x) { return x > 0.0; });
   return v;
 }
 const CLI::Validator& NonNegativeNumber() {
-  static const CLI::Validator v = NumberValidator("a number >= 0", [](double x) { return x >= 0.0; });
+  static const CLI::Validator v = NumberValidator("NONNEGATIVE", "a number >= 0", [](double x) { return x >= 0.0; });
   return v;
 }
 const CLI::Validator& FractionNumber() {
-  static const CLI::Validator v = NumberValidator("a number in [0, 1]", [](double x) { return x >= 0.0 && x <= 1.0; });
+  static const CLI::Validator v = NumberValidator("IN [0,1]", "a number in [0, 1]", [](double x) { return x >= 0.0 && x <= 1.0; });
   return v;
 }
 

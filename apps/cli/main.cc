@@ -48,7 +48,8 @@ int main(int argc, char** argv) {
   CLI::App app{"glide: robotic polishing from a depth frame or taught contacts", "glide"};
   app.set_version_flag("--version", fmt::format("glide {} ({})", glide::GlideVersion(), glide::GlideCommit()));
   app.require_subcommand(1);
-  app.footer("Exit codes: 0 ok, 1 runtime failure, 2 bad input or usage, 3 a safety gate refused.");
+  app.footer("Exit codes: 0 ok, 1 runtime failure (or a failed verdict with --strict), 2 bad input or usage, 3 a "
+             "safety gate refused.");
 #define GLIDE_COMMAND(Name) glide::cli::Register##Name(app);
 #include "commands.inc"
 #undef GLIDE_COMMAND
