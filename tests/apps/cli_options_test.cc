@@ -50,28 +50,20 @@ Cost Measure(const std::vector<std::string>& args, test::CommandResult* result =
   return cost;
 }
 
-// The cheapest of a few `glide --version`: starting the binary, no work.
-double StartupCpuMs() {
-  static const double ms = [] {
-    double best = Measure({"--version"}).cpu_ms;
-    for (int i = 0; i < 2; ++i) best = std::min(best, Measure({"--version"}).cpu_ms);
-    return best;
-  }();
-  return ms;
-}
-
-// Runs `glide args`, expecting the bad option's error: exit 2, under 100 ms, one line
-// naming the option and not the missing input.
+// Runs `glide args`, expecting the bad option's error: exit 2, within 100 ms of CPU beyond
+// a `glide --version` run just after it (starting the binary, no work), one line naming
+// the option and not the missing input. Up to three tries: other processes' load also
+// costs the child CPU (caches), by tens of ms either way; reading and perceiving an input
+// would cost seconds.
 void ExpectOptionRefusedFirst(const BadOption& bad, const fs::path& missing) {
   std::string line;
   for (const auto& a : bad.args) line += " " + a;
-  const double startup = StartupCpuMs();
   test::CommandResult result;
   Cost cost = Measure(bad.args, &result);
-  if (cost.cpu_ms - startup >= 100.0) {
-    // Once more before judging: another process's load also costs the child CPU (caches).
-    const Cost again = Measure(bad.args);
-    cost.cpu_ms = std::min(cost.cpu_ms, again.cpu_ms);
+  double startup = Measure({"--version"}).cpu_ms;
+  for (int retry = 0; retry < 2 && cost.cpu_ms - startup >= 100.0; ++retry) {
+    cost = Measure(bad.args);
+    startup = Measure({"--version"}).cpu_ms;
   }
   EXPECT_EQ(result.exit_code, 2) << line << "\n" << result.err;
   EXPECT_LT(cost.cpu_ms - startup, 100.0) << line << ": " << cost.cpu_ms << " ms of CPU, the binary starts in "
