@@ -54,6 +54,17 @@ const CLI::Validator& FractionNumber() {
   return v;
 }
 
+const CLI::Validator& SeedNumber() {
+  static const CLI::Validator v(
+      [](std::string& text) -> std::string {
+        const bool digits = !text.empty() && text.size() <= 20 &&
+                            text.find_first_not_of("0123456789") == std::string::npos;
+        return digits ? std::string() : fmt::format("'{}' is not a seed (expected a whole number >= 0)", text);
+      },
+      "SEED");
+  return v;
+}
+
 void RethrowNamingOptions(const OptionNames& names) {
   try {
     throw;

@@ -53,6 +53,7 @@ const CLI::Validator& FiniteNumber();      // any finite number (no nan, inf)
 const CLI::Validator& PositiveNumber();    // finite and > 0
 const CLI::Validator& NonNegativeNumber(); // finite and >= 0
 const CLI::Validator& FractionNumber();    // finite, in [0, 1]
+const CLI::Validator& SeedNumber();        // a whole number >= 0 (digits only: "-1" does not wrap)
 
 /// Rethrows an InputError (or std::invalid_argument) of `check` with `option` first, so
 /// that an options struct's own validation names the command-line option it came from.

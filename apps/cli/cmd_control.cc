@@ -157,7 +157,7 @@ void RegisterControl(CLI::App& app) {
       ->capture_default_str();
   sub->add_option("--robot-delay", args->robot_delay, "Robot dead time [control periods]")->check(CLI::Range(0, 100))
       ->capture_default_str();
-  sub->add_option("--seed", args->seed, "Seed of the sensor noise")->capture_default_str();
+  sub->add_option("--seed", args->seed, "Seed of the sensor noise")->check(SeedNumber())->capture_default_str();
   AddCommonOptions(sub);
   sub->callback([args] { Run(*args); });
 }

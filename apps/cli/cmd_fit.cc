@@ -182,7 +182,7 @@ void RegisterFit(CLI::App& app) {
                   "auto: budget for search and fit, nominal seconds of a deterministic work budget (docs/cli.md)")->capture_default_str();
   sub->add_option("--max-points", o.max_points, "Train on at most this many surface points (voxel subsample)")
       ->capture_default_str();
-  sub->add_option("--seed", o.seed, "Random seed (held-out split)")->capture_default_str();
+  sub->add_option("--seed", o.seed, "Random seed (held-out split)")->check(SeedNumber())->capture_default_str();
   sub->add_option("--min-gradient-norm", o.min_gradient_norm, "Below this |grad Gamma| the normal is untrusted")
       ->capture_default_str();
   sub->add_flag("--from-contacts", args->from_contacts, "Capture folder: fit its contacts.csv, not its depth frame");

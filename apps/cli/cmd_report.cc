@@ -69,7 +69,7 @@ void RegisterReport(CLI::App& app) {
   sub->add_option("--band", args->band_m, "Band half-width for Gamma vs signed distance [m]")
       ->check(PositiveNumber());
   sub->add_option("--samples", args->samples, "Samples on each mesh")->check(CLI::Range(100, 10000000));
-  sub->add_option("--sampling-seed", args->seed, "Seed of the mesh sampling");
+  sub->add_option("--sampling-seed", args->seed, "Seed of the mesh sampling")->check(SeedNumber());
   sub->add_flag("--strict", args->strict, "Exit 1 when a metric fails its threshold or there is no reference");
   AddCommonOptions(sub);
   sub->callback([args] { Run(*args); });

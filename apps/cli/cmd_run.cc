@@ -49,7 +49,7 @@ void RegisterRun(CLI::App& app) {
       ->check(PositiveNumber())
       ->capture_default_str();
   sub->add_flag("--one-piece", args->one_piece, "Fit one field for the whole cloud (no face / wall-side split)");
-  sub->add_option("--fit-seed", args->options.fit.seed, "Seed of the fit's subsampling and split")->capture_default_str();
+  sub->add_option("--fit-seed", args->options.fit.seed, "Seed of the fit's subsampling and split")->check(SeedNumber())->capture_default_str();
   sub->add_option("--tool-radius", args->options.lmds.tool_radius, "Tool radius [m] (0: point contact)")
       ->check(NonNegativeNumber())
       ->capture_default_str();
@@ -76,6 +76,7 @@ void RegisterRun(CLI::App& app) {
       ->check(NonNegativeNumber())
       ->capture_default_str();
   sub->add_option("--sensor-seed", args->options.simulation.sensor.seed, "Seed of the sensor noise")
+      ->check(SeedNumber())
       ->capture_default_str();
   sub->callback([args] {
     // Every option is checked before the capture is read.

@@ -32,7 +32,7 @@ void RegisterSynth(CLI::App& app) {
   sub->add_option("--mesh", args->mesh, "PLY triangle mesh to place on the table instead of a built-in scene");
   sub->add_option("--out", args->out, "Output folder (must be empty unless --overwrite)")->required();
   sub->add_flag("--overwrite", args->overwrite, "Replace the capture in a non-empty output folder");
-  sub->add_option("--seed", args->options.seed, "Random seed (noise, dropouts, contacts)")->capture_default_str();
+  sub->add_option("--seed", args->options.seed, "Random seed (noise, dropouts, contacts)")->check(SeedNumber())->capture_default_str();
   sub->add_flag("--no-noise", args->no_noise, "Ideal depth: no noise, dropouts or flying pixels (still 1 mm steps)");
   sub->add_option("--noise-sigma", args->options.noise.sigma_ref_m, "Range noise std at 0.8 m, normal incidence [m]")
       ->capture_default_str();

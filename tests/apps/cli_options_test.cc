@@ -94,6 +94,7 @@ TEST_F(CliBadOption, FitRefusesANegativeSigmaBeforeReadingTheInput) {
            {{"fit", Missing(), "--out", Out("m.model"), "--shell", "0"}, "--shell"},
            {{"fit", Missing(), "--out", Out("m.model"), "--time-budget", "0"}, "--time-budget"},
            {{"fit", Missing(), "--out", Out("m.model"), "--max-points", "5"}, "--max-points"},
+           {{"fit", Missing(), "--out", Out("m.model"), "--seed", "-1"}, "--seed"},
        }) {
     ExpectOptionRefusedFirst(bad, missing);
   }
