@@ -1,16 +1,20 @@
 // glide process DATASET --out DIR: offline processing of a dataset folder (apps/pipeline/process.h).
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
+#include <fmt/format.h>
 
 #include "apps/cli/cli_common.h"
 #include "apps/pipeline/process.h"
 #include "io/error.h"
+#include "perception/perception.h"
+#include "surface/svr_fit.h"
 
 namespace glide::cli {
 
@@ -32,7 +36,7 @@ void RegisterProcess(CLI::App& app) {
       "Offline processing of a dataset folder: perceive, fit and report every capture subfolder (with a "
       "depth.png) and every top-level contacts CSV; or, with --merge, combine the summaries of its shards");
   AddCommonOptions(sub);
-  sub->add_option("dataset", args->dataset, "Dataset folder (not with --merge)")->check(CLI::ExistingDirectory);
+  sub->add_option("dataset", args->dataset, "Dataset folder (not with --merge)");  // checked after the options
   sub->add_option("--out", args->out, "Output folder: one subfolder per item, summary.csv, summary.json")->required();
   sub->add_option("--shard", args->shard,
                   "Process only shard I of N (I/N, I from 0): the sorted item names dealt round robin; default: from "
@@ -46,17 +50,23 @@ void RegisterProcess(CLI::App& app) {
          "Combine the summaries of every shard (their --out folders) into --out's summary.csv and summary.json")
       ->expected(1, -1);
   sub->add_option("--jobs,-j", args->options.batch.jobs, "Items processed in parallel (0: one per core)")
+      ->check(NonNegativeNumber())
       ->capture_default_str();
   sub->add_flag("--overwrite", args->options.batch.overwrite, "Redo items that finished in an earlier run");
-  sub->add_option("--preset", args->preset, "Field preset: auto | paper")->capture_default_str();
+  sub->add_option("--preset", args->preset, "Field preset: auto | paper")
+      ->check(CLI::IsMember({"auto", "paper"}))
+      ->capture_default_str();
   sub->add_option("--time-budget", args->options.fit.time_budget_s, "Fit time budget per item [s]")
+      ->check(PositiveNumber())
       ->capture_default_str();
   sub->add_flag("--one-piece", args->one_piece, "Fit one field per item (no face / wall-side split)");
   sub->add_option("--tool-radius", args->options.perception.tool_radius,
                   "Tool radius of the taught contacts [m] (contacts items)")
+      ->check(NonNegativeNumber())
       ->capture_default_str();
   sub->add_option("--contact-threshold", args->options.perception.contact_force_threshold,
                   "Contact force threshold of taught contacts [N]")
+      ->check(NonNegativeNumber())
       ->capture_default_str();
   sub->callback([args] {
     if (!args->merge.empty()) {
@@ -87,6 +97,13 @@ void RegisterProcess(CLI::App& app) {
       options.batch.shard = *shard;
     } else if (args->shard_count > 0) {
       throw InputError("--shard-count: neither SLURM_ARRAY_TASK_ID nor JOB_COMPLETION_INDEX is set (give --shard I/N)");
+    }
+    // Every option before the dataset is read.
+    ValidateFitOptions(options.fit);
+    NamingOptions({{"tool_radius", "--tool-radius"}, {"contact_force_threshold", "--contact-threshold"}},
+                  [&] { ValidatePerceptionOptions(options.perception); });
+    if (!std::filesystem::is_directory(args->dataset)) {
+      throw InputError(fmt::format("{}: no such dataset folder", args->dataset));
     }
     // What the figures depend on (the number of parallel items does not change them):
     // recorded in every item's metrics and in the summary, compared by --merge.

@@ -1,6 +1,7 @@
 // `glide synth SCENE|--mesh FILE --out DIR`: a synthetic Kinect V2 capture with ground truth.
 
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -28,18 +29,20 @@ void RegisterSynth(CLI::App& app) {
   CLI::App* sub = app.add_subcommand("synth", "Render a synthetic Kinect V2 capture (depth, camera, truth, contacts)");
   AddCommonOptions(sub);
   sub->add_option("scene", args->scene, "Built-in scene: mirror, plane or wave (or give --mesh FILE)");
-  sub->add_option("--mesh", args->mesh, "PLY triangle mesh to place on the table instead of a built-in scene")
-      ->check(CLI::ExistingFile);
+  sub->add_option("--mesh", args->mesh, "PLY triangle mesh to place on the table instead of a built-in scene");
   sub->add_option("--mesh-up", args->options.mesh.up,
                   "The mesh's axis that points up on the table: auto (its mean normal), +x, -x, +y, -y, +z, -z")
+      ->check(CLI::IsMember({"auto", "+x", "-x", "+y", "-y", "+z", "-z"}))
       ->capture_default_str();
   sub->add_option("--mesh-yaw", args->options.mesh.yaw_deg, "Turn the mesh about the vertical after --mesh-up [deg]")
+      ->check(FiniteNumber())
       ->capture_default_str();
   sub->add_option("--mesh-scale", args->options.mesh.scale, "Scale the mesh about its centre (0.001: millimetres)")
+      ->check(PositiveNumber())
       ->capture_default_str();
   sub->add_option("--out", args->out, "Output folder (must be empty unless --overwrite)")->required();
   sub->add_flag("--overwrite", args->overwrite, "Replace the capture in a non-empty output folder");
-  sub->add_option("--seed", args->options.seed, "Random seed (noise, dropouts, contacts)")->capture_default_str();
+  sub->add_option("--seed", args->options.seed, "Random seed (noise, dropouts, contacts)")->check(SeedNumber())->capture_default_str();
   sub->add_flag("--no-noise", args->no_noise, "Ideal depth: no noise, dropouts or flying pixels (still 1 mm steps)");
   sub->add_option("--noise-sigma", args->options.noise.sigma_ref_m, "Range noise std at 0.8 m, normal incidence [m]")
       ->capture_default_str();
@@ -70,6 +73,19 @@ void RegisterSynth(CLI::App& app) {
     }
     options.noise.enabled = !args->no_noise;
     options.distortion = !args->no_distortion;
+    // Every option before the mesh is read or anything is rendered.
+    NamingOptions({{"noise.sigma_ref_m", "--noise-sigma"},
+                   {"noise.sigma_max_m", "--noise-max"},
+                   {"noise.dropout_rate", "--dropout"},
+                   {"noise.flying_pixel_rate", "--flying"},
+                   {"noise.max_incidence_deg", "--max-incidence"},
+                   {"contacts.tool_radius_m", "--tool-radius"},
+                   {"camera.distance_m", "--camera-distance"},
+                   {"camera.elevation_deg", "--camera-elevation"}},
+                  [&] { synth::ValidateOptions(options); });
+    if (!args->mesh.empty() && !std::filesystem::is_regular_file(args->mesh)) {
+      throw InputError(fmt::format("--mesh {}: no such file", args->mesh));
+    }
     const synth::SynthCapture capture = synth::Synthesize(options);
     synth::WriteCapture(args->out, capture, args->overwrite);
     spdlog::info("synth: scene {}, {} contact rows, seed {}", capture.scene.name, capture.contacts.size(), options.seed);
