@@ -43,46 +43,40 @@ struct Grid {
            static_cast<std::size_t>(dims.x()) * (static_cast<std::size_t>(y) +
                                                  static_cast<std::size_t>(dims.y()) * static_cast<std::size_t>(z));
   }
-  // Voxel index range [lo, hi] (inclusive, clamped to the grid) of the box centre +/- half.
-  void Range(const Eigen::Vector3d& centre, double half, Eigen::Vector3i& lo, Eigen::Vector3i& hi) const {
+  // Sets `bit` on every voxel of the box centre +/- half (clamped to the grid) whose centre
+  // `inside` accepts.
+  template <typename Inside>
+  void Mark(const Eigen::Vector3d& centre, double half, std::uint8_t bit, Inside inside) {
+    Eigen::Vector3i lo, hi;
     for (int c = 0; c < 3; ++c) {
       lo[c] = std::max(0, static_cast<int>(std::floor((centre[c] - half - origin[c]) / voxel)));
       hi[c] = std::min(dims[c] - 1, static_cast<int>(std::floor((centre[c] + half - origin[c]) / voxel)));
     }
-  }
-  // Sets `bit` on every voxel whose centre lies within `radius` of p.
-  void MarkBall(const Eigen::Vector3d& p, double radius, std::uint8_t bit) {
-    Eigen::Vector3i lo, hi;
-    Range(p, radius, lo, hi);
-    const double r2 = radius * radius;
     for (int z = lo.z(); z <= hi.z(); ++z) {
       for (int y = lo.y(); y <= hi.y(); ++y) {
         for (int x = lo.x(); x <= hi.x(); ++x) {
-          if ((Centre(x, y, z) - p).squaredNorm() <= r2) labels[Index(x, y, z)] |= bit;
+          if (inside(Centre(x, y, z))) labels[Index(x, y, z)] |= bit;
         }
       }
     }
+  }
+  // Sets `bit` on every voxel whose centre lies within `radius` of p.
+  void MarkBall(const Eigen::Vector3d& p, double radius, std::uint8_t bit) {
+    const double r2 = radius * radius;
+    Mark(p, radius, bit, [&](const Eigen::Vector3d& c) { return (c - p).squaredNorm() <= r2; });
   }
   // Sets `bit` on every voxel whose centre lies in the cylinder about p along n: t = d . n in
   // [t_lo, t_hi], radius `lateral` across.
   void MarkCylinder(const Eigen::Vector3d& p, const Eigen::Vector3d& n, double t_lo, double t_hi, double lateral,
                     std::uint8_t bit) {
-    const Eigen::Vector3d mid = p + 0.5 * (t_lo + t_hi) * n;
     const double half_length = 0.5 * (t_hi - t_lo);
-    const double half = std::sqrt(half_length * half_length + lateral * lateral);
-    Eigen::Vector3i lo, hi;
-    Range(mid, half, lo, hi);
     const double lateral2 = lateral * lateral;
-    for (int z = lo.z(); z <= hi.z(); ++z) {
-      for (int y = lo.y(); y <= hi.y(); ++y) {
-        for (int x = lo.x(); x <= hi.x(); ++x) {
-          const Eigen::Vector3d d = Centre(x, y, z) - p;
-          const double t = d.dot(n);
-          if (t < t_lo || t > t_hi || d.squaredNorm() - t * t > lateral2) continue;
-          labels[Index(x, y, z)] |= bit;
-        }
-      }
-    }
+    Mark(p + 0.5 * (t_lo + t_hi) * n, std::sqrt(half_length * half_length + lateral2), bit,
+         [&](const Eigen::Vector3d& c) {
+           const Eigen::Vector3d d = c - p;
+           const double t = d.dot(n);
+           return t >= t_lo && t <= t_hi && d.squaredNorm() - t * t <= lateral2;
+         });
   }
 };
 
