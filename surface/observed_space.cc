@@ -270,9 +270,14 @@ ObservedSpace BuildObservedSpace(const SurfaceCloud& surface, const DistanceFiel
   }
   lateral = std::max(lateral, grid.voxel);
 
+  // Without a camera the points are taught strokes, a centimetre or so apart: the band reaches
+  // across the gaps between them (the field interpolates there over a few millimetres), while
+  // the seen surface stays within the points' own spacing.
+  const double band_lateral = view != nullptr ? lateral : std::max(lateral, options.shell_lateral_m);
   for (Eigen::Index i : points) {
     const Eigen::Vector3d n = surface.normals.col(i).normalized();
-    grid.MarkCylinder(surface.points.col(i), n, -options.band_m, options.band_m, lateral, ObservedSpace::kTrustedBit);
+    grid.MarkCylinder(surface.points.col(i), n, -options.band_m, options.band_m, band_lateral,
+                      ObservedSpace::kTrustedBit);
     // The seen surface: the ball of the lateral radius (at most the band), inside the cylinder.
     grid.MarkBall(surface.points.col(i), std::min(lateral, options.band_m), ObservedSpace::kSurfaceBit);
   }
@@ -284,10 +289,9 @@ ObservedSpace BuildObservedSpace(const SurfaceCloud& surface, const DistanceFiel
     camera = view->camera;
   } else if (options.shell_height_m > 0.0) {
     // The tool came down over the whole taught region, between its strokes too.
-    const double shell_lateral = std::max(lateral, options.shell_lateral_m);
     for (Eigen::Index i : OnePerCell(surface, points, lateral)) {
       grid.MarkCylinder(surface.points.col(i), surface.normals.col(i).normalized(), 0.0, options.shell_height_m,
-                        shell_lateral, ObservedSpace::kFreeBit);
+                        band_lateral, ObservedSpace::kFreeBit);
     }
   }
   return ObservedSpace(grid.origin, grid.voxel, grid.dims, std::move(grid.labels), std::move(camera));

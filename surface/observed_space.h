@@ -39,8 +39,8 @@ struct ObservedSpaceOptions {
                                     //     this; 0: 2 voxels + 3 x noise_m
   double noise_m = 0.0;             // [m] the points' noise (the fit's estimate), for the default margin
   double shell_height_m = 0.10;     // [m] without a camera: free up to this above the surface
-  double shell_lateral_m = 0.015;   // [m] ... within at least this of a surface point across its normal (taught
-                                    //     strokes lie a centimetre or so apart)
+  double shell_lateral_m = 0.015;   // [m] without a camera the band and the shell reach at least this far across
+                                    //     a point's normal (taught strokes lie a centimetre or so apart)
 
   /// @throws InputError naming the option on a non-finite or out-of-range value.
   void Validate() const;

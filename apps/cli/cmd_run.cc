@@ -2,6 +2,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -9,6 +10,7 @@
 
 #include "apps/cli/cli_common.h"
 #include "apps/pipeline/run.h"
+#include "io/formats.h"
 #include "control/contact_simulation.h"
 #include "io/error.h"
 
@@ -17,6 +19,8 @@ namespace glide::cli {
 void RegisterRun(CLI::App& app) {
   struct Args {
     std::string capture;
+    std::optional<double> tool_radius;
+    std::string truth;
     std::string out;
     std::string from;
     std::string to;
@@ -27,11 +31,12 @@ void RegisterRun(CLI::App& app) {
     RunOptions options;
   };
   auto args = std::make_shared<Args>();
-  CLI::App* sub = app.add_subcommand("run", "End-to-end run from a depth capture: perceive, fit, validate, plan, gate, "
+  CLI::App* sub = app.add_subcommand("run", "End-to-end run from a depth capture or taught contacts: perceive, fit, validate, plan, gate, "
                                             "closed-loop control simulation, report");
   AddCommonOptions(sub);
   // The capture folder's existence is checked after every option (a bad option is named first).
-  sub->add_option("capture", args->capture, "Capture folder (depth.png, camera.json, extrinsics.json, ...)")
+  sub->add_option("capture", args->capture,
+                  "Capture folder (depth.png, camera.json, extrinsics.json, ...) or a taught-contacts CSV")
       ->required();
   sub->add_option("--out", args->out, "Output folder (must be empty or new unless --overwrite)")->required();
   sub->add_flag("--overwrite", args->options.overwrite, "Replace the files of an earlier run in --out");
@@ -51,9 +56,11 @@ void RegisterRun(CLI::App& app) {
       ->capture_default_str();
   sub->add_flag("--one-piece", args->one_piece, "Fit one field for the whole cloud (no face / wall-side split)");
   sub->add_option("--fit-seed", args->options.fit.seed, "Seed of the fit's subsampling and split")->check(SeedNumber())->capture_default_str();
-  sub->add_option("--tool-radius", args->options.lmds.tool_radius, "Tool radius [m] (0: point contact)")
-      ->check(NonNegativeNumber())
-      ->capture_default_str();
+  sub->add_option("--tool-radius", args->tool_radius,
+                  "Tool radius [m] (default: taught contacts take their capture's scene.json tool_radius_m, else 0; "
+                  "a depth capture 0: a point contact)")
+      ->check(NonNegativeNumber());
+  sub->add_option("--truth", args->truth, "Taught contacts: the truth mesh (PLY) to validate, gate and simulate against");
   sub->add_option("--gate-tolerance", args->options.gate.tolerance,
                   "Non-penetration gate: deepest penetration of the plan accepted [m]")
       ->check(PositiveNumber())
@@ -90,8 +97,21 @@ void RegisterRun(CLI::App& app) {
     NamingOption("--controller", [&] { options.controller.kind = control::ParseControllerKind(args->controller); });
     options.controller.plant = control::PlantOf(options.simulation);
     ValidateRunOptions(options);
-    if (!std::filesystem::is_directory(args->capture)) {
-      throw InputError(fmt::format("{}: no such capture folder", args->capture));
+    if (args->tool_radius) options.tool_radius = *args->tool_radius;
+    if (!args->truth.empty()) options.truth = args->truth;
+    const std::filesystem::path input(args->capture);
+    if (std::filesystem::is_regular_file(input)) {
+      if (!LooksLikeContactsCsv(input)) {
+        throw InputError(fmt::format("{}: expected a capture folder or a taught-contacts CSV (header t,x,y,z,fx,fy,fz)",
+                                     args->capture));
+      }
+    } else if (!std::filesystem::is_directory(input)) {
+      throw InputError(fmt::format("{}: no such capture folder or contacts file", args->capture));
+    } else if (options.truth) {
+      throw InputError("--truth: only for taught contacts (a capture folder brings its own truth.ply)");
+    }
+    if (options.truth && !std::filesystem::is_regular_file(*options.truth)) {
+      throw InputError(fmt::format("--truth {}: no such mesh file", options.truth->string()));
     }
     const RunResult result = RunEndToEnd(args->capture, args->out, options);
     std::printf("glide run: %s; verdict %s; output in %s\n",

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <limits>
 #include <cmath>
+#include <fstream>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -113,6 +114,9 @@ int ExitCodeOf(const std::exception_ptr& error) {
 void ValidateRunOptions(const RunOptions& options) {
   if (options.from && !options.from->allFinite()) throw InputError("--from: a non-finite coordinate");
   if (options.to && !options.to->allFinite()) throw InputError("--to: a non-finite coordinate");
+  if (options.tool_radius && !(std::isfinite(*options.tool_radius) && *options.tool_radius >= 0.0)) {
+    throw InputError(fmt::format("--tool-radius: {} m; expected a finite value >= 0", *options.tool_radius));
+  }
   options.points.Validate();
   ValidatePerceptionOptions(options.perception);
   ValidateFitOptions(options.fit);
@@ -158,7 +162,11 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
   run["timings_s"] = json::object();
   json seeds = {{"fit", options.fit.seed}, {"sensor", options.simulation.sensor.seed}};
 
-  // Values handed from stage to stage.
+  // Values handed from stage to stage. Taught contacts fill `capture` with their folder's
+  // scene.json, the contacts and the --truth mesh (no depth frame).
+  const bool contacts_input = fs::is_regular_file(capture_dir) && LooksLikeContactsCsv(capture_dir);
+  const fs::path scene_dir = contacts_input ? capture_dir.parent_path() : capture_dir;
+  LmdsOptions lmds_options = options.lmds;
   Capture capture;
   PerceptionResult perceived;
   std::optional<FieldFit> fit;
@@ -187,8 +195,40 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
   const std::vector<std::pair<std::string, std::function<void()>>> stages = {
       {"perceive",
        [&] {
-         capture = ReadCapture(capture_dir);
-         perceived = PerceiveCapture(capture, options.perception);
+         if (contacts_input) {
+           capture.folder = scene_dir;
+           capture.contacts = ReadContactsCsv(capture_dir);
+           if (fs::is_regular_file(scene_dir / "scene.json")) {
+             capture.scene = json::parse(std::ifstream(scene_dir / "scene.json"), nullptr, false);
+             if (capture.scene->is_discarded()) {
+               throw InputError(fmt::format("{}: not valid JSON", (scene_dir / "scene.json").string()));
+             }
+           }
+           if (options.truth) capture.truth = ReadMeshPly(*options.truth);
+           // The tool radius is part of the taught data: the contacts are the tool's centre.
+           std::optional<double> recorded;
+           if (capture.scene && capture.scene->contains("tool_radius_m") && capture.scene->at("tool_radius_m").is_number()) {
+             recorded = capture.scene->at("tool_radius_m").get<double>();
+           }
+           if (options.tool_radius && recorded && std::abs(*options.tool_radius - *recorded) > 1e-9) {
+             throw InputError(fmt::format("--tool-radius {} m contradicts {}'s tool_radius_m = {} m", *options.tool_radius,
+                                          (scene_dir / "scene.json").string(), *recorded));
+           }
+           lmds_options.tool_radius = options.tool_radius ? *options.tool_radius : recorded.value_or(0.0);
+           if (lmds_options.tool_radius == 0.0) {
+             spdlog::warn("run: taught contacts with tool radius 0: the contacts are taken as surface points (give "
+                          "--tool-radius when they are a ball tool's centre)");
+           }
+           PerceptionOptions perception = options.perception;
+           perception.tool_radius = lmds_options.tool_radius;
+           perceived = PerceiveContacts(*capture.contacts, perception);
+         } else {
+           if (options.tool_radius) lmds_options.tool_radius = *options.tool_radius;
+           capture = ReadCapture(capture_dir);
+           perceived = PerceiveCapture(capture, options.perception);
+         }
+         run["input"] = contacts_input ? "taught contacts" : "depth capture";
+         run["tool_radius_m"] = lmds_options.tool_radius;
          WriteCloud(out / "cloud.ply", perceived.cloud);
          json counts = json::object();
          for (const auto& s : perceived.stages) counts[s.stage] = s.kept;
@@ -196,8 +236,10 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
        }},
       {"fit",
        [&] {
-         fit = FitDistanceField(perceived.cloud, options.fit, (capture_dir / "depth.png").string());
-         AttachObservedSpace(fit->field, perceived.cloud, fit->stats.scale.noise, &capture);
+         fit = FitDistanceField(perceived.cloud, options.fit,
+                                (contacts_input ? capture_dir : capture_dir / "depth.png").string());
+         fit->options["tool_radius_m"] = lmds_options.tool_radius;  // recorded in the model file
+         AttachObservedSpace(fit->field, perceived.cloud, fit->stats.scale.noise, contacts_input ? nullptr : &capture);
          WriteFieldModel(out / "field.model", *fit);
          field_error = report::FieldErrorOf(fit->stats.validation.rms_m, fit->stats.scale.noise);
          run["field"] = {{"support_vectors", fit->stats.support_vectors},
@@ -219,7 +261,7 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
            if (!details.is_object() || !details.contains(key)) return std::nullopt;
            const json& v = details.at(key);
            if (!v.is_array() || v.size() != 3 || !v[0].is_number() || !v[1].is_number() || !v[2].is_number()) {
-             throw InputError(fmt::format("{}: details.{} must be 3 numbers", (capture_dir / "scene.json").string(), key));
+             throw InputError(fmt::format("{}: details.{} must be 3 numbers", (scene_dir / "scene.json").string(), key));
            }
            return Eigen::Vector3d(v[0].get<double>(), v[1].get<double>(), v[2].get<double>());
          };
@@ -229,7 +271,7 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          const std::optional<Eigen::Vector3d> recorded_to = recorded("paper_target_m");
          const std::optional<Eigen::Vector3d> recorded_from = recorded("paper_start_m");
          RunPointsOptions choose = options.points;
-         choose.tool_radius_m = options.lmds.tool_radius;
+         choose.tool_radius_m = lmds_options.tool_radius;
          RunPoints chosen;
          json points = json::object();
          if (options.to || recorded_to) {
@@ -258,6 +300,13 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
        }},
       {"reconstruct",
        [&] {
+         if (capture.truth) truth_scene = std::make_unique<MeshScene>(*capture.truth);
+         if (contacts_input) {
+           // Taught contacts are too sparse to reconstruct: the reference is the truth when given.
+           run["reference"] = {{"kind", capture.truth ? "truth" : "none"},
+                               {"triangles", capture.truth ? capture.truth->triangles.cols() : 0}};
+           return;
+         }
          reconstruction = ReconstructSurface(perceived.cloud, options.reconstruction);
          WriteMeshPly(out / "reconstruction.ply", reconstruction->mesh);
          reference_scene = std::make_unique<MeshScene>(reconstruction->mesh);
@@ -266,10 +315,15 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
       {"validate",
        [&] {
          box = MetricsBox(perceived.cloud, fit->field, 0.01);
-         vs_reference = ComputeFieldMetrics(fit->field, *reference_scene, box, options.metrics);
-         run["vs_reference"] = report::ComparisonJson(*vs_reference);
-         if (capture.truth) {
-           truth_scene = std::make_unique<MeshScene>(*capture.truth);
+         const MeshScene* reference = reference_scene ? reference_scene.get() : truth_scene.get();
+         if (reference != nullptr) {
+           vs_reference = ComputeFieldMetrics(fit->field, *reference, box, options.metrics);
+           run["vs_reference"] = report::ComparisonJson(*vs_reference);
+         } else {
+           run["vs_reference"] = nullptr;
+           spdlog::warn("run: taught contacts without --truth: the field is not validated against any reference");
+         }
+         if (truth_scene) {
            vs_truth = ComputeFieldMetrics(fit->field, *truth_scene, box, options.metrics);
            run["vs_truth"] = report::ComparisonJson(*vs_truth);
            FieldMetricsOptions unseen = options.metrics;
@@ -287,7 +341,7 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
        }},
       {"plan",
        [&] {
-         lmds = std::make_unique<Lmds<DistanceField>>(fit->field, to, options.lmds);
+         lmds = std::make_unique<Lmds<DistanceField>>(fit->field, to, lmds_options);
          plan = IntegrateTrajectory(*lmds, from, options.integration);
          run["plan"] = {{"reached", plan.reached},
                         {"stop", StopReasonName(plan.stop)},
@@ -311,9 +365,21 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
        }},
       {"gate",
        [&] {
+         const MeshScene* reference = reference_scene ? reference_scene.get() : truth_scene.get();
+         if (reference == nullptr) {
+           // Nothing to check the plan against: it is kept, and the verdict fails the gate's rows.
+           spdlog::warn("run: no reference surface: the plan is not checked by the non-penetration gate");
+           run["plan"]["min_clearance_m"] = nullptr;
+           run["plan"]["penetration_free"] = nullptr;
+           WriteTrajectoryCsv(out / "trajectory.csv", plan.samples);
+           json plan_json = run["plan"];
+           plan_json["provenance"] = Provenance(OptionsJson(options), seeds);
+           WriteJson(out / "trajectory.json", plan_json);
+           return;
+         }
          GateOptions gate_options = options.gate;
-         gate_options.tool_radius = options.lmds.tool_radius;
-         gate = CheckPenetration(*reference_scene, plan.samples, gate_options);
+         gate_options.tool_radius = lmds_options.tool_radius;
+         gate = CheckPenetration(*reference, plan.samples, gate_options);
          run["plan"]["min_clearance_m"] = gate.min_clearance_m;
          run["plan"]["penetration_free"] = gate.penetration_free;
          json plan_json = run["plan"];
@@ -329,19 +395,24 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
        }},
       {"control",
        [&] {
-         // The contact is simulated on the workpiece's own geometry when the capture has it.
-         const MeshScene& surface_scene = truth_scene ? *truth_scene : *reference_scene;
+         // The contact is simulated on the workpiece's own geometry when the capture has it, else
+         // on the reconstruction, else (taught contacts without a truth) on the field's zero set.
+         std::unique_ptr<MeshScene> zero_set_scene;
+         if (!truth_scene && !reference_scene) {
+           zero_set_scene = std::make_unique<MeshScene>(ExtractZeroSet(fit->field, box, 0.001), "the field's zero set");
+         }
+         const MeshScene& surface_scene = truth_scene ? *truth_scene : reference_scene ? *reference_scene : *zero_set_scene;
          control::MeshContactSurface surface(surface_scene);
          control::SimulationOptions simulation = options.simulation;
-         simulation.environment.tool_radius = options.lmds.tool_radius;
+         simulation.environment.tool_radius = lmds_options.tool_radius;
          control::ContactSimulation sim(surface, options.controller, simulation);
-         loop = RunClosedLoop(fit->field, to, options.lmds, sim, from, options.loop);
+         loop = RunClosedLoop(fit->field, to, lmds_options, sim, from, options.loop);
          control::WriteForceLogCsv(out / "force.csv", loop.ticks);
          const control::ForceMetrics metrics = control::ComputeForceMetrics(loop.ticks);
          json control_json = control::MetricsJson(metrics);
          control_json["controller"] = std::string(control::ControllerName(options.controller.kind));
          control_json["period_s"] = options.controller.period;
-         control_json["surface"] = truth_scene ? "truth" : "reconstruction";
+         control_json["surface"] = truth_scene ? "truth" : reference_scene ? "reconstruction" : "zero set";
          control_json["reached"] = loop.reached;
          control_json["retracted"] = loop.retracted;
          control_json["final_error_m"] = loop.final_error_m;
@@ -364,14 +435,22 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
                                           from.x(), from.y(), from.z(), to.x(), to.y(), to.z()));
          page.metrics = RunMetricRows(run, options, field_error, vs_reference ? &*vs_reference : nullptr,
                                       vs_truth ? &*vs_truth : nullptr, vs_truth_unseen ? &*vs_truth_unseen : nullptr);
-         page.plots.push_back(DepthFramePlot(capture.depth));
+         if (contacts_input && !truth_scene) {
+           page.notes.push_back("Taught contacts without --truth: there is no reference surface, so the field is not "
+                                "validated, the plan is not checked by the non-penetration gate, and the contact is "
+                                "simulated on the field's own zero set.");
+         }
+         if (!contacts_input) page.plots.push_back(DepthFramePlot(capture.depth));
          const TriangleMesh* truth = capture.truth ? &*capture.truth : nullptr;
-         for (auto& plot : report::FieldPlots(fit->field, perceived.cloud, &reconstruction->mesh, truth,
+         const TriangleMesh* reconstructed = reconstruction ? &reconstruction->mesh : nullptr;
+         for (auto& plot : report::FieldPlots(fit->field, perceived.cloud, reconstructed, truth,
                                               vs_reference ? &*vs_reference : nullptr, vs_truth ? &*vs_truth : nullptr, box)) {
            page.plots.push_back(std::move(plot));
          }
          page.plots.push_back(FieldSlicePlot(*lmds, plan.samples, from));
-         page.plots.push_back(TrajectoryPlot(truth != nullptr ? *truth : reconstruction->mesh, plan.samples, loop.ticks));
+         if (truth != nullptr || reconstructed != nullptr) {
+           page.plots.push_back(TrajectoryPlot(truth != nullptr ? *truth : *reconstructed, plan.samples, loop.ticks));
+         }
          page.plots.push_back(ForcePlot(loop.ticks, 1.5));
          report::WriteHtmlReport(out / "report.html", page);
        }},

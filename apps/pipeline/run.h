@@ -45,7 +45,15 @@ struct RunOptions {
   // data after the fit (planning/run_points.h).
   std::optional<Eigen::Vector3d> from;
   std::optional<Eigen::Vector3d> to;
-  RunPointsOptions points;  // how unset points are chosen (tool_radius_m: lmds.tool_radius's)
+  RunPointsOptions points;  // how unset points are chosen (tool_radius_m: the run's tool radius)
+  // The tool radius [m] (given: --tool-radius). Unset: taught contacts take their capture
+  // folder's scene.json `tool_radius_m` (0 with a warning when it has none), a depth capture
+  // lmds.tool_radius. A given radius that contradicts scene.json's is an error.
+  std::optional<double> tool_radius;
+  // Taught contacts: the truth mesh to validate, gate and simulate against (a depth capture
+  // takes its own truth.ply). Without one the field is not validated, the plan not gated, and
+  // the contact simulated on the field's own zero set.
+  std::optional<std::filesystem::path> truth;
   bool overwrite = false;              // allow a non-empty output folder
   PerceptionOptions perception;
   FitOptions fit;
@@ -76,7 +84,7 @@ void ValidateRunOptions(const RunOptions& options);
 /// The files a run writes into its folder (and removes first when overwriting).
 const std::vector<std::string>& RunOutputFiles();
 
-/// Runs every stage on the capture folder `capture` into `out`. Never throws for a stage
+/// Runs every stage on `capture`, a capture folder or a taught-contacts CSV, into `out`. Never throws for a stage
 /// failure (it is reported in the result and run.json); throws InputError before starting
 /// if `out` is a non-empty folder and !options.overwrite, or not a folder.
 RunResult RunEndToEnd(const std::filesystem::path& capture, const std::filesystem::path& out,

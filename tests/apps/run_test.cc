@@ -285,6 +285,46 @@ TEST(SlowEndToEnd, GlideRunWithoutFromOrToSucceedsOnTheStanfordBunnyStoodUpright
   ExpectSuccessfulRun(RunWithChosenPoints(ReadMeshPly(*real / "stanford_bunny_bun_zipper.ply"), "bunny", 625, upright));
 }
 
+TEST(SlowEndToEnd, GlideRunFromTaughtContactsTakesTheirToolRadiusAndPassesAgainstTheTruth) {
+  test::TempDir dir;
+  const fs::path mirror = test::SourceDir() / "datasets/mirror";
+  const auto result = test::RunGlide({"run", (mirror / "contacts.csv").string(), "--truth", (mirror / "truth.ply").string(),
+                                      "--out", (dir / "run").string(), "--strict"});
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  const nlohmann::json run = ReadJson(dir / "run" / "run.json");
+  ExpectSuccessfulRun(run);
+  EXPECT_TRUE(run["all_pass"].get<bool>()) << run["verdict"];
+  EXPECT_EQ(run["input"], "taught contacts");
+  EXPECT_DOUBLE_EQ(run["tool_radius_m"].get<double>(), 0.005);  // from the capture's scene.json
+  EXPECT_EQ(run["reference"]["kind"], "truth");
+  EXPECT_EQ(run["control"]["surface"], "truth");
+  // The field fitted with the tool radius sits on the truth (without it, 4.9 mm inside).
+  EXPECT_LE(std::abs(run["vs_truth"]["gamma_at_vertices_mean_m"].get<double>()), 0.0005);
+  const nlohmann::json model = nlohmann::json::parse(test::ReadText(dir / "run" / "field.model"));
+  EXPECT_DOUBLE_EQ(model["training"]["tool_radius_m"].get<double>(), 0.005);
+  EXPECT_TRUE(model["observed_space"]["camera"].is_null());  // no camera: the shell above the contacts
+}
+
+TEST(SlowEndToEnd, GlideRunFromTaughtContactsWithoutTruthSaysItIsNotValidatedNorGated) {
+  test::TempDir dir;
+  const fs::path contacts = test::SourceDir() / "datasets/mirror/contacts.csv";
+  const auto result = test::RunGlide({"run", contacts.string(), "--out", (dir / "run").string()});
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  const nlohmann::json run = ReadJson(dir / "run" / "run.json");
+  EXPECT_TRUE(run["ok"].get<bool>());
+  EXPECT_EQ(run["reference"]["kind"], "none");
+  EXPECT_TRUE(run["vs_reference"].is_null());
+  EXPECT_TRUE(run["plan"]["penetration_free"].is_null());
+  EXPECT_FALSE(run["all_pass"].get<bool>());  // an unchecked plan is no pass
+  EXPECT_EQ(run["control"]["surface"], "zero set");
+  EXPECT_NE(test::ReadText(dir / "run" / "report.html").find("not validated"), std::string::npos);
+  // A radius that contradicts the capture's is refused.
+  const auto contradiction =
+      test::RunGlide({"run", contacts.string(), "--tool-radius", "0.003", "--out", (dir / "other").string()});
+  EXPECT_EQ(contradiction.exit_code, 2);
+  EXPECT_NE(contradiction.err.find("contradicts"), std::string::npos) << contradiction.err;
+}
+
 TEST(SlowEndToEnd, GlideProcessIsolatesAFailureAndSkipsFinishedItems) {
   test::TempDir dir;
   const fs::path data = dir / "data";
