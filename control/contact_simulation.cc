@@ -61,6 +61,8 @@ PlantModel PlantOf(const SimulationOptions& options) {
   plant.environment_stiffness = options.environment.stiffness;
   plant.robot_lag = options.robot.lag;
   plant.robot_delay_cycles = options.robot.delay_cycles;
+  plant.stiffness_min = std::min(plant.stiffness_min, plant.environment_stiffness);
+  plant.stiffness_max = std::max(plant.stiffness_max, plant.environment_stiffness);
   return plant;
 }
 
@@ -81,6 +83,8 @@ void ContactSimulation::Reset(const Eigen::Vector3d& position) noexcept {
   t_ = 0.0;
   started_ = true;
   last_reading_ = ForceReading{};
+  has_previous_reference_ = false;
+  previous_height_ = std::numeric_limits<double>::quiet_NaN();
   rng_.seed(options_.sensor.seed);
   noise_.reset();
   uniform_.reset();
@@ -139,8 +143,21 @@ SimulationTick ContactSimulation::Step(const ToolReference& reference) noexcept 
   // 4. The controller and the new command.
   Vector6d desired = Vector6d::Zero();
   desired(2) = reference.desired_force;
+  // The reference's own motion this tick, in the tool frame; along z from its planned
+  // height where known (the descent toward the planned level, whatever the curvature).
+  ReferenceMotion motion;
+  motion.height = reference.height;
+  if (has_previous_reference_) {
+    motion.velocity.head<3>() = r_base_tool.transpose() * (reference.position - previous_reference_) / period;
+    if (std::isfinite(reference.height) && std::isfinite(previous_height_)) {
+      motion.velocity(2) = (previous_height_ - reference.height) / period;
+    }
+  }
+  has_previous_reference_ = true;
+  previous_reference_ = reference.position;
+  previous_height_ = reference.height;
   ControlCommand command;
-  const ControlStatus status = controller_.Step(t_, last_reading_, desired, &command);
+  const ControlStatus status = controller_.Step(t_, last_reading_, desired, motion, &command);
   const Eigen::Vector3d commanded = reference.position + r_base_tool * command.offset.head<3>();
   commands_[head_] = commanded;
   head_ = (head_ + 1) % commands_.size();
@@ -228,6 +245,7 @@ std::vector<SimulationTick> ReplayTrajectory(const std::vector<TrajectorySample>
     if (reference.normal.norm() < 1e-9) reference.normal = b.n;
     reference.normal.normalize();
     reference.desired_force = desired_force;
+    reference.height = (1.0 - s) * a.gamma + s * b.gamma - options.environment.tool_radius;
     SimulationTick tick = simulation.Step(reference);
     tick.t = t;
     log.push_back(tick);
@@ -236,6 +254,7 @@ std::vector<SimulationTick> ReplayTrajectory(const std::vector<TrajectorySample>
   // period of it).
   reference.position = trajectory.back().x;
   reference.normal = trajectory.back().n.normalized();
+  reference.height = trajectory.back().gamma - options.environment.tool_radius;
   HoldAtEnd(simulation, reference, hold_s, log);
   return log;
 }

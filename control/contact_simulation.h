@@ -19,6 +19,7 @@
 // HoldAtEnd(): the press kept at the trajectory's last point for a hold time.
 
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <random>
 #include <string>
@@ -69,6 +70,10 @@ struct ToolReference {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();  // X_d: reference tool centre, base frame [m]
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();   // outward surface normal (unit); tool z = -normal
   double desired_force = 10.0;                          // F_d, compressive along tool z [N]
+  /// The planned height of X_d above the contact level, Gamma(X_d) - r_tool [m]; NaN if
+  /// unknown. The controller holds the reference at its height of first contact
+  /// (ContactOptions) and counts the reference's descent against its approach speed.
+  double height = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// The state after one tick.
@@ -84,7 +89,8 @@ struct SimulationTick {
   ControlStatus status = ControlStatus::kFreeSpace;
 };
 
-/// The plant options the controller's stability check should assume for this simulation.
+/// The plant options the controller's stability check should assume for this simulation:
+/// its stiffness as the nominal one, the default range widened to include it, its robot.
 PlantModel PlantOf(const SimulationOptions& options);
 
 class ContactSimulation {
@@ -122,6 +128,9 @@ class ContactSimulation {
   Eigen::Vector3d previous_position_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d normal_ = Eigen::Vector3d::UnitZ();
   ForceReading last_reading_;
+  bool has_previous_reference_ = false;
+  Eigen::Vector3d previous_reference_ = Eigen::Vector3d::Zero();
+  double previous_height_ = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// Checks a trajectory for replay: at least two samples, finite values, strictly increasing

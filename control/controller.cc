@@ -79,6 +79,14 @@ std::string_view StatusName(ControlStatus status) noexcept {
 
 AdmittanceGains DefaultGains() { return AdmittanceGains{}; }
 
+double ApproachSpeed(const ControllerOptions& options, double desired_force) {
+  const bool scheduled = options.protection.enabled && options.contact.enabled;
+  const double b = scheduled ? ScheduledDamping(options.gains.m(2), options.gains.k(2), options.contact.damping_ratio,
+                                                options.plant.stiffness_max)
+                             : options.gains.b(2);
+  return std::min(options.protection.approach_speed, std::abs(desired_force) / b);
+}
+
 namespace internal {
 
 AxisStep AdvanceAxis(ControllerKind kind, const AxisGains& gains, double period, double force_error, bool integrate,
@@ -165,24 +173,48 @@ ForceController::ForceController(const ControllerOptions& options) : options_(op
   RequireNonNegative(p.retract_distance, "protection.retract_distance [m]");
   ValidatePlant(options.plant);
 
+  const ContactOptions& c = options.contact;
+  RequireNonNegative(c.tare_time, "contact.tare_time [s]");
+  if (c.confirm_ticks < 1 || c.confirm_ticks > 100) {
+    throw InputError(fmt::format("controller: contact.confirm_ticks = {} must be in [1, 100]", c.confirm_ticks));
+  }
+  RequirePositive(c.damping_ratio, "contact.damping_ratio");
+  RequirePositive(c.prior_spread, "contact.prior_spread [m]");
+
   if (options.enforce_stability_bound) {
     for (int i = 0; i < 6; ++i) {
       if (!options.force_axes[static_cast<std::size_t>(i)]) continue;
       const internal::AxisGains axis{g.m(i), g.b(i), g.k(i), g.ki(i)};
+      const std::string axis_name = kAxisNames[static_cast<std::size_t>(i)];
+      if (ContactActive() && i == 2) {
+        const RangeStabilityReport range = AnalyzeStiffnessRange(options.kind, axis, options.period, options.plant, c);
+        if (!range.stable) {
+          throw InputError(fmt::format(
+              "controller {}: at T = {} s the gains cannot hold the stiffness range [{}, {}] N/m on axis {}: at k_e = "
+              "{:.0f} N/m with the damping scheduled for k_hat = {:.0f} N/m (b = {:.1f} N s/m) the discrete closed "
+              "loop has spectral radius {:.4f} and needs k_i < {:.6g} 1/s (k_i = {} 1/s); shorten T, raise m, or "
+              "narrow the range",
+              name, options.period, options.plant.stiffness_min, options.plant.stiffness_max, axis_name,
+              range.stiffness, range.estimate, range.damping, range.report.spectral_radius,
+              range.report.discrete_bound_ki, g.ki(i)));
+        }
+        continue;
+      }
       const StabilityReport report = AnalyzeAxisStability(options.kind, axis, options.period, options.plant);
       if (!report.stable) {
         throw InputError(fmt::format(
             "controller {}: gains on axis {} are unstable for k_e = {} N/m at T = {} s: k_i = {} 1/s, but the "
             "discrete closed loop needs k_i < {:.6g} 1/s and the continuous Routh bound (Eq. 28) is "
             "k_i < {:.6g} 1/s{}",
-            name, kAxisNames[static_cast<std::size_t>(i)], options.plant.environment_stiffness, options.period,
-            g.ki(i), report.discrete_bound_ki, report.continuous_bound_ki,
+            name, axis_name, options.plant.environment_stiffness, options.period, g.ki(i),
+            report.discrete_bound_ki, report.continuous_bound_ki,
             report.discrete_bound_ki <= 0.0 ? " (m, b, k are unstable at this period even without k_i: raise m or b, "
                                               "or shorten T)"
                                             : ""));
       }
     }
   }
+  Reset();
 }
 
 Vector6d ForceController::IntegralForce() const noexcept {
@@ -200,6 +232,57 @@ void ForceController::Reset() noexcept {
   retract_target_ = 0.0;
   contact_made_ = false;
   out_of_band_since_ = -1.0;
+  start_time_ = std::numeric_limits<double>::quiet_NaN();
+  tared_ = !ContactActive() || options_.contact.tare_time <= 0.0;
+  tare_sum_.setZero();
+  tare_count_ = 0;
+  tare_.setZero();
+  touching_run_ = 0;
+  contact_confirmed_ = false;
+  contact_height_ = std::numeric_limits<double>::quiet_NaN();
+  lift_ = 0.0;
+  previous_depth_ = 0.0;
+  rising_ = false;
+  rise_origin_ = rise_w_ = rise_z_ = rise_f_ = rise_zz_ = rise_zf_ = 0.0;
+  stiffness_estimate_ = options_.plant.stiffness_max;
+}
+
+double ForceController::damping(int axis) const noexcept {
+  const auto i = static_cast<std::size_t>(axis);
+  if (ContactActive() && axis == 2 && options_.force_axes[i]) {
+    return ScheduledDamping(options_.gains.m(axis), options_.gains.k(axis), options_.contact.damping_ratio,
+                            stiffness_estimate_);
+  }
+  return options_.gains.b(axis);
+}
+
+void ForceController::UpdateTare(double now, const ForceReading& reading) noexcept {
+  if (tared_) return;
+  if (std::isnan(start_time_)) start_time_ = now;
+  if (reading.wrench.allFinite()) {
+    tare_sum_ += reading.wrench;
+    ++tare_count_;
+  }
+  if (now - start_time_ >= options_.contact.tare_time - 1e-12) {
+    tared_ = true;
+    if (tare_count_ > 0) tare_ = tare_sum_ / static_cast<double>(tare_count_);
+  }
+}
+
+void ForceController::UpdateStiffness(double depth, double force, double desired) noexcept {
+  if (!rising_) return;
+  const double z = depth - rise_origin_;
+  rise_w_ += 1.0;
+  rise_z_ += z;
+  rise_f_ += force;
+  rise_zz_ += z * z;
+  rise_zf_ += z * force;
+  const double variance = rise_zz_ - rise_z_ * rise_z_ / rise_w_;
+  const double covariance = rise_zf_ - rise_z_ * rise_f_ / rise_w_;
+  const double prior = options_.contact.prior_spread * options_.contact.prior_spread;
+  const double k_hat = (prior * options_.plant.stiffness_max + covariance) / (prior + variance);
+  stiffness_estimate_ = std::clamp(k_hat, options_.plant.stiffness_min, options_.plant.stiffness_max);
+  if (force >= desired - options_.protection.integral_zone) rising_ = false;  // the rise is over: k_hat held
 }
 
 void ForceController::Retract(ControlStatus cause) noexcept {
@@ -231,7 +314,8 @@ ControlStatus ForceController::CheckReading(double now, const ForceReading& read
     touching = touching || std::abs(force) >= p.contact_threshold;
     if (std::abs(desired_wrench(i) - force) > p.force_band) out_of_band = true;
   }
-  if (touching) contact_made_ = true;
+  // With the contact transition, contact is made once confirmed (one noisy reading is not).
+  if (ContactActive() ? contact_confirmed_ : touching) contact_made_ = true;
   // Out of the band counts only once contact was made (the approach is not a fault).
   if (contact_made_ && out_of_band) {
     if (out_of_band_since_ < 0.0) out_of_band_since_ = now;
@@ -244,8 +328,17 @@ ControlStatus ForceController::CheckReading(double now, const ForceReading& read
 
 ControlStatus ForceController::Step(double now, const ForceReading& reading, const Vector6d& desired_wrench,
                                     ControlCommand* command) noexcept {
+  return Step(now, reading, desired_wrench, ReferenceMotion{}, command);
+}
+
+ControlStatus ForceController::Step(double now, const ForceReading& raw, const Vector6d& desired_wrench,
+                                    const ReferenceMotion& reference, ControlCommand* command) noexcept {
   const ProtectionOptions& p = options_.protection;
   const double period = options_.period;
+  const bool transition = ContactActive();
+  if (transition) UpdateTare(now, raw);
+  ForceReading reading = raw;
+  reading.wrench -= tare_;
   if (!retracting_) {
     const ControlStatus fault = CheckReading(now, reading, desired_wrench);
     if (IsRetract(fault)) Retract(fault);
@@ -268,15 +361,45 @@ ControlStatus ForceController::Step(double now, const ForceReading& reading, con
       command_.offset(i) = axis.offset;
       command_.velocity(i) = axis.velocity;
     }
+    command_.offset(2) -= lift_;
     command_.status = retract_cause_;
     if (command != nullptr) *command = command_;
     return retract_cause_;
+  }
+
+  if (!tared_) {
+    // Taring: the offset is held at zero while the bias is measured.
+    command_ = ControlCommand{};
+    if (command != nullptr) *command = command_;
+    return ControlStatus::kFreeSpace;
   }
 
   constexpr double kInf = std::numeric_limits<double>::infinity();
   bool in_contact = false;
   bool soft_limited = false;
   bool velocity_limited = false;
+  bool touching_any = false;
+  for (int i = 0; i < 6; ++i) {
+    if (options_.force_axes[static_cast<std::size_t>(i)] && std::abs(reading.wrench(i)) >= p.contact_threshold) {
+      touching_any = true;
+    }
+  }
+  if (transition) {
+    // First contact: confirm_ticks touching readings in a row. From then on the reference
+    // is held at its height of that moment (the lift), so the force loop alone sets how far
+    // the tool goes in; the stiffness is estimated over the rise that follows.
+    touching_run_ = touching_any ? touching_run_ + 1 : 0;
+    if (!contact_confirmed_ && touching_run_ >= options_.contact.confirm_ticks) {
+      contact_confirmed_ = true;
+      contact_height_ = reference.height;
+      rising_ = true;
+      rise_origin_ = previous_depth_;
+    }
+    if (contact_confirmed_ && std::isfinite(contact_height_) && std::isfinite(reference.height)) {
+      lift_ = std::max(0.0, contact_height_ - reference.height);
+    }
+    if (contact_confirmed_) UpdateStiffness(previous_depth_, reading.wrench(2), desired_wrench(2));
+  }
   for (int i = 0; i < 6; ++i) {
     const std::size_t a = static_cast<std::size_t>(i);
     internal::AxisLawState& axis = axes_[a];
@@ -288,8 +411,7 @@ ControlStatus ForceController::Step(double now, const ForceReading& reading, con
       continue;
     }
     const double force = reading.wrench(i);
-    const internal::AxisGains gains{options_.gains.m(i), options_.gains.b(i), options_.gains.k(i),
-                                    options_.gains.ki(i)};
+    const internal::AxisGains gains{options_.gains.m(i), damping(i), options_.gains.k(i), options_.gains.ki(i)};
     double v_min = -kInf;
     double v_max = kInf;
     bool integrate = true;
@@ -309,11 +431,16 @@ ControlStatus ForceController::Step(double now, const ForceReading& reading, con
         if (force < 0.0) v_min = 0.0;
       }
       // Out of contact the tool seeks the surface no faster than the approach speed, which
-      // bounds the impact (the contact overshoot) whatever the gains.
+      // bounds the impact (the contact overshoot) whatever the gains. With the transition on,
+      // the reference's own speed toward the surface counts against it.
       if (!touching) {
-        const double limit = std::min(p.approach_speed, p.max_velocity(i));
-        if (desired_wrench(i) > 0.0) v_max = limit;
-        if (desired_wrench(i) < 0.0) v_min = -limit;
+        double limit = std::min(p.approach_speed, p.max_velocity(i));
+        if (transition) {
+          const double toward = desired_wrench(i) >= 0.0 ? reference.velocity(i) : -reference.velocity(i);
+          limit = std::clamp(limit - toward, 0.0, limit);
+        }
+        if (desired_wrench(i) > 0.0) v_max = std::min(v_max, limit);
+        if (desired_wrench(i) < 0.0) v_min = std::max(v_min, -limit);
       }
       // Anti-windup: integrate only in contact and not while saturated.
       integrate = touching && !soft && std::abs(desired_wrench(i) - force) < p.integral_zone;
@@ -326,6 +453,10 @@ ControlStatus ForceController::Step(double now, const ForceReading& reading, con
     // Clipping to the approach speed in free space is the approach, not a limit event.
     velocity_limited = velocity_limited || (step.velocity_clipped && (!p.enabled || std::abs(force) >= p.contact_threshold));
   }
+  command_.offset(2) -= lift_;
+  // The depth of the commanded tool below the planned contact level, what the next
+  // reading answers to (the stiffness estimate's regressor).
+  previous_depth_ = command_.offset(2) - (std::isfinite(reference.height) ? reference.height : 0.0);
 
   ControlStatus status = ControlStatus::kFreeSpace;
   if (soft_limited) {

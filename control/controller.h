@@ -16,6 +16,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <string_view>
 
 #include <Eigen/Core>
@@ -33,6 +34,14 @@ enum class ControllerKind : std::uint8_t {
 
 /// "iaac", "admittance", "pos-adaptive", "vel-adaptive".
 std::string_view ControllerName(ControllerKind kind) noexcept;
+
+struct ControllerOptions;
+/// The speed at which the tool meets the surface along tool z when pressing with
+/// `desired_force` [m/s]: out of contact the law settles at e' = F_d / b against its damping
+/// (with the contact transition on, b scheduled for stiffness_max, the estimate's prior),
+/// capped by approach_speed. A planner landing no faster than this adds no impact of its
+/// own (LmdsOptions::landing_speed).
+double ApproachSpeed(const ControllerOptions& options, double desired_force);
 /// Inverse of ControllerName. @throws InputError naming the accepted names.
 ControllerKind ParseControllerKind(std::string_view name);
 
@@ -57,12 +66,14 @@ constexpr bool IsRetract(ControlStatus status) noexcept { return status >= Contr
 /// Diagonal gains per tool-frame axis (x, y, z, rx, ry, rz).
 struct AdmittanceGains {
   Vector6d m = Vector6d::Constant(8.0);     // virtual mass [kg | kg m^2]
-  Vector6d b = Vector6d::Constant(320.0);   // damping [N s/m | N m s/rad]
-  Vector6d k = Vector6d::Constant(250.0);   // stiffness [N/m | N m/rad]
+  Vector6d b = Vector6d::Constant(320.0);   // damping [N s/m | N m s/rad] (on force axes with the contact
+                                            // schedule on, b follows the estimated stiffness instead)
+  Vector6d k = Vector6d::Constant(50.0);    // stiffness [N/m | N m/rad]
   Vector6d ki = Vector6d::Constant(5.0);    // integral gain on the force error [1/s]
 };
 
-/// The default gains, chosen for k_e = 5000 N/m at T = 8 ms (docs/method.md, section 3).
+/// The default gains (docs/method.md, section 3): m = 8 kg, b = 320 N s/m (damping ratio
+/// 0.8 at k_e = 5000 N/m), k = 50 N/m, k_i = 5 1/s.
 AdmittanceGains DefaultGains();
 
 /// The loop the stability check assumes: environment and robot (the paper's Assumption 1
@@ -71,6 +82,40 @@ struct PlantModel {
   double environment_stiffness = 5000.0;  // k_e [N/m] (also used for rotational force axes [N m/rad])
   double robot_lag = 0.0;                 // first-order time constant of the position loop [s]; 0 = perfect
   int robot_delay_cycles = 0;             // dead time of the robot in control periods
+  // The stiffness the controller must hold with one set of gains, a soft polishing pad to a
+  // stiff housing [N/m]: with the contact schedule on, the check covers the whole range.
+  double stiffness_min = 1000.0;
+  double stiffness_max = 50000.0;
+};
+
+/// How the controller makes contact and keeps it (docs/method.md, "Contact transition").
+/// Active when both `enabled` and ProtectionOptions::enabled are true; off, the law is the
+/// paper's alone (Eq. 19-21 with the fixed b), as the linear analysis assumes.
+struct ContactOptions {
+  bool enabled = true;
+  /// [s] after Reset the readings are averaged this long into the sensor's bias, which is
+  /// subtracted from every later reading; meanwhile the offset is held at 0. The tool must
+  /// start out of contact. 0: no tare.
+  double tare_time = 0.1;
+  /// Consecutive readings at or above the contact threshold that make first contact (one
+  /// noisy reading does not).
+  int confirm_ticks = 2;
+  /// zeta: on force axes b = 2 zeta sqrt(m (k + k_hat)), k_hat the estimated environment
+  /// stiffness (stiffness_max until contact; from the contact rise by least squares).
+  double damping_ratio = 0.8;
+  /// [m] weight of the prior k_hat = stiffness_max in the estimate, as a spread of offsets
+  /// (the estimate is (P k_max + C) / (P + V), P = prior_spread^2, C and V the centred
+  /// sums of force x offset and offset^2 over the rise).
+  double prior_spread = 3e-5;
+};
+
+/// What the controller knows of the reference's own motion this tick (tool frame).
+struct ReferenceMotion {
+  /// d X_d / dt [m/s | rad/s], tool frame: +z is toward the surface.
+  Vector6d velocity = Vector6d::Zero();
+  /// The reference's height above the planned contact level (Gamma - r_tool) [m]; NaN if
+  /// unknown. From first contact on the reference is never let below its height then.
+  double height = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct ProtectionOptions {
@@ -82,7 +127,9 @@ struct ProtectionOptions {
   double integral_zone = 3.0;          // [N] integrate only while |F_d - F| is below this (anti-windup
                                        //     on the contact rise; 0 < zone, inf = always)
   Vector6d max_velocity = (Vector6d() << 0.05, 0.05, 0.05, 0.5, 0.5, 0.5).finished();  // |e'| [m/s | rad/s]
-  double approach_speed = 0.01;        // [m/s] limit of e' toward the desired force while not in contact
+  double approach_speed = 0.01;        // [m/s] out of contact, the tool's speed toward the surface (with the
+                                       //     contact transition on, the reference's own included) is kept at
+                                       //     or below this (ApproachSpeed: the law's own is F_d / b below it)
   double max_reading_age = 0.025;      // [s] a reading older than this is stale
   double force_band = 5.0;             // [N] |F - F_d| allowed once contact was made
   double max_out_of_band_time = 0.5;   // [s] longer outside the band -> retract
@@ -99,6 +146,7 @@ struct ControllerOptions {
   PlantModel plant;                     // assumed for the stability check
   bool enforce_stability_bound = true;  // false only to study divergence on purpose
   ProtectionOptions protection;
+  ContactOptions contact;
 };
 
 /// One force-torque reading, already in the tool frame with glide's signs.
@@ -161,6 +209,12 @@ class ForceController {
   /// the force band, starts a latched retract within this tick.
   ControlStatus Step(double now, const ForceReading& reading, const Vector6d& desired_wrench,
                      ControlCommand* command) noexcept;
+  /// The same with the reference's motion: it limits the approach (the tool's total speed
+  /// toward the surface stays at or below approach_speed) and, with its height, holds the
+  /// reference's height from first contact on (ControlCommand::offset then includes that
+  /// lift along -z).
+  ControlStatus Step(double now, const ForceReading& reading, const Vector6d& desired_wrench,
+                     const ReferenceMotion& reference, ControlCommand* command) noexcept;
 
   /// Back to rest: zero offset, velocity and integral; clears a latched retract.
   void Reset() noexcept;
@@ -170,6 +224,14 @@ class ForceController {
   /// The integral term K_i * integral(F_d - F_e) per axis [N] (the adaptive compensation).
   [[nodiscard]] Vector6d IntegralForce() const noexcept;
   [[nodiscard]] const ControlCommand& last_command() const noexcept { return command_; }
+  /// First contact was made (confirm_ticks readings in a row at or above the threshold).
+  [[nodiscard]] bool contact_made() const noexcept { return contact_confirmed_; }
+  /// The estimated environment stiffness along tool z [N/m] (stiffness_max before contact).
+  [[nodiscard]] double stiffness_estimate() const noexcept { return stiffness_estimate_; }
+  /// The sensor bias the tare measured (zero before the tare ends or without one).
+  [[nodiscard]] const Vector6d& tare() const noexcept { return tare_; }
+  /// The damping b on axis i this tick [N s/m].
+  [[nodiscard]] double damping(int axis) const noexcept;
 
  private:
   void Retract(ControlStatus cause) noexcept;
@@ -184,6 +246,24 @@ class ForceController {
   double retract_target_ = 0.0;
   bool contact_made_ = false;
   double out_of_band_since_ = -1.0;
+  // Contact transition (ContactOptions).
+  bool ContactActive() const noexcept { return options_.protection.enabled && options_.contact.enabled; }
+  void UpdateTare(double now, const ForceReading& reading) noexcept;
+  void UpdateStiffness(double offset, double force, double desired) noexcept;
+  double start_time_ = std::numeric_limits<double>::quiet_NaN();
+  bool tared_ = false;
+  Vector6d tare_sum_ = Vector6d::Zero();
+  int tare_count_ = 0;
+  Vector6d tare_ = Vector6d::Zero();
+  int touching_run_ = 0;
+  bool contact_confirmed_ = false;
+  double contact_height_ = std::numeric_limits<double>::quiet_NaN();
+  double lift_ = 0.0;           // [m] along -z: the reference held at its first-contact height
+  double previous_depth_ = 0.0;     // [m] the last command's depth below the planned level
+  bool rising_ = false;         // between first contact and the force's first reaching F_d - integral_zone
+  double rise_origin_ = 0.0;    // offsets are summed relative to the first one [m]
+  double rise_w_ = 0.0, rise_z_ = 0.0, rise_f_ = 0.0, rise_zz_ = 0.0, rise_zf_ = 0.0;
+  double stiffness_estimate_ = 0.0;
 };
 
 }  // namespace glide::control

@@ -65,6 +65,15 @@ void ValidatePlant(const PlantModel& plant) {
   if (plant.robot_delay_cycles < 0 || plant.robot_delay_cycles > 100) {
     throw InputError(fmt::format("plant: robot delay = {} cycles must be in [0, 100]", plant.robot_delay_cycles));
   }
+  if (!(std::isfinite(plant.stiffness_min) && std::isfinite(plant.stiffness_max) && plant.stiffness_min > 0.0 &&
+        plant.stiffness_min <= plant.stiffness_max)) {
+    throw InputError(fmt::format("plant: stiffness range [{}, {}] N/m must satisfy 0 < min <= max, both finite",
+                                 plant.stiffness_min, plant.stiffness_max));
+  }
+}
+
+double ScheduledDamping(double m, double k, double damping_ratio, double stiffness) {
+  return 2.0 * damping_ratio * std::sqrt(m * (k + stiffness));
 }
 
 double ContinuousKiBound(ControllerKind kind, double m, double b, double k, double environment_stiffness) {
@@ -146,8 +155,45 @@ StabilityReport AnalyzeAxisStability(ControllerKind kind, const internal::AxisGa
   return report;
 }
 
+RangeStabilityReport AnalyzeStiffnessRange(ControllerKind kind, const internal::AxisGains& gains, double period,
+                                           const PlantModel& plant, const ContactOptions& contact) {
+  ValidatePlant(plant);
+  constexpr int kGrid = 9;  // log-spaced stiffnesses over the range, both ends included
+  std::vector<double> stiffnesses;
+  for (int i = 0; i < kGrid; ++i) {
+    const double s = static_cast<double>(i) / (kGrid - 1);
+    stiffnesses.push_back(plant.stiffness_min * std::pow(plant.stiffness_max / plant.stiffness_min, s));
+  }
+  RangeStabilityReport out;
+  out.stable = true;
+  out.report.spectral_radius = -1.0;
+  for (double stiffness : stiffnesses) {
+    // The damping as scheduled once the estimate has converged, and at its prior (the
+    // range's top) before contact and early in the rise.
+    for (double estimate : {stiffness, plant.stiffness_max}) {
+      PlantModel at = plant;
+      at.environment_stiffness = stiffness;
+      internal::AxisGains g = gains;
+      g.b = ScheduledDamping(gains.m, gains.k, contact.damping_ratio, estimate);
+      const StabilityReport report = AnalyzeAxisStability(kind, g, period, at);
+      const bool worse = !report.stable || report.spectral_radius > out.report.spectral_radius;
+      if (out.stable && worse) {
+        out.report = report;
+        out.stiffness = stiffness;
+        out.estimate = estimate;
+        out.damping = g.b;
+        out.stable = report.stable;
+      }
+    }
+  }
+  return out;
+}
+
 StabilityReport AnalyzeStability(const ControllerOptions& options) {
   const internal::AxisGains gains{options.gains.m(2), options.gains.b(2), options.gains.k(2), options.gains.ki(2)};
+  if (options.protection.enabled && options.contact.enabled) {
+    return AnalyzeStiffnessRange(options.kind, gains, options.period, options.plant, options.contact).report;
+  }
   return AnalyzeAxisStability(options.kind, gains, options.period, options.plant);
 }
 

@@ -52,7 +52,27 @@ struct StabilityReport {
 StabilityReport AnalyzeAxisStability(ControllerKind kind, const internal::AxisGains& gains, double period,
                                      const PlantModel& plant);
 
-/// AnalyzeAxisStability of the tool z axis of `options`.
+/// The damping the contact schedule gives for an estimated environment stiffness:
+/// b = 2 zeta sqrt(m (k + k_hat)) [N s/m] (the contact mode's damping ratio held at zeta).
+double ScheduledDamping(double m, double k, double damping_ratio, double stiffness);
+
+/// The check over a stiffness range, for the damping schedule.
+struct RangeStabilityReport {
+  StabilityReport report;  // at the worst point: the first unstable one, else the largest spectral radius
+  double stiffness = 0.0;  // k_e there [N/m]
+  double estimate = 0.0;   // the k_hat the damping was scheduled for there [N/m]
+  double damping = 0.0;    // that damping b [N s/m]
+  bool stable = false;     // stable at every point
+};
+
+/// AnalyzeAxisStability over plant.stiffness_min .. stiffness_max (9 log-spaced values),
+/// each with the damping scheduled for it (the converged estimate) and for stiffness_max
+/// (the estimate's prior, before and early in contact); gains.b is ignored.
+RangeStabilityReport AnalyzeStiffnessRange(ControllerKind kind, const internal::AxisGains& gains, double period,
+                                           const PlantModel& plant, const ContactOptions& contact);
+
+/// The check of the tool z axis of `options`: over the stiffness range with the contact
+/// schedule on, at plant.environment_stiffness with the fixed b otherwise.
 StabilityReport AnalyzeStability(const ControllerOptions& options);
 
 }  // namespace glide::control

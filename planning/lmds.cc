@@ -1,5 +1,8 @@
 #include "planning/lmds.h"
 
+#include <algorithm>
+#include <cmath>
+
 #include <cmath>
 
 #include <fmt/format.h>
@@ -33,10 +36,18 @@ void ValidateLmdsOptions(const LmdsOptions& options) {
   RequireNonNegative(options.singular_radius, "singular_radius", "m");
   RequirePositive(options.max_target_offset, "max_target_offset", "m");
   RequirePositive(options.projection_tolerance, "projection_tolerance", "m");
+  RequireNonNegative(options.landing_speed, "landing_speed", "m/s");
+  RequireNonNegative(options.landing_band, "landing_band", "m");
+  RequireNonNegative(options.landing_rate, "landing_rate", "1/s");
   if (options.projection_iterations < 1 || options.projection_iterations > 1000) {
     throw InputError(
         fmt::format("LmdsOptions.projection_iterations must be in [1, 1000], got {}", options.projection_iterations));
   }
+}
+
+double LandingBand(double heldout_rms_m) {
+  constexpr double kUnknown = 0.001, kMin = 0.0005, kMax = 0.005;
+  return std::isfinite(heldout_rms_m) ? std::clamp(heldout_rms_m, kMin, kMax) : kUnknown;
 }
 
 }  // namespace glide

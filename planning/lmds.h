@@ -8,6 +8,8 @@
 //   R = I + sin(w) K + (1 - cos(w)) K^2,  K = [mu]_x                              (Eq. 5)
 //   s(x) = min(1, |x* - x| / taper_radius)            speed taper: reach and hold x*
 //   u_c(x) = -k_c b tanh((Gamma - r_tool) / b) n      contact-keeping normal term
+//   then the landing: the speed toward the level set, -n.g, at most
+//   v_land + lambda max(0, Gamma - r_tool - delta)    (the field's error band delta)
 //
 // Positions and velocities in the base frame [m], [m/s]; n is the outward unit normal
 // (Gamma > 0 above the surface). Departures from the paper's text, and why:
@@ -24,6 +26,11 @@
 //  - u_c: v = 20 makes the level set only weakly attracting, and the taper s removes even
 //    that at x*; u_c pulls Gamma toward r_tool at rate k_c, is zero on the level set
 //    (condition (7) holds exactly) and points toward the surface in free space.
+//  - the landing: the paper's system reaches the level set at several cm/s, and the true
+//    surface lies anywhere within the field's error band of it, so the first touch would be
+//    an impact. Within the band the normal speed is capped at v_land (the controller's
+//    approach speed, whose overshoot bound docs/method.md derives), above it the cap grows
+//    by lambda per metre; the tangential part is untouched and g.n < 0 stays in free space.
 // The evaluation per call allocates nothing and never throws; the constructor validates
 // everything once.
 
@@ -60,6 +67,10 @@ struct LmdsOptions {
   double contact_band = 0.002;      // [m]    b: the contact term saturates at k_c * b [m/s]
   double singular_radius = 0.001;   // [m]    |p| scale of the blend at the singular line p = 0
   double max_target_offset = 0.01;  // [m]    |Gamma(x*) - tool_radius| above which x* is refused
+  double landing_speed = 0.007;     // [m/s]  v_land: cap of the speed toward the level set within the band (0: off;
+                                    //        glide plan and run take the controller's ApproachSpeed)
+  double landing_band = 0.001;      // [m]    delta: the field's error band around the level set
+  double landing_rate = 30.0;       // [1/s]  lambda: above the band the cap grows by this per metre of height
   int projection_iterations = 30;   //        Newton steps when projecting x* onto the level set
   double projection_tolerance = 1e-5;  // [m] |Gamma - tool_radius| accepted after projection (above the
                                        //     float fast path's rounding of Gamma)
@@ -148,6 +159,11 @@ inline Eigen::Matrix3d DesiredToolRotation(const Eigen::Vector3d& n, const Eigen
 
 /// Checks LmdsOptions. @throws InputError naming the first bad field.
 void ValidateLmdsOptions(const LmdsOptions& options);
+
+/// The landing band delta for a field whose held-out residual RMS is `heldout_rms_m` [m]
+/// (the fit's own validation: where the surface lies around the zero set, noise included):
+/// that RMS within [0.5 mm, 5 mm]; 1 mm when it is unknown (NaN).
+double LandingBand(double heldout_rms_m);
 
 /// Projects x onto the level set Gamma = level by Newton steps along the gradient,
 /// x <- x - (Gamma(x) - level) grad / |grad|^2, for as long as the residual shrinks (down
@@ -244,6 +260,13 @@ class Lmds {
     if (options_.contact_gain > 0.0) {
       const double b = options_.contact_band;
       out.velocity -= (options_.contact_gain * b * std::tanh((out.field.gamma - options_.tool_radius) / b)) * n;
+    }
+    if (options_.landing_speed > 0.0) {
+      const double height = out.field.gamma - options_.tool_radius;
+      const double cap =
+          options_.landing_speed + options_.landing_rate * std::max(0.0, height - options_.landing_band);
+      const double toward = -out.velocity.dot(n);
+      if (toward > cap) out.velocity += (toward - cap) * n;
     }
     return out;
   }

@@ -33,7 +33,10 @@ nlohmann::json ToJson(const LmdsOptions& o) {
           {"singular_radius_m", o.singular_radius},
           {"max_target_offset_m", o.max_target_offset},
           {"projection_iterations", o.projection_iterations},
-          {"projection_tolerance_m", o.projection_tolerance}};
+          {"projection_tolerance_m", o.projection_tolerance},
+          {"landing_speed_m_per_s", o.landing_speed},
+          {"landing_band_m", o.landing_band},
+          {"landing_rate_per_s", o.landing_rate}};
 }
 
 nlohmann::json ToJson(const IntegrationOptions& o) {

@@ -3,9 +3,11 @@
 // force controllers, holds the press at its last point for --hold seconds, and writes the
 // force log and FORCE.json (docs/method.md, section 3; docs/cli.md).
 
+#include <cmath>
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
@@ -34,6 +36,7 @@ struct ControlArgs {
   double k = control::DefaultGains().k(2);
   double ki = control::DefaultGains().ki(2);
   double ke = 5000.0;
+  std::string ke_range;
   double noise = 0.3;
   double bias = 0.0;
   double friction = 0.0;
@@ -67,6 +70,25 @@ void Run(const ControlArgs& args) {
   simulation.sensor.bias(2) = args.bias;
   simulation.sensor.seed = args.seed;
   controller.plant = PlantOf(simulation);
+  if (!args.ke_range.empty()) {
+    const std::size_t comma = args.ke_range.find(',');
+    std::vector<double> range;
+    try {
+      if (comma != std::string::npos) {
+        std::size_t used_min = 0, used_max = 0;
+        const std::string min_text = args.ke_range.substr(0, comma), max_text = args.ke_range.substr(comma + 1);
+        range = {std::stod(min_text, &used_min), std::stod(max_text, &used_max)};
+        if (used_min != min_text.size() || used_max != max_text.size()) range.clear();
+      }
+    } catch (const std::exception&) {
+      range.clear();
+    }
+    if (range.size() != 2 || !(range[0] > 0.0 && range[0] <= range[1]) || !std::isfinite(range[1])) {
+      throw InputError(fmt::format("--ke-range {}: expected MIN,MAX [N/m] with 0 < MIN <= MAX", args.ke_range));
+    }
+    controller.plant.stiffness_min = range[0];
+    controller.plant.stiffness_max = range[1];
+  }
   // Validates everything (gains against the stability bound) before reading any file.
   const ForceController check(controller);
   const StabilityReport stability = AnalyzeStability(controller);
@@ -97,6 +119,7 @@ void Run(const ControlArgs& args) {
                                   {"m", args.m},
                                   {"b", args.b},             {"k", args.k},
                                   {"ki", args.ki},           {"ke", args.ke},
+                                  {"ke_range", {controller.plant.stiffness_min, controller.plant.stiffness_max}},
                                   {"noise", args.noise},     {"bias", args.bias},
                                   {"friction", args.friction}, {"tool_radius", args.tool_radius},
                                   {"robot_lag", args.robot_lag}, {"robot_delay", args.robot_delay}};
@@ -144,6 +167,9 @@ void RegisterControl(CLI::App& app) {
   sub->add_option("--ke", args->ke, "Environment stiffness k_e [N/m] (simulated, and assumed by the bound)")
       ->check(PositiveNumber())
       ->capture_default_str();
+  sub->add_option("--ke-range", args->ke_range,
+                  "MIN,MAX: the stiffness range the controller must hold [N/m] (its damping is scheduled over it and "
+                  "checked at start-up; default 1000,50000, widened to include --ke)");
   sub->add_option("--noise", args->noise, "Force sensor noise, standard deviation [N]")->check(NonNegativeNumber())
       ->capture_default_str();
   sub->add_option("--bias", args->bias, "Force sensor bias along the tool axis [N]")->check(FiniteNumber())

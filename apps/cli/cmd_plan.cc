@@ -7,6 +7,7 @@
 // target otherwise exits 1.
 
 #include <filesystem>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -17,6 +18,8 @@
 #include <spdlog/spdlog.h>
 
 #include "apps/cli/cli_common.h"
+#include "apps/report/field_report.h"
+#include "control/controller.h"
 #include "io/atomic_file.h"
 #include "io/error.h"
 #include "io/formats.h"
@@ -34,6 +37,7 @@ namespace {
 struct PlanArgs {
   std::string model, from, to, mesh, out;
   LmdsOptions lmds;
+  double landing_band = std::numeric_limits<double>::quiet_NaN();  // unset: from the model's held-out RMS
   IntegrationOptions integration;
   GateOptions gate;
 };
@@ -60,6 +64,7 @@ void Run(PlanArgs& args) {
                  {"contact_gain", "--contact-gain"},
                  {"contact_band", "--contact-band"},
                  {"max_target_offset", "--max-target-offset"},
+                 {"landing_speed", "--landing-speed"},
                  {"time_step", "--time-step"},
                  {"max_steps", "--max-steps"},
                  {"convergence_tolerance", "--convergence-tolerance"},
@@ -77,7 +82,15 @@ void Run(PlanArgs& args) {
     throw InputError(fmt::format("--out {}: folder {} does not exist", args.out, out.parent_path().string()));
   }
 
+  if (!std::isnan(args.landing_band) && !(args.landing_band >= 0.0 && std::isfinite(args.landing_band))) {
+    throw InputError(fmt::format("--landing-band {}: expected a band >= 0 [m]", args.landing_band));
+  }
   const FieldModel model = ReadFieldModel(args.model);
+  args.lmds.landing_band = std::isnan(args.landing_band)
+                               ? LandingBand(report::FieldErrorFromMetadata(model.metadata).heldout_rms_raw_m)
+                               : args.landing_band;
+  spdlog::info("plan: landing at {:.1f} mm/s within {:.2f} mm of the surface", args.lmds.landing_speed * 1e3,
+               args.lmds.landing_band * 1e3);
   std::optional<MeshScene> scene;
   if (!args.mesh.empty()) {
     scene.emplace(ReadMeshPly(args.mesh), args.mesh);
@@ -169,6 +182,16 @@ void RegisterPlan(CLI::App& app) {
   sub->add_option("--max-target-offset", l.max_target_offset, "Refuse a target farther than this off the surface [m]")
       ->check(PositiveNumber())
       ->capture_default_str();
+  // The default controller's speed of meeting the surface at 10 N (glide run takes its own).
+  l.landing_speed = control::ApproachSpeed(control::ControllerOptions{}, 10.0);
+  sub->add_option("--landing-speed", l.landing_speed,
+                  "Speed toward the surface within the landing band [m/s] (0: off; default: the default controller's "
+                  "approach speed at 10 N)")
+      ->check(NonNegativeNumber())
+      ->capture_default_str();
+  sub->add_option("--landing-band", args->landing_band,
+                  "Landing band around the surface [m] (default: the model's held-out RMS, within 0.5-5 mm)")
+      ->check(NonNegativeNumber());
   IntegrationOptions& i = args->integration;
   sub->add_option("--time-step", i.time_step, "Integration step [s] (RK4)")->check(PositiveNumber())
       ->capture_default_str();

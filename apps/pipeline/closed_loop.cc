@@ -1,12 +1,20 @@
 #include "apps/pipeline/closed_loop.h"
 
 #include <cmath>
+#include <limits>
 
 #include <fmt/format.h>
 
 #include "io/error.h"
 
 namespace glide {
+
+LmdsOptions WithLanding(LmdsOptions lmds, const control::ControllerOptions& controller, double desired_force,
+                        double heldout_rms_m) {
+  lmds.landing_band = LandingBand(heldout_rms_m);
+  lmds.landing_speed = control::ApproachSpeed(controller, desired_force);
+  return lmds;
+}
 
 ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d& target, const LmdsOptions& planner,
                                control::ContactSimulation& simulation, const Eigen::Vector3d& start,
@@ -19,13 +27,7 @@ ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d
   }
   control::ValidateHold(options.hold_time, "closed loop: hold_time");
   if (!start.allFinite()) throw InputError("closed loop: start has a non-finite coordinate");
-  if (!(options.standoff >= 0.0) || !std::isfinite(options.standoff)) {
-    throw InputError(fmt::format("closed loop: standoff {} m must be non-negative", options.standoff));
-  }
-  LmdsOptions lifted = planner;
-  lifted.tool_radius += options.standoff;
-  lifted.max_target_offset += options.standoff;
-  const Lmds<DistanceField> lmds(field, target, lifted);
+  const Lmds<DistanceField> lmds(field, target, planner);
 
   const double period = simulation.period();
   const auto max_ticks = static_cast<std::size_t>(std::ceil(options.max_duration / period));
@@ -37,6 +39,7 @@ ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d
   Eigen::Vector3d reference = start;
   Eigen::Vector3d tool = start;
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
+  double height = std::numeric_limits<double>::quiet_NaN();
   double retract_until = -1.0;
   // A retract (latched in the controller) marks the result and plays out for the retract
   // distance; true once it has.
@@ -58,11 +61,14 @@ ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d
     if (plan.status != LmdsStatus::kOk) break;  // untrusted field: hold nothing, stop here
     normal = plan.field.normal;
     reference = at + period * plan.velocity;
+    // Gamma at the new reference, to first order in the step.
+    height = plan.field.gamma + period * plan.field.gradient.dot(plan.velocity) - planner.tool_radius;
 
     control::ToolReference ask;
     ask.position = reference;
     ask.normal = normal;
     ask.desired_force = options.desired_force;
+    ask.height = height;
     const control::SimulationTick state = simulation.Step(ask);
     result.ticks.push_back(state);
     result.references.push_back(reference);
@@ -85,6 +91,7 @@ ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d
     last.position = reference;
     last.normal = normal;
     last.desired_force = options.desired_force;
+    last.height = height;
     const std::size_t from = result.ticks.size();
     control::HoldAtEnd(simulation, last, options.hold_time, result.ticks);
     bool played_out = false;

@@ -11,11 +11,11 @@
 // the reference's level: x_eval = X_d + (I - n n^T)(x_tool - X_d). Tangentially that is
 // the real tool (friction, lag and delay show up in the path), normally it is the plan.
 //
-// The reference runs `standoff` above the planned level set (an LMDS on Gamma =
-// tool_radius + standoff): the force loop owns the normal direction and makes contact at
-// its own approach speed, instead of the reference arriving at the surface at the
-// planner's speed and whatever error the learned field has there (measured on the bundled
-// mirror: 5 N of contact overshoot without a standoff, against the 2 N allowed).
+// The contact transition is the one `glide control`'s replay has (docs/method.md,
+// "Contact transition"): the planner lands the reference slowly within the field's error
+// band (LmdsOptions::landing_speed), the controller counts the reference's descent against
+// its approach speed, and from first contact on it holds the reference at its height of
+// that moment: the reference's height Gamma - r_tool goes to the controller every tick.
 
 #include <vector>
 
@@ -32,7 +32,6 @@ struct ClosedLoopOptions {
   double max_duration = 30.0;       // [s] the approach stops here even if the target is not reached
   double arrival_tolerance = 1e-3;  // [m] |X_d - x*| at which the target counts as reached
   double hold_time = control::kDefaultHoldS;  // [s] kept pressing at the arrival reference (HoldAtEnd), >= 0
-  double standoff = 0.002;          // [m] the reference's height above the planned level set
 };
 
 struct ClosedLoopResult {
@@ -44,8 +43,14 @@ struct ClosedLoopResult {
   int stopped_at_tick = -1;                    // tick of the first retract, or -1
 };
 
+/// `lmds` with the landing of the contact transition: speed the controller's ApproachSpeed
+/// at `desired_force`, band LandingBand(heldout_rms_m) (the fit's held-out residual RMS).
+/// The planner of `glide run` and of `glide plan` lands this way.
+LmdsOptions WithLanding(LmdsOptions lmds, const control::ControllerOptions& controller, double desired_force,
+                        double heldout_rms_m);
+
 /// Runs the loop from `start` (the tool is put there at rest) toward `target` on `field`
-/// with the planner's options `lmds` (its level set lifted by options.standoff). The
+/// with the planner's options `lmds`. The
 /// approach ends on arrival, at max_duration, on a retract (which then plays out for
 /// retract_distance), or when the planner reports the field untrusted. On arrival the
 /// loop keeps pressing at its last reference for hold_time (control::HoldAtEnd, the hold

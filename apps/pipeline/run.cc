@@ -242,6 +242,10 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          AttachObservedSpace(fit->field, perceived.cloud, fit->stats.scale.noise, contacts_input ? nullptr : &capture);
          WriteFieldModel(out / "field.model", *fit);
          field_error = report::FieldErrorOf(fit->stats.validation.rms_m, fit->stats.scale.noise);
+         // The contact transition: the plan lands within the field's error band no faster
+         // than the controller meets the surface.
+         lmds_options = WithLanding(lmds_options, options.controller, options.loop.desired_force,
+                                    field_error.heldout_rms_raw_m);
          run["field"] = {{"support_vectors", fit->stats.support_vectors},
                          {"fit_s", fit->stats.fit_time_s},
                          {"total_s", fit->stats.total_time_s},

@@ -18,6 +18,14 @@ Vector6d Press(double fz) {
 
 ForceReading Reading(double fz, double stamp) { return {Press(fz), stamp}; }
 
+// The law and its protections from the first tick, for tests that start in contact: the
+// tare would take a press at start-up for the sensor's bias.
+ControllerOptions Untared() {
+  ControllerOptions options;
+  options.contact.tare_time = 0.0;
+  return options;
+}
+
 TEST(Controller, NamesRoundTrip) {
   for (ControllerKind kind : {ControllerKind::kIntegralAdaptiveAdmittance, ControllerKind::kAdmittance,
                               ControllerKind::kPositionAdaptive, ControllerKind::kVelocityAdaptive}) {
@@ -27,7 +35,7 @@ TEST(Controller, NamesRoundTrip) {
 }
 
 TEST(Controller, PushesInBelowTheDesiredForceAndBacksOffAbove) {
-  ForceController controller{ControllerOptions{}};
+  ForceController controller{Untared()};
   ControlCommand command;
   controller.Step(0.0, Reading(5.0, 0.0), Press(10.0), &command);
   EXPECT_GT(command.velocity(2), 0.0);  // +z is into the surface
@@ -40,7 +48,7 @@ TEST(Controller, PushesInBelowTheDesiredForceAndBacksOffAbove) {
 }
 
 TEST(Controller, NaNReadingRetractsWithinOneTickAndLatches) {
-  ForceController controller{ControllerOptions{}};
+  ForceController controller{Untared()};
   ControlCommand command;
   double t = 0.0;
   for (; t < 1.0; t += 0.008) controller.Step(t, Reading(10.0, t), Press(10.0), &command);
@@ -71,7 +79,7 @@ TEST(Controller, StaleReadingRetractsOnTheTickItTurnsStale) {
 }
 
 TEST(Controller, HardLimitRetractsAndSoftLimitHoldsMotionIntoTheSurface) {
-  ForceController controller{ControllerOptions{}};
+  ForceController controller{Untared()};
   ControlCommand command;
   EXPECT_EQ(controller.Step(0.0, Reading(25.0, 0.0), Press(40.0), &command), ControlStatus::kSoftLimited);
   EXPECT_LE(command.velocity(2), 0.0);  // F_d = 40 N would push in; the soft limit (20 N) forbids it
@@ -109,7 +117,7 @@ TEST(Controller, NoIntegralWindUpOutOfContact) {
 }
 
 TEST(Controller, IntegralIsBoundedByTheIntegralLimit) {
-  ControllerOptions options;
+  ControllerOptions options = Untared();
   options.protection.integral_zone = 1e9;
   options.protection.force_band = 1e9;
   ForceController controller{options};
@@ -118,7 +126,7 @@ TEST(Controller, IntegralIsBoundedByTheIntegralLimit) {
 }
 
 TEST(Controller, OutOfBandTooLongRetracts) {
-  ControllerOptions options;
+  ControllerOptions options = Untared();
   ForceController controller{options};
   ControlCommand command;
   double t = 0.0;

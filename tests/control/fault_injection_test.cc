@@ -1,6 +1,6 @@
-// Fault injection in the simulated contact (issue 9): every fault either keeps the true
-// force in the band or ends in a safe retract, as documented in docs/method.md section 3,
-// and the true force never exceeds the hard limit.
+// Fault injection in the simulated contact: every fault either keeps the true force in the
+// band or ends in a safe retract, as documented in docs/method.md section 3, and the true
+// force never exceeds the hard limit.
 #include <algorithm>
 #include <cmath>
 #include <string>
@@ -33,8 +33,9 @@ struct PressRun {
   double final_force = 0.0;
 };
 
-// Presses 10 N while sliding 5 cm/s along x over a plane the plan believes at z = 0, the
-// reference 1 mm above it (as the closed loop's standoff), for 4 s at T = 8 ms.
+// Presses 10 N while sliding 5 cm/s along x over a plane the plan believes at z = 0 for 4 s
+// at T = 8 ms: the reference descends from 2 cm above it at 2 cm/s to 1 mm above it and
+// stays there, its planned height going to the controller (the contact transition).
 PressRun Press(const Fault& fault) {
   ControllerOptions controller;
   SimulationOptions options;
@@ -49,10 +50,12 @@ PressRun Press(const Fault& fault) {
   PressRun run;
   const int ticks = static_cast<int>(4.0 / controller.period);
   for (int n = 0; n < ticks; ++n) {
+    const double t = n * controller.period;
     ToolReference reference;
-    reference.position = {0.05 * n * controller.period, 0.0, 0.001};
+    reference.position = {0.05 * t, 0.0, std::max(0.001, 0.02 - 0.02 * t)};
     reference.normal = Eigen::Vector3d::UnitZ();
     reference.desired_force = 10.0;
+    reference.height = reference.position.z();
     const SimulationTick tick = simulation.Step(reference);
     run.max_true_force = std::max(run.max_true_force, tick.f_true);
     if (IsRetract(tick.status)) run.retracted = true;

@@ -66,6 +66,7 @@ TEST(ContactSimulation, IntegralAdmittanceHasZeroSteadyErrorForUnknownStiffnessA
   for (double ke : {2000.0, 5000.0, 12000.0}) {
     for (double height : {-0.003, 0.0, 0.001}) {
       ControllerOptions controller;  // assumes k_e = 5000 N/m: the true one is unknown to it
+      controller.contact.tare_time = 0.0;  // a surface 1 mm above the reference: in contact from the start
       SimulationOptions options = Quiet();
       options.environment.stiffness = ke;
       const auto log = PressOnPlane(controller, options, height, 6.0, step);

@@ -112,7 +112,9 @@ TEST(Stability, UnstableInnerLoopHasNoStableIntegralGain) {
 }
 
 TEST(Stability, ControllerRefusesGainsOutsideTheBoundNamingIt) {
+  // The paper's fixed law (no contact schedule): the bound at the one stiffness assumed.
   ControllerOptions options;
+  options.contact.enabled = false;
   options.gains.ki(2) = 1000.0;
   try {
     ForceController controller(options);
@@ -121,9 +123,28 @@ TEST(Stability, ControllerRefusesGainsOutsideTheBoundNamingIt) {
     const std::string message = e.what();
     EXPECT_NE(message.find("k_i < "), std::string::npos) << message;
     EXPECT_NE(message.find("Eq. 28"), std::string::npos) << message;
-    EXPECT_NE(message.find("42"), std::string::npos) << message;  // the Routh bound 320 * 5250 / (8 * 5000)
+    EXPECT_NE(message.find("40.4"), std::string::npos) << message;  // the Routh bound 320 * 5050 / (8 * 5000)
   }
   options.enforce_stability_bound = false;
+  EXPECT_NO_THROW(ForceController{options});
+}
+
+TEST(Stability, ControllerRefusesARangeItsScheduledDampingCannotHoldNamingWhere) {
+  // With the contact schedule the check covers the stiffness range; at T = 8 ms a light
+  // virtual mass cannot hold the stiff end (the velocity mode bT/m passes 2).
+  ControllerOptions options;
+  options.gains.m(2) = 1.0;
+  try {
+    ForceController controller(options);
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find("cannot hold the stiffness range [1000, 50000] N/m"), std::string::npos) << message;
+    EXPECT_NE(message.find("at k_e = "), std::string::npos) << message;
+    EXPECT_NE(message.find("shorten T"), std::string::npos) << message;
+  }
+  // The same gains at T = 2 ms hold it.
+  options.period = 0.002;
   EXPECT_NO_THROW(ForceController{options});
 }
 

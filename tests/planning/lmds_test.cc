@@ -124,11 +124,12 @@ TEST(Lmds, ConditionSevenApproachInFreeSpaceTangentialInContact) {
 
 TEST(Lmds, MatchesAlgorithmOneWithCorrectedSigns) {
   // An independent transcription of Algorithm 1 (v_d = x* - x, mu = (-n) x p) with the
-  // taper; singular blend and contact term off, so the two must agree to rounding.
+  // taper; singular blend, contact term and landing off, so the two must agree to rounding.
   const WavyField field;
   LmdsOptions options;
   options.singular_radius = 0.0;
   options.contact_gain = 0.0;
+  options.landing_speed = 0.0;
   const Eigen::Vector3d target(0.01, -0.02, field.Height(0.01, -0.02));
   const Lmds lmds(field, target, options);
   std::mt19937 rng(3);

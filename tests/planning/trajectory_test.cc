@@ -116,7 +116,10 @@ TEST(Trajectory, HundredRandomStartsConvergeWithoutPenetration) {
 TEST(Trajectory, Rk4ErrorAgainstAFinerStepIsMeasuredAndSmall) {
   WavyField field;
   field.z0 = 0.315;
-  const Lmds lmds(field, Eigen::Vector3d(0.356, 0.040, 0.315));
+  // The integrator's order on the paper's smooth system: the landing cap is only continuous.
+  LmdsOptions smooth;
+  smooth.landing_speed = 0.0;
+  const Lmds lmds(field, Eigen::Vector3d(0.356, 0.040, 0.315), smooth);
   const Eigen::Vector3d x0(0.356, -0.100, 0.37);
   const auto run = [&](double dt, Integrator integrator) {
     IntegrationOptions o;
