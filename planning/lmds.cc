@@ -39,6 +39,7 @@ void ValidateLmdsOptions(const LmdsOptions& options) {
   RequireNonNegative(options.landing_speed, "landing_speed", "m/s");
   RequireNonNegative(options.landing_band, "landing_band", "m");
   RequireNonNegative(options.landing_rate, "landing_rate", "1/s");
+  RequireNonNegative(options.feed, "feed", "m/s");
   if (options.projection_iterations < 1 || options.projection_iterations > 1000) {
     throw InputError(
         fmt::format("LmdsOptions.projection_iterations must be in [1, 1000], got {}", options.projection_iterations));

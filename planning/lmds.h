@@ -10,6 +10,7 @@
 //   u_c(x) = -k_c b tanh((Gamma - r_tool) / b) n      contact-keeping normal term
 //   then the landing: the speed toward the level set, -n.g, at most
 //   v_land + lambda max(0, Gamma - r_tool - delta)    (the field's error band delta)
+//   and the feed: the tangential speed at most v_feed (1 + max(0, Gamma - r_tool - delta) / delta)
 //
 // Positions and velocities in the base frame [m], [m/s]; n is the outward unit normal
 // (Gamma > 0 above the surface). Departures from the paper's text, and why:
@@ -31,6 +32,11 @@
 //    an impact. Within the band the normal speed is capped at v_land (the controller's
 //    approach speed, whose overshoot bound docs/method.md derives), above it the cap grows
 //    by lambda per metre; the tangential part is untouched and g.n < 0 stays in free space.
+//  - the feed: kappa = 0.2 m/s slides the tool at up to 20 cm/s, ten times a polishing
+//    feed (1-5 cm/s), and the force loop can follow the true surface's departures from the field
+//    only at the feed's rate; within the band the tangential speed is capped at v_feed,
+//    the cap growing in proportion to the height above the band (no effect a few band
+//    widths up). The direction is kept, so the path is the paper's, travelled slower.
 // The evaluation per call allocates nothing and never throws; the constructor validates
 // everything once.
 
@@ -71,6 +77,7 @@ struct LmdsOptions {
                                     //        glide plan and run take the controller's ApproachSpeed)
   double landing_band = 0.001;      // [m]    delta: the field's error band around the level set
   double landing_rate = 30.0;       // [1/s]  lambda: above the band the cap grows by this per metre of height
+  double feed = 0.02;               // [m/s]  v_feed: cap of the tangential speed within the band (0: off)
   int projection_iterations = 30;   //        Newton steps when projecting x* onto the level set
   double projection_tolerance = 1e-5;  // [m] |Gamma - tool_radius| accepted after projection (above the
                                        //     float fast path's rounding of Gamma)
@@ -267,6 +274,14 @@ class Lmds {
           options_.landing_speed + options_.landing_rate * std::max(0.0, height - options_.landing_band);
       const double toward = -out.velocity.dot(n);
       if (toward > cap) out.velocity += (toward - cap) * n;
+    }
+    if (options_.feed > 0.0) {
+      const double height = out.field.gamma - options_.tool_radius;
+      const double band = std::max(options_.landing_band, 1e-6);
+      const double cap = options_.feed * (1.0 + std::max(0.0, height - band) / band);
+      const Eigen::Vector3d tangential = out.velocity - n * n.dot(out.velocity);
+      const double speed = tangential.norm();
+      if (speed > cap) out.velocity -= (1.0 - cap / speed) * tangential;
     }
     return out;
   }

@@ -36,7 +36,8 @@ nlohmann::json ToJson(const LmdsOptions& o) {
           {"projection_tolerance_m", o.projection_tolerance},
           {"landing_speed_m_per_s", o.landing_speed},
           {"landing_band_m", o.landing_band},
-          {"landing_rate_per_s", o.landing_rate}};
+          {"landing_rate_per_s", o.landing_rate},
+          {"feed_m_per_s", o.feed}};
 }
 
 nlohmann::json ToJson(const IntegrationOptions& o) {

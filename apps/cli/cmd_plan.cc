@@ -65,6 +65,7 @@ void Run(PlanArgs& args) {
                  {"contact_band", "--contact-band"},
                  {"max_target_offset", "--max-target-offset"},
                  {"landing_speed", "--landing-speed"},
+                 {"feed", "--feed"},
                  {"time_step", "--time-step"},
                  {"max_steps", "--max-steps"},
                  {"convergence_tolerance", "--convergence-tolerance"},
@@ -187,6 +188,9 @@ void RegisterPlan(CLI::App& app) {
   sub->add_option("--landing-speed", l.landing_speed,
                   "Speed toward the surface within the landing band [m/s] (0: off; default: the default controller's "
                   "approach speed at 10 N)")
+      ->check(NonNegativeNumber())
+      ->capture_default_str();
+  sub->add_option("--feed", l.feed, "Tangential speed within the landing band [m/s] (0: off, the paper's kappa)")
       ->check(NonNegativeNumber())
       ->capture_default_str();
   sub->add_option("--landing-band", args->landing_band,

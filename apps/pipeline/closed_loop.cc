@@ -60,7 +60,9 @@ ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d
     const LmdsState plan = lmds.Evaluate(at);
     if (plan.status != LmdsStatus::kOk) break;  // untrusted field: hold nothing, stop here
     normal = plan.field.normal;
-    reference = at + period * plan.velocity;
+    // The velocity found where the tool is advances the reference (the tool follows the
+    // reference a tick late: restarting the reference from the tool would halve the speed).
+    reference = reference + period * plan.velocity;
     // Gamma at the new reference, to first order in the step.
     height = plan.field.gamma + period * plan.field.gradient.dot(plan.velocity) - planner.tool_radius;
 

@@ -130,6 +130,7 @@ TEST(Lmds, MatchesAlgorithmOneWithCorrectedSigns) {
   options.singular_radius = 0.0;
   options.contact_gain = 0.0;
   options.landing_speed = 0.0;
+  options.feed = 0.0;
   const Eigen::Vector3d target(0.01, -0.02, field.Height(0.01, -0.02));
   const Lmds lmds(field, target, options);
   std::mt19937 rng(3);
@@ -176,10 +177,38 @@ TEST(Lmds, SingularLineMovesStraightTowardTheTarget) {
   EXPECT_LT((near.velocity - above.velocity).norm(), 1e-6);
 }
 
+TEST(Lmds, LandingAndFeedCapTheSpeedWithinTheBandOnly) {
+  const PlaneField plane;
+  LmdsOptions paper;
+  paper.landing_speed = 0.0;
+  paper.feed = 0.0;
+  LmdsOptions landing;  // the defaults: 7 mm/s toward the surface, 2 cm/s along it, band 1 mm
+  const Eigen::Vector3d target(0.1, 0.0, 0.0);
+  const Lmds free(plane, target, paper);
+  const Lmds capped(plane, target, landing);
+  for (double height : {0.0, 0.0002, 0.0005, 0.001, 0.002, 0.005, 0.05}) {
+    const Eigen::Vector3d x(-0.05, 0.02, height);
+    const LmdsState a = free.Evaluate(x), b = capped.Evaluate(x);
+    const double over = std::max(0.0, height - landing.landing_band);
+    const double normal_cap = landing.landing_speed + landing.landing_rate * over;
+    const double feed_cap = landing.feed * (1.0 + over / landing.landing_band);
+    const Eigen::Vector3d n = a.field.normal;
+    const Eigen::Vector3d ta = a.velocity - n * n.dot(a.velocity), tb = b.velocity - n * n.dot(b.velocity);
+    EXPECT_NEAR(-n.dot(b.velocity), std::min(-n.dot(a.velocity), normal_cap), 1e-12) << height;
+    EXPECT_NEAR(tb.norm(), std::min(ta.norm(), feed_cap), 1e-12) << height;
+    if (ta.norm() > 0.0) EXPECT_GT(ta.normalized().dot(tb.normalized()), 1.0 - 1e-12) << height;  // same direction
+    EXPECT_LE(b.velocity.dot(n), 0.0) << height;  // condition (7) kept above the level set
+  }
+  // Five centimetres up neither cap binds: the paper's velocity.
+  const Eigen::Vector3d high(-0.05, 0.02, 0.05);
+  EXPECT_LT((free.Evaluate(high).velocity - capped.Evaluate(high).velocity).norm(), 1e-15);
+}
+
 TEST(Lmds, SpeedTapersToZeroAtTheTarget) {
   const PlaneField plane;
   LmdsOptions options;
   options.taper_radius = 0.02;
+  options.feed = 0.0;  // the paper's taper alone
   const Lmds lmds(plane, Eigen::Vector3d(0.1, 0.0, 0.0), options);
   for (double d : {0.03, 0.02, 0.01, 0.001, 1e-5}) {
     const LmdsState s = lmds.Evaluate(Eigen::Vector3d(0.1 - d, 0.0, 0.0));  // on the surface

@@ -119,6 +119,7 @@ TEST(Trajectory, Rk4ErrorAgainstAFinerStepIsMeasuredAndSmall) {
   // The integrator's order on the paper's smooth system: the landing cap is only continuous.
   LmdsOptions smooth;
   smooth.landing_speed = 0.0;
+  smooth.feed = 0.0;
   const Lmds lmds(field, Eigen::Vector3d(0.356, 0.040, 0.315), smooth);
   const Eigen::Vector3d x0(0.356, -0.100, 0.37);
   const auto run = [&](double dt, Integrator integrator) {
