@@ -61,7 +61,6 @@ Eigen::Matrix3Xd NearSurfacePoints(int n) {
 }
 
 void BM_ClosestSingle(benchmark::State& state) {
-  glide::EnableFlushToZero();
   const auto& scene = Scene();
   const Eigen::Matrix3Xd points = NearSurfacePoints(4096);
   const double max_radius = state.range(0) > 0 ? state.range(0) * 1e-3 : 1e30;  // [mm] -> m; 0 = unbounded
@@ -88,7 +87,6 @@ void BM_ClosestBatch(benchmark::State& state) {
 BENCHMARK(BM_ClosestBatch)->Arg(16384)->UseRealTime();
 
 void BM_SignedDistanceSingle(benchmark::State& state) {
-  glide::EnableFlushToZero();
   const auto& scene = Scene();
   const Eigen::Matrix3Xd points = NearSurfacePoints(4096);
   Eigen::Index i = 0;
@@ -116,7 +114,6 @@ Rays RandomRays(int n) {
 }
 
 void BM_RaySingle(benchmark::State& state) {
-  glide::EnableFlushToZero();
   const auto& scene = Scene();
   const Rays rays = RandomRays(4096);
   Eigen::Index i = 0;

@@ -24,14 +24,10 @@ double CheckedRadius(double search_radius) {
 }  // namespace
 
 MeshContactSurface::MeshContactSurface(const TriangleMesh& mesh, double search_radius)
-    : owned_(std::make_unique<MeshScene>(mesh)), scene_(owned_.get()), search_radius_(CheckedRadius(search_radius)) {
-  EnableFlushToZero();
-}
+    : owned_(std::make_unique<MeshScene>(mesh)), scene_(owned_.get()), search_radius_(CheckedRadius(search_radius)) {}
 
 MeshContactSurface::MeshContactSurface(const MeshScene& scene, double search_radius)
-    : scene_(&scene), search_radius_(CheckedRadius(search_radius)) {
-  EnableFlushToZero();
-}
+    : scene_(&scene), search_radius_(CheckedRadius(search_radius)) {}
 
 MeshContactSurface::~MeshContactSurface() = default;
 

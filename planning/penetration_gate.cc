@@ -250,7 +250,6 @@ GateReport CheckPenetration(const MeshScene& scene, const std::vector<Trajectory
       throw InputError(fmt::format("penetration gate: sample {} has a non-finite position", i));
     }
   }
-  EnableFlushToZero();
   GateReport report;
   report.tolerance_m = options.tolerance;
   Walker walker(scene, options, report);

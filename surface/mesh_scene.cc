@@ -12,23 +12,10 @@
 
 #include <fmt/format.h>
 
-#if defined(__SSE__) || defined(__x86_64__)
-#include <pmmintrin.h>
-#include <xmmintrin.h>
-#define GLIDE_HAVE_MXCSR 1
-#endif
-
 #include "io/error.h"
+#include "io/floating_point.h"
 
 namespace glide {
-
-void EnableFlushToZero() noexcept {
-#ifdef GLIDE_HAVE_MXCSR
-  _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
-  _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
-#endif
-}
-
 namespace internal {
 
 TrianglePoint ClosestPointOnTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
@@ -312,7 +299,10 @@ std::optional<RayHit> MeshScene::Intersect(const Eigen::Vector3d& origin, const 
   rayhit.hit.geomID = RTC_INVALID_GEOMETRY_ID;
   rayhit.hit.primID = RTC_INVALID_GEOMETRY_ID;
   rayhit.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-  rtcIntersect1(impl_->scene, &context, &rayhit);
+  {
+    const ScopedFlushToZero flush_to_zero;
+    rtcIntersect1(impl_->scene, &context, &rayhit);
+  }
   if (rayhit.hit.geomID == RTC_INVALID_GEOMETRY_ID) return std::nullopt;
   RayHit hit;
   hit.triangle = static_cast<int>(rayhit.hit.primID);
@@ -328,7 +318,10 @@ bool MeshScene::Occluded(const Eigen::Vector3d& origin, const Eigen::Vector3d& d
   rtcInitIntersectContext(&context);
   RTCRay ray;
   FillRay(ray, origin, direction, t_near, t_far);
-  rtcOccluded1(impl_->scene, &context, &ray);
+  {
+    const ScopedFlushToZero flush_to_zero;
+    rtcOccluded1(impl_->scene, &context, &ray);
+  }
   return ray.tfar < 0.0F;  // Embree sets tfar = -inf on an occluded ray
 }
 
@@ -343,7 +336,7 @@ void MeshScene::IntersectBatch(const Eigen::Matrix3Xd& origins, const Eigen::Mat
   constexpr Eigen::Index kPacket = 16;
   const Eigen::Index n_packets = (n + kPacket - 1) / kPacket;
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n_packets, 64), [&](const tbb::blocked_range<Eigen::Index>& range) {
-    EnableFlushToZero();
+    const ScopedFlushToZero flush_to_zero;
     RTCIntersectContext context;
     rtcInitIntersectContext(&context);
     alignas(64) RTCRayHit16 packet;
@@ -402,7 +395,10 @@ ClosestPoint MeshScene::Closest(const Eigen::Vector3d& p, double max_radius) con
   query.radius = ToFloatRange(max_radius);
   alignas(16) RTCPointQueryContext context;
   rtcInitPointQueryContext(&context);
-  rtcPointQuery(impl_->scene, &query, &context, ClosestTriangleCallback, &state);
+  {
+    const ScopedFlushToZero flush_to_zero;  // also over ClosestTriangleCallback, which Embree calls
+    rtcPointQuery(impl_->scene, &query, &context, ClosestTriangleCallback, &state);
+  }
   if (state.best_triangle < 0) return result;
   const double distance = std::sqrt(state.best_squared);
   if (distance > max_radius) return result;
@@ -421,7 +417,6 @@ void MeshScene::ClosestBatch(const Eigen::Matrix3Xd& points, std::vector<Closest
   out.assign(static_cast<std::size_t>(points.cols()), ClosestPoint{});
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, points.cols(), 256),
                     [&](const tbb::blocked_range<Eigen::Index>& range) {
-                      EnableFlushToZero();
                       for (Eigen::Index i = range.begin(); i != range.end(); ++i) {
                         out[static_cast<std::size_t>(i)] = Closest(points.col(i), max_radius);
                       }
@@ -444,7 +439,6 @@ Eigen::VectorXd MeshScene::SignedDistanceBatch(const Eigen::Matrix3Xd& points, d
   Eigen::VectorXd result(points.cols());
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, points.cols(), 256),
                     [&](const tbb::blocked_range<Eigen::Index>& range) {
-                      EnableFlushToZero();
                       for (Eigen::Index i = range.begin(); i != range.end(); ++i) {
                         result(i) = SignedFrom(Closest(points.col(i), max_radius), points.col(i));
                       }

@@ -1,9 +1,9 @@
 #pragma once
 // Embree 3 BVH over a triangle mesh: ray intersection and occlusion, closest point,
 // unsigned and signed distance. Built once, then read-only: every query is const and safe
-// to call from several threads at once. Threads that query should call
-// EnableFlushToZero() once (Embree asks for FTZ/DAZ in MXCSR, which is per thread); the
-// batch calls set it themselves on every worker thread they use.
+// to call from several threads at once. Every query runs Embree under ScopedFlushToZero
+// (io/floating_point.h: FTZ/DAZ, as Embree asks) on the thread that calls Embree, and
+// leaves that thread's floating-point mode as it found it.
 
 #include <memory>
 #include <optional>
@@ -15,9 +15,6 @@
 #include "io/geometry.h"
 
 namespace glide {
-
-/// Sets flush-to-zero and denormals-are-zero on the calling thread, as Embree asks.
-void EnableFlushToZero() noexcept;
 
 struct RayHit {
   double t = 0.0;                                    // ray parameter [m if dir is unit]

@@ -386,7 +386,6 @@ BatchResult RunBatch(const fs::path& dataset, const fs::path& out, const BatchWo
     const ItemLogRouting routing(options.item_logs);
     std::atomic<std::size_t> next{0};
     auto worker = [&] {
-      EnableFlushToZero();  // Embree asks for FTZ/DAZ on every thread that queries
       for (std::size_t i = next.fetch_add(1); i < items.size(); i = next.fetch_add(1)) {
         batch.items[i] = RunItem(items[i], out, work, options.overwrite, options.item_logs);
         progress.Finished(batch.items[i]);

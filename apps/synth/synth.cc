@@ -339,7 +339,6 @@ SynthCapture Synthesize(const SynthOptions& options) {
 
 SynthCapture Synthesize(const SynthOptions& options, SceneGeometry scene) {
   ValidateOptions(options);
-  EnableFlushToZero();
   SynthCapture capture;
   capture.scene = std::move(scene);
   capture.camera = KinectV2Intrinsics(options.distortion);

@@ -58,7 +58,6 @@ TEST_P(PerceiveSynth, PointsLieOnTheTruthAndNoTableIsLeft) {
   EXPECT_LT(AngleDeg(r.table->normal, Eigen::Vector3d::UnitZ()), 1.0);
   EXPECT_NEAR(-r.table->offset, p.synth.scene.table_z_m, 0.003);
 
-  EnableFlushToZero();
   const MeshScene truth(p.synth.scene.workpiece);
   long long within = 0;
   long long table_points = 0;
@@ -83,7 +82,6 @@ TEST_P(PerceiveSynthNormals, NormalsAndCoverageMatchTheTruth) {
   const synth::SynthCapture& s = p.synth;
   ASSERT_GT(r.cloud.size(), 200);
 
-  EnableFlushToZero();
   const MeshScene truth(s.scene.workpiece);
   std::vector<double> angles;
   std::vector<double> reliable_angles;

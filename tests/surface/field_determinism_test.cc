@@ -9,6 +9,7 @@
 #include <libsvm/svm.h>
 #include <nlohmann/json.hpp>
 
+#include "io/floating_point.h"
 #include "surface/field_model.h"
 #include "surface/mesh_scene.h"
 #include "surface/svr_fit.h"
@@ -81,7 +82,7 @@ TEST(FieldFitDeterminism, TheCallersFlushToZeroModeDoesNotChangeTheModel) {
   FieldFit plain, flushed;
   std::thread([&] { plain = FitDistanceField(cloud, options, "wave"); }).join();  // a new thread: IEEE default
   std::thread([&] {
-    EnableFlushToZero();
+    const ScopedFlushToZero flush_to_zero;
     flushed = FitDistanceField(cloud, options, "wave");
   }).join();
   ExpectIdentical(plain, flushed);

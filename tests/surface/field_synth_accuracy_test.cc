@@ -252,7 +252,6 @@ CaseResult RunCase(const SynthFieldCase& tc) {
   }
   EXPECT_GT(cloud.size(), 200);
 
-  EnableFlushToZero();
   const MeshScene truth(s.scene.workpiece);
   const MeshScene walls(Walls(s.scene.workpiece), "walls");
   std::mt19937 rng(static_cast<unsigned>(tc.seed) * 7919u + 1u);

@@ -121,7 +121,6 @@ TEST(ClosestPointOnTriangle, ReportsFaceEdgeAndVertexRegions) {
 }
 
 TEST(MeshScene, SphereClosestPointAndSignedDistanceMatchAnalytic) {
-  EnableFlushToZero();
   const Eigen::Vector3d center(0.3, -0.1, 0.2);
   const double radius = 0.1;
   const MeshScene scene(UvSphere(center, radius, 64, 128), "sphere");
@@ -246,7 +245,6 @@ TEST(MeshScene, ThreadsSharingOneSceneAgree) {
   scene.ClosestBatch(points, batch);
   std::vector<double> from_threads(static_cast<std::size_t>(points.cols()));
   auto work = [&](Eigen::Index begin, Eigen::Index end) {
-    EnableFlushToZero();
     for (Eigen::Index i = begin; i < end; ++i) from_threads[i] = scene.SignedDistance(points.col(i));
   };
   std::thread first(work, 0, 2000);
