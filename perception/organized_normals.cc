@@ -8,13 +8,19 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <optional>
+#include <stdexcept>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
 #include <Eigen/Geometry>
+#include <fmt/format.h>
 #include <pcl/common/eigen.h>
 #include <pcl/features/integral_image2D.h>
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
 
 namespace glide::internal {
 namespace {
@@ -415,8 +421,8 @@ void StoreTowardSensor(Eigen::Vector3f n, const pcl::PointXYZ& p, pcl::Normal& o
 // A pixel that was not taken for a fold can still have a few pixels of another face in its
 // window (a crease just inside its reach, which the centred quadric partly explains): they
 // tilt its fit toward that face. Such pixels (their window holds a pixel whose normal turns
-// from a 4-neighbour's by more than kOtherFaceTurnDeg) are refitted over the window's pixels
-// whose first-pass normals are within kOtherFaceTurnDeg of theirs, in a metric frame, plane
+// from a 4-neighbour's by more than other_face_turn_deg) are refitted over the window's pixels
+// whose first-pass normals are within other_face_turn_deg of theirs, in a metric frame, plane
 // shrunk toward quadric. They then have no inverse-depth slope for the third-order pass.
 void RefitBesideOtherFaces(const pcl::PointCloud<pcl::PointXYZ>& cloud, int r, unsigned min_count, float cos_same_face,
                            const std::vector<std::uint8_t>& folds, pcl::PointCloud<pcl::Normal>& normals,
@@ -472,11 +478,11 @@ void RefitBesideOtherFaces(const pcl::PointCloud<pcl::PointXYZ>& cloud, int r, u
 //   <x^4> / (6 <x^2>) w_aaa + <y^2> / 2 w_abb
 // (w_b alike, a and b swapped), which on the wave scene's 3 cm crests is most of the normal
 // error away from its edges. Those third derivatives are second derivatives of the slope
-// field, taken here as second differences of the fitted slopes over kThirdOrderSpacing half
+// field, taken here as second differences of the fitted slopes over `spacing_half_windows` half
 // windows (one where the face ends sooner: fold pixels and other faces have no slope), and
 // the bias is removed. Pixels without both neighbours on each axis are left as they are.
-void CorrectThirdOrder(const pcl::PointCloud<pcl::PointXYZ>& cloud, const MomentImage& moments, int r, double scale,
-                       float cos_same_face, const std::vector<Eigen::Vector3d>& slopes,
+void CorrectThirdOrder(const pcl::PointCloud<pcl::PointXYZ>& cloud, const MomentImage& moments, int r,
+                       int spacing_half_windows, double scale, float cos_same_face, const std::vector<Eigen::Vector3d>& slopes,
                        const std::vector<std::uint8_t>& has_slope, pcl::PointCloud<pcl::Normal>& normals) {
   const int w = static_cast<int>(cloud.width);
   const int h = static_cast<int>(cloud.height);
@@ -496,7 +502,7 @@ void CorrectThirdOrder(const pcl::PointCloud<pcl::PointXYZ>& cloud, const Moment
       if (!has_slope[i]) continue;
       std::array<std::size_t, 4> nb{};  // u - d, u + d, v - d, v + d
       int spacing = 0;
-      for (const int d : {kThirdOrderSpacing * r, r}) {
+      for (const int d : {spacing_half_windows * r, r}) {
         if (u < d || v < d || u + d >= w || v + d >= h) continue;
         const std::size_t row = static_cast<std::size_t>(d) * w;
         const std::array<std::size_t, 4> c = {i - d, i + d, i - row, i + row};
@@ -532,53 +538,56 @@ void CorrectThirdOrder(const pcl::PointCloud<pcl::PointXYZ>& cloud, const Moment
   }
 }
 
-}  // namespace
+// ---- The windows of one image -------------------------------------------------------
+// The cloud with its summed-area tables (PCL's IntegralImage2D for the planes, glide's
+// MomentImage for the inverse-depth moments) and the window sizes the options ask for.
+class Windows {
+ public:
+  using Cloud = pcl::PointCloud<pcl::PointXYZ>;
 
-void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const OrganizedNormalOptions& options,
-                              pcl::PointCloud<pcl::Normal>& normals, std::vector<std::uint8_t>* at_crease) {
-  const int w = static_cast<int>(cloud.width);
-  const int h = static_cast<int>(cloud.height);
-  constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
-  normals = pcl::PointCloud<pcl::Normal>(cloud.width, cloud.height, pcl::Normal(kNaN, kNaN, kNaN, kNaN));
-  normals.is_dense = false;
-  if (at_crease) at_crease->assign(cloud.size(), 0);
-  if (w == 0 || h == 0) return;
+  Windows(const Cloud& cloud, const OrganizedNormalOptions& options)
+      : cloud_(cloud),
+        options_(options),
+        w_(static_cast<int>(cloud.width)),
+        h_(static_cast<int>(cloud.height)),
+        r_(std::max(1, options.half_window)),
+        min_count_(std::max(6u, static_cast<unsigned>((2 * r_ + 1) * (2 * r_ + 1) / 4))),
+        cos_other_face_(static_cast<float>(std::cos(options.other_face_turn_deg * M_PI / 180.0))),
+        integral_(true),
+        moments_(cloud) {
+    // PointXYZ is 4 floats (x, y, z, padding); the integral image counts finite elements only.
+    constexpr unsigned kStride = sizeof(pcl::PointXYZ) / sizeof(float);
+    integral_.setInput(reinterpret_cast<const float*>(cloud.data()), cloud.width, cloud.height, kStride,
+                       kStride * cloud.width);
+  }
 
-  // PointXYZ is 4 floats (x, y, z, padding); the integral image counts finite elements only.
-  constexpr unsigned kStride = sizeof(pcl::PointXYZ) / sizeof(float);
-  pcl::IntegralImage2D<float, 3> integral(true);
-  integral.setInput(reinterpret_cast<const float*>(cloud.data()), cloud.width, cloud.height, kStride,
-                    kStride * cloud.width);
-  const MomentImage moments(cloud);
-
-  const int r = std::max(1, options.half_window);
-  const int side = 2 * r + 1;
-  const unsigned min_count = std::max(6u, static_cast<unsigned>(side * side / 4));
-  const int refit_r = r + kRefitMarginPx;
   // Offsets along the image plane are scaled to about one per window (conditioning only).
-  constexpr double kScale = 100.0;
-  const float cos_other_face = static_cast<float>(std::cos(kOtherFaceTurnDeg * M_PI / 180.0));
-  // Per pixel, the (w0, wa, wb) of the centred window's fit where the surface is smooth there,
-  // for the third-order correction below.
-  std::vector<Eigen::Vector3d> slopes(cloud.size(), Eigen::Vector3d::Zero());
-  std::vector<std::uint8_t> has_slope(cloud.size(), 0);
-  std::vector<std::uint8_t> folds(cloud.size(), 0);
+  static constexpr double kScale = 100.0;
+
+  const Cloud& cloud() const { return cloud_; }
+  const OrganizedNormalOptions& options() const { return options_; }
+  const MomentImage& moments() const { return moments_; }
+  int width() const { return w_; }
+  int height() const { return h_; }
+  int r() const { return r_; }
+  unsigned min_count() const { return min_count_; }
+  float cos_other_face() const { return cos_other_face_; }
 
   // Plane fit over the window of half size r centred at (cu, cv), clipped to the image.
   // Without `with_normal` only the residual (the smallest eigenvalue) is computed.
-  auto fit = [&](int cu, int cv, const Eigen::Vector3d& pixel, bool with_normal) {
+  WindowFit Plane(int cu, int cv, const Eigen::Vector3d& pixel, bool with_normal) const {
     WindowFit f;
-    const int u0 = std::max(0, cu - r);
-    const int v0 = std::max(0, cv - r);
-    const int u1 = std::min(w - 1, cu + r);
-    const int v1 = std::min(h - 1, cv + r);
+    const int u0 = std::max(0, cu - r_);
+    const int v0 = std::max(0, cv - r_);
+    const int u1 = std::min(w_ - 1, cu + r_);
+    const int v1 = std::min(h_ - 1, cv + r_);
     if (u0 > u1 || v0 > v1) return f;
     const auto uw = static_cast<unsigned>(u1 - u0 + 1);
     const auto vh = static_cast<unsigned>(v1 - v0 + 1);
-    const unsigned count = integral.getFiniteElementsCount(u0, v0, uw, vh);
-    if (count < min_count) return f;
-    const Eigen::Vector3d mean = integral.getFirstOrderSum(u0, v0, uw, vh) / count;
-    const auto s = integral.getSecondOrderSum(u0, v0, uw, vh);  // xx xy xz yy yz zz
+    const unsigned count = integral_.getFiniteElementsCount(u0, v0, uw, vh);
+    if (count < min_count_) return f;
+    const Eigen::Vector3d mean = integral_.getFirstOrderSum(u0, v0, uw, vh) / count;
+    const auto s = integral_.getSecondOrderSum(u0, v0, uw, vh);  // xx xy xz yy yz zz
     Eigen::Matrix3d second;
     second << s[0], s[1], s[2], s[1], s[3], s[4], s[2], s[4], s[5];
     const Eigen::Matrix3f cov = Covariance(mean, second, count);
@@ -603,152 +612,293 @@ void EstimateOrganizedNormals(const pcl::PointCloud<pcl::PointXYZ>& cloud, const
     f.normal = normal;
     f.mean = mean;
     return f;
-  };
+  }
+
   // Inverse-depth fit over the window of half size `half` centred at (cu, cv), about `centre`.
-  auto ray_fit = [&](int cu, int cv, int half, const Eigen::Vector3d& centre, bool with_quadric) {
+  RayFit Ray(int cu, int cv, int half, const Eigen::Vector3d& centre, bool with_quadric) const {
     const int u0 = std::max(0, cu - half);
     const int v0 = std::max(0, cv - half);
-    const int u1 = std::min(w - 1, cu + half);
-    const int v1 = std::min(h - 1, cv + half);
+    const int u1 = std::min(w_ - 1, cu + half);
+    const int v1 = std::min(h_ - 1, cv + half);
     if (u0 > u1 || v0 > v1) return RayFit{};
-    RayFit f = moments.Fit(u0, v0, u1, v1, centre, kScale, with_quadric);
-    f.ok = f.ok && f.count >= min_count;
+    RayFit f = moments_.Fit(u0, v0, u1, v1, centre, kScale, with_quadric);
+    f.ok = f.ok && f.count >= min_count_;
     return f;
-  };
+  }
 
-  for (int v = 0; v < h; ++v) {
-    for (int u = 0; u < w; ++u) {
-      const std::size_t i = static_cast<std::size_t>(v) * w + u;
-      const pcl::PointXYZ& p = cloud[i];
-      if (!MomentImage::Finite(p)) continue;
-      const Eigen::Vector3d pixel = p.getVector3fMap().cast<double>();
-      const bool viewable = moments.Viewable(p);
-      const Eigen::Vector3d at = viewable ? moments.Coordinates(p) : Eigen::Vector3d::Zero();
-      const WindowFit centred = fit(u, v, pixel, true);
-      // One-sided windows: shifted by half the window's half size (the pixel well inside) and
-      // by the whole half size (the pixel on the border), toward each of the 8 directions.
-      const int shifts[2] = {std::max(1, r / 2), r};
-      auto for_each_side = [&](auto&& visit) {
-        for (const int shift : shifts) {
-          for (int dv = -1; dv <= 1; ++dv) {
-            for (int du = -1; du <= 1; ++du) {
-              if (du != 0 || dv != 0) visit(u + du * shift, v + dv * shift);
-            }
-          }
-        }
-      };
-      // The centred window straddles a fold when a one-sided plane fits far better...
-      double lowest = std::numeric_limits<double>::infinity();
-      for_each_side([&](int cu, int cv) {
-        const WindowFit f = fit(cu, cv, pixel, false);
-        if (f.ok) lowest = std::min(lowest, f.residual);
-      });
-      bool fold = !centred.ok || centred.residual > kFoldResidualRatio * lowest;
-      // ... and a quadric over the centred window does not: a smooth surface curving within
-      // the window also fits one-sided planes better, where it curves less, but a quadric
-      // takes up its curvature; across a crease or a step a quadric stays as poor.
-      const RayFit curved = viewable ? ray_fit(u, v, r, at, true) : RayFit{};
-      if (fold && centred.ok && curved.ok) {
-        double lowest_plane = std::numeric_limits<double>::infinity();
-        for_each_side([&](int cu, int cv) {
-          const RayFit f = ray_fit(cu, cv, r, at, false);
-          if (f.ok) lowest_plane = std::min(lowest_plane, f.plane_residual);
-        });
-        if (curved.quadric_residual <= kFoldResidualRatio * lowest_plane && curved.QuadricTurn() <= kSmoothTurnRad) {
-          fold = false;
+  // Calls visit(cu, cv) for the centres of the 16 one-sided windows of pixel (u, v): shifted
+  // by half the window's half size (the pixel well inside) and by the whole half size (the
+  // pixel on the border), toward each of the 8 directions.
+  template <typename Visit>
+  void ForEachSide(int u, int v, Visit&& visit) const {
+    const int shifts[2] = {std::max(1, r_ / 2), r_};
+    for (const int shift : shifts) {
+      for (int dv = -1; dv <= 1; ++dv) {
+        for (int du = -1; du <= 1; ++du) {
+          if (du != 0 || dv != 0) visit(u + du * shift, v + dv * shift);
         }
       }
-
-      double variation = centred.variation;  // of the plane window the normal comes from
-      Eigen::Vector3f n = centred.normal;
-      if (!fold) {
-        // The inverse-depth plane shrunk toward the quadric at the pixel (ShrinkTowardQuadric):
-        // a plane's normal is that of its centroid, off the pixel where the window is clipped.
-        if (curved.ok) {
-          n = curved.shrunk_normal;
-          slopes[i] = curved.shrunk;
-          has_slope[i] = 1;
-        }
-      } else {
-        // The one-sided window with the smallest residual plus squared distance of the pixel
-        // from its plane: the pixel's own face.
-        std::array<WindowFit, 16> sides;
-        std::array<std::pair<int, int>, 16> side_at;
-        int count_sides = 0;
-        int best = -1;
-        for_each_side([&](int cu, int cv) {
-          const WindowFit f = fit(cu, cv, pixel, true);
-          if (!f.ok) return;
-          sides[count_sides] = f;
-          side_at[count_sides] = {cu, cv};
-          if (best < 0 || f.residual + f.offset2 < sides[best].residual + sides[best].offset2) best = count_sides;
-          ++count_sides;
-        });
-        if (best < 0) continue;
-        const WindowFit& best_side = sides[best];
-        const auto [best_u, best_v] = side_at[best];
-        const double precision2 = (kReadingPrecision * pixel.norm()) * (kReadingPrecision * pixel.norm());
-        // The other face: the best-fitting one-sided window whose plane turns from the
-        // pixel's face by more than kOtherFaceTurnDeg and that lies on one face: it fits
-        // about as cleanly as the pixel's face window (residual within kFoldResidualRatio of
-        // it) or kFoldResidualRatio times better than the centred window across the crease.
-        // Readings within kInlierSigmas rms residuals of its plane could lie on either face:
-        // the refit leaves them out, and the pixel itself that close lies on the crease, where
-        // the surface has no normal.
-        int other = -1;
-        for (int k = 0; k < count_sides; ++k) {
-          if (std::abs(sides[k].normal.dot(best_side.normal)) > cos_other_face) continue;
-          const bool as_clean = sides[k].residual <= kFoldResidualRatio * best_side.residual + precision2;
-          const bool beats_centred = centred.ok && kFoldResidualRatio * sides[k].residual <= centred.residual;
-          if (!as_clean && !beats_centred) continue;
-          if (other < 0 || sides[k].residual < sides[other].residual) other = k;
-        }
-        auto near_other_face = [&](const Eigen::Vector3d& q) {
-          if (other < 0) return false;
-          const WindowFit& o = sides[other];
-          return std::abs(o.normal.cast<double>().dot(q - o.mean)) <= kInlierSigmas * std::sqrt(o.residual + precision2);
-        };
-        if (near_other_face(pixel)) {
-          if (at_crease) (*at_crease)[i] = 1;
-          continue;
-        }
-        variation = best_side.variation;
-        n = best_side.normal;
-        // That window's plane is the face about its own centroid, up to r pixels away. Refit
-        // around the pixel, over the pixels of a slightly wider centred window that lie on
-        // the face: within kInlierSigmas rms residuals of the one-sided window's fit (its
-        // quadric where the face curves, its plane otherwise), and not as close to the other.
-        auto for_each_pixel = [&](int cu, int cv, int half, auto&& visit) {
-          for (int y = std::max(0, cv - half); y <= std::min(h - 1, cv + half); ++y) {
-            for (int x = std::max(0, cu - half); x <= std::min(w - 1, cu + half); ++x) {
-              const pcl::PointXYZ& q = cloud[static_cast<std::size_t>(y) * w + x];
-              if (MomentImage::Finite(q)) visit(q.getVector3fMap().cast<double>());
-            }
-          }
-        };
-        const Eigen::Vector3d side_normal = best_side.normal.cast<double>();
-        LocalFit side_fit(pixel, side_normal);
-        for_each_pixel(best_u, best_v, r, [&](const Eigen::Vector3d& q) { side_fit.Add(q); });
-        const LocalFit::Result face = side_fit.Solve(min_count);
-        const bool face_curves = face.ok && face.F() > kCurvatureF;
-        const double band = kInlierSigmas * std::sqrt((face_curves ? face.quadric_residual : best_side.residual) + face.floor);
-        auto off_face = [&](const Eigen::Vector3d& q) {
-          return face_curves ? side_fit.Height(face.quadric, q) : side_normal.dot(q - best_side.mean);
-        };
-        LocalFit refit(pixel, side_normal);
-        for_each_pixel(u, v, refit_r, [&](const Eigen::Vector3d& q) {
-          if (std::abs(off_face(q)) <= band && !near_other_face(q)) refit.Add(q);
-        });
-        const LocalFit::Result own = refit.Solve(min_count);
-        if (own.ok) n = own.shrunk_normal;
-      }
-      StoreTowardSensor(n.normalized(), p, normals[i]);
-      normals[i].curvature = static_cast<float>(variation);
-      folds[i] = fold ? 1 : 0;
     }
   }
-  RefitBesideOtherFaces(cloud, r, min_count, cos_other_face, folds, normals, has_slope);
-  CorrectThirdOrder(cloud, moments, r, kScale, cos_other_face, slopes, has_slope, normals);
+
+  // Calls visit(point) for every finite pixel of the window of half size `half` at (cu, cv).
+  template <typename Visit>
+  void ForEachPixel(int cu, int cv, int half, Visit&& visit) const {
+    for (int y = std::max(0, cv - half); y <= std::min(h_ - 1, cv + half); ++y) {
+      for (int x = std::max(0, cu - half); x <= std::min(w_ - 1, cu + half); ++x) {
+        const pcl::PointXYZ& q = cloud_[static_cast<std::size_t>(y) * w_ + x];
+        if (MomentImage::Finite(q)) visit(q.getVector3fMap().cast<double>());
+      }
+    }
+  }
+
+ private:
+  const Cloud& cloud_;
+  const OrganizedNormalOptions& options_;
+  int w_, h_;
+  int r_;
+  unsigned min_count_;
+  float cos_other_face_;
+  pcl::IntegralImage2D<float, 3> integral_;
+  MomentImage moments_;
+};
+
+// ---- First pass: one pixel ------------------------------------------------------------
+
+// Whether the centred window at pixel (u, v) straddles a fold: a one-sided plane fits far
+// better, and a quadric over the centred window (`curved`) does not. A smooth surface
+// curving within the window also fits one-sided planes better, where it curves less, but a
+// quadric takes up its curvature; across a crease or a step a quadric stays as poor.
+bool StraddlesFold(const Windows& windows, int u, int v, const Eigen::Vector3d& pixel, const Eigen::Vector3d& at,
+                   const WindowFit& centred, const RayFit& curved) {
+  const double ratio = windows.options().fold_residual_ratio;
+  double lowest = std::numeric_limits<double>::infinity();
+  windows.ForEachSide(u, v, [&](int cu, int cv) {
+    const WindowFit f = windows.Plane(cu, cv, pixel, false);
+    if (f.ok) lowest = std::min(lowest, f.residual);
+  });
+  const bool fold = !centred.ok || centred.residual > ratio * lowest;
+  if (!fold || !centred.ok || !curved.ok) return fold;
+  double lowest_plane = std::numeric_limits<double>::infinity();
+  windows.ForEachSide(u, v, [&](int cu, int cv) {
+    const RayFit f = windows.Ray(cu, cv, windows.r(), at, false);
+    if (f.ok) lowest_plane = std::min(lowest_plane, f.plane_residual);
+  });
+  return !(curved.quadric_residual <= ratio * lowest_plane && curved.QuadricTurn() <= windows.options().smooth_turn_rad);
+}
+
+// The one-sided windows of a fold pixel that could be fitted, with their centres.
+struct SideWindows {
+  std::array<WindowFit, 16> fits;
+  std::array<std::pair<int, int>, 16> centres;
+  int count = 0;
+  int face = -1;  // the pixel's own face: smallest residual plus squared distance of the pixel
+};
+
+SideWindows FitSides(const Windows& windows, int u, int v, const Eigen::Vector3d& pixel) {
+  SideWindows sides;
+  windows.ForEachSide(u, v, [&](int cu, int cv) {
+    const WindowFit f = windows.Plane(cu, cv, pixel, true);
+    if (!f.ok) return;
+    const int k = sides.count++;
+    sides.fits[k] = f;
+    sides.centres[k] = {cu, cv};
+    const WindowFit* face = sides.face < 0 ? nullptr : &sides.fits[sides.face];
+    if (!face || f.residual + f.offset2 < face->residual + face->offset2) sides.face = k;
+  });
+  return sides;
+}
+
+// The other face at a fold: the best-fitting one-sided window whose plane turns from the
+// pixel's face by more than other_face_turn_deg and that lies on one face: it fits about as
+// cleanly as the pixel's face window (residual within fold_residual_ratio of it) or
+// fold_residual_ratio times better than the centred window across the crease. Readings
+// within inlier_sigmas rms residuals of its plane could lie on either face.
+class OtherFace {
+ public:
+  OtherFace(const Windows& windows, const SideWindows& sides, const WindowFit& centred, double precision2)
+      : sigmas_(windows.options().inlier_sigmas), precision2_(precision2) {
+    const double ratio = windows.options().fold_residual_ratio;
+    const WindowFit& face = sides.fits[sides.face];
+    int other = -1;
+    for (int k = 0; k < sides.count; ++k) {
+      const WindowFit& f = sides.fits[k];
+      if (std::abs(f.normal.dot(face.normal)) > windows.cos_other_face()) continue;
+      const bool as_clean = f.residual <= ratio * face.residual + precision2;
+      const bool beats_centred = centred.ok && ratio * f.residual <= centred.residual;
+      if (!as_clean && !beats_centred) continue;
+      if (other < 0 || f.residual < sides.fits[other].residual) other = k;
+    }
+    if (other >= 0) fit_ = &sides.fits[other];
+  }
+
+  // Whether q lies as close to the other face's plane as its own readings do.
+  bool Near(const Eigen::Vector3d& q) const {
+    if (!fit_) return false;
+    return std::abs(fit_->normal.cast<double>().dot(q - fit_->mean)) <= sigmas_ * std::sqrt(fit_->residual + precision2_);
+  }
+
+ private:
+  const WindowFit* fit_ = nullptr;
+  double sigmas_;
+  double precision2_;
+};
+
+// The normal at a fold pixel on `sides`' face window, refitted about the pixel: that
+// window's plane is the face about its own centroid, up to r pixels away. The refit runs
+// over the pixels of the centred window widened by refit_margin_px that lie on the face:
+// within inlier_sigmas rms residuals of the face window's fit (its quadric where the face
+// curves, its plane otherwise), and not as close to the other face. The face window's own
+// normal where the refit has too few pixels.
+Eigen::Vector3f RefitOnFace(const Windows& windows, int u, int v, const Eigen::Vector3d& pixel,
+                            const SideWindows& sides, const OtherFace& other) {
+  const OrganizedNormalOptions& o = windows.options();
+  const WindowFit& face_window = sides.fits[sides.face];
+  const auto [face_u, face_v] = sides.centres[sides.face];
+  const Eigen::Vector3d side_normal = face_window.normal.cast<double>();
+  LocalFit side_fit(pixel, side_normal);
+  windows.ForEachPixel(face_u, face_v, windows.r(), [&](const Eigen::Vector3d& q) { side_fit.Add(q); });
+  const LocalFit::Result face = side_fit.Solve(windows.min_count());
+  const bool face_curves = face.ok && face.F() > o.curvature_f;
+  const double band = o.inlier_sigmas * std::sqrt((face_curves ? face.quadric_residual : face_window.residual) + face.floor);
+  auto off_face = [&](const Eigen::Vector3d& q) {
+    return face_curves ? side_fit.Height(face.quadric, q) : side_normal.dot(q - face_window.mean);
+  };
+  LocalFit refit(pixel, side_normal);
+  windows.ForEachPixel(u, v, windows.r() + o.refit_margin_px, [&](const Eigen::Vector3d& q) {
+    if (std::abs(off_face(q)) <= band && !other.Near(q)) refit.Add(q);
+  });
+  const LocalFit::Result own = refit.Solve(windows.min_count());
+  return own.ok ? own.shrunk_normal : face_window.normal;
+}
+
+// What the first pass found at one pixel.
+struct PixelNormal {
+  enum class Kind { kNone, kCrease, kNormal } kind = Kind::kNone;
+  Eigen::Vector3f normal = Eigen::Vector3f::Zero();  // not yet oriented; kNormal only
+  double variation = 0.0;  // of the plane window the normal comes from
+  bool fold = false;
+  std::optional<Eigen::Vector3d> slope;  // (w0, wa, wb) of the shrunk inverse-depth fit, smooth pixels only
+};
+
+// The first pass at a finite pixel (u, v): the centred window's shrunk inverse-depth plane
+// where the surface is smooth, the pixel's own face at a fold, nothing on a crease.
+PixelNormal FirstPassNormal(const Windows& windows, int u, int v) {
+  const pcl::PointXYZ& p = windows.cloud()[static_cast<std::size_t>(v) * windows.width() + u];
+  const Eigen::Vector3d pixel = p.getVector3fMap().cast<double>();
+  const bool viewable = windows.moments().Viewable(p);
+  const Eigen::Vector3d at = viewable ? windows.moments().Coordinates(p) : Eigen::Vector3d::Zero();
+  const WindowFit centred = windows.Plane(u, v, pixel, true);
+  const RayFit curved = viewable ? windows.Ray(u, v, windows.r(), at, true) : RayFit{};
+  PixelNormal out;
+  out.fold = StraddlesFold(windows, u, v, pixel, at, centred, curved);
+  if (!out.fold) {
+    // The inverse-depth plane shrunk toward the quadric at the pixel (ShrinkTowardQuadric):
+    // a plane's normal is that of its centroid, off the pixel where the window is clipped.
+    out.kind = PixelNormal::Kind::kNormal;
+    out.variation = centred.variation;
+    out.normal = centred.normal;
+    if (curved.ok) {
+      out.normal = curved.shrunk_normal;
+      out.slope = curved.shrunk;
+    }
+    return out;
+  }
+  const SideWindows sides = FitSides(windows, u, v, pixel);
+  if (sides.face < 0) return out;
+  const double precision2 = (kReadingPrecision * pixel.norm()) * (kReadingPrecision * pixel.norm());
+  const OtherFace other(windows, sides, centred, precision2);
+  if (other.Near(pixel)) {  // on the crease, where the surface has no normal
+    out.kind = PixelNormal::Kind::kCrease;
+    return out;
+  }
+  out.kind = PixelNormal::Kind::kNormal;
+  out.variation = sides.fits[sides.face].variation;
+  out.normal = RefitOnFace(windows, u, v, pixel, sides, other);
+  return out;
+}
+
+// The first pass over every finite pixel: normals (toward the sensor) with their windows'
+// surface variation in `normals`, creases in `at_crease`, and what the later passes need.
+void FirstPass(const Windows& windows, pcl::PointCloud<pcl::Normal>& normals, std::vector<std::uint8_t>& at_crease,
+               std::vector<std::uint8_t>& folds, std::vector<Eigen::Vector3d>& slopes,
+               std::vector<std::uint8_t>& has_slope) {
+  for (int v = 0; v < windows.height(); ++v) {
+    for (int u = 0; u < windows.width(); ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * windows.width() + u;
+      const pcl::PointXYZ& p = windows.cloud()[i];
+      if (!MomentImage::Finite(p)) continue;
+      const PixelNormal found = FirstPassNormal(windows, u, v);
+      if (found.kind == PixelNormal::Kind::kCrease) at_crease[i] = 1;
+      if (found.kind != PixelNormal::Kind::kNormal) continue;
+      StoreTowardSensor(found.normal.normalized(), p, normals[i]);
+      normals[i].curvature = static_cast<float>(found.variation);
+      folds[i] = found.fold ? 1 : 0;
+      if (found.slope) {
+        slopes[i] = *found.slope;
+        has_slope[i] = 1;
+      }
+    }
+  }
+}
+
+void RequireOption(bool ok, const char* name, double value, const char* expected) {
+  if (!ok) {
+    throw std::invalid_argument(
+        fmt::format("OrganizedNormalOptions: {} = {} is out of range (expected {})", name, value, expected));
+  }
+}
+
+}  // namespace
+
+void OrganizedNormalOptions::Validate() const {
+  RequireOption(half_window >= 1, "half_window", half_window, "at least 1 px");
+  RequireOption(fold_residual_ratio > 1.0 && std::isfinite(fold_residual_ratio), "fold_residual_ratio",
+                fold_residual_ratio, "a finite ratio > 1");
+  RequireOption(curvature_f > 0.0 && std::isfinite(curvature_f), "curvature_f", curvature_f, "a finite F > 0");
+  RequireOption(smooth_turn_rad > 0.0 && smooth_turn_rad <= M_PI, "smooth_turn_rad", smooth_turn_rad, "(0, pi] rad");
+  RequireOption(inlier_sigmas > 0.0 && std::isfinite(inlier_sigmas), "inlier_sigmas", inlier_sigmas, "a finite count > 0");
+  RequireOption(other_face_turn_deg > 0.0 && other_face_turn_deg < 90.0, "other_face_turn_deg", other_face_turn_deg,
+                "(0, 90) deg");
+  RequireOption(third_order_spacing >= 1, "third_order_spacing", third_order_spacing, "at least 1 half window");
+  RequireOption(refit_margin_px >= 0, "refit_margin_px", refit_margin_px, "at least 0 px");
+}
+
+OrganizedNormals EstimateOrganizedNormals(const Eigen::Matrix3Xf& points, int width, int height,
+                                          const OrganizedNormalOptions& options) {
+  options.Validate();
+  if (width < 0 || height < 0 || points.cols() != static_cast<Eigen::Index>(width) * height) {
+    throw std::invalid_argument(fmt::format("EstimateOrganizedNormals: {} points for a {} x {} grid (expected {})",
+                                            points.cols(), width, height,
+                                            static_cast<long long>(width) * static_cast<long long>(height)));
+  }
+  constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+  pcl::PointCloud<pcl::PointXYZ> cloud(static_cast<std::uint32_t>(width), static_cast<std::uint32_t>(height));
+  for (Eigen::Index i = 0; i < points.cols(); ++i) cloud[static_cast<std::size_t>(i)].getVector3fMap() = points.col(i);
+  pcl::PointCloud<pcl::Normal> normals(cloud.width, cloud.height, pcl::Normal(kNaN, kNaN, kNaN, kNaN));
+  std::vector<std::uint8_t> at_crease(cloud.size(), 0);
+  if (width > 0 && height > 0) {
+    const Windows windows(cloud, options);
+    // Per pixel, the (w0, wa, wb) of the centred window's fit where the surface is smooth
+    // there, for the third-order correction.
+    std::vector<Eigen::Vector3d> slopes(cloud.size(), Eigen::Vector3d::Zero());
+    std::vector<std::uint8_t> has_slope(cloud.size(), 0);
+    std::vector<std::uint8_t> folds(cloud.size(), 0);
+    FirstPass(windows, normals, at_crease, folds, slopes, has_slope);
+    RefitBesideOtherFaces(cloud, windows.r(), windows.min_count(), windows.cos_other_face(), folds, normals, has_slope);
+    CorrectThirdOrder(cloud, windows.moments(), windows.r(), options.third_order_spacing, Windows::kScale,
+                      windows.cos_other_face(), slopes, has_slope, normals);
+  }
+  OrganizedNormals out;
+  out.normals.resize(3, points.cols());
+  out.variation.resize(points.cols());
+  for (Eigen::Index i = 0; i < points.cols(); ++i) {
+    const pcl::Normal& n = normals[static_cast<std::size_t>(i)];
+    out.normals.col(i) = Eigen::Vector3f(n.normal_x, n.normal_y, n.normal_z);
+    out.variation[i] = n.curvature;
+  }
+  out.at_crease = std::move(at_crease);
+  return out;
 }
 
 }  // namespace glide::internal

@@ -212,6 +212,13 @@ void CopyClusters(const std::vector<Cluster>& clusters, int selected, Perception
 // A camera looking at a workpiece on a table sees the table from above: its normal within this
 // of the optical axis. A floor seen along a tunnel or a wall beside the scene lie beyond it.
 constexpr double kMaxTableViewDeg = 70.0;
+// The frame's bottom rows, which a camera looking down at a table sees the table in, start
+// at this share of the frame's height (the bottom tenth): below the workpiece in any
+// framing that keeps the workpiece in view.
+constexpr double kTableRowsStart = 0.9;
+// A table holds at least 1 / kTableRowsShareDivisor of the bottom rows' valid pixels (a
+// third: the workpiece or its shadow may cover the rest).
+constexpr long long kTableRowsShareDivisor = 3;
 
 // Organized input: whether a plane holding `fraction` of the points is the table: a majority
 // of the points, or at least a third of the valid pixels of the frame's bottom tenth of rows
@@ -219,7 +226,7 @@ constexpr double kMaxTableViewDeg = 70.0;
 bool IsTable(const CloudXYZ& cloud, const std::vector<int>& candidates, const Plane& plane, double fraction,
              const PerceptionOptions& o, std::string& why) {
   if (fraction >= o.min_table_majority) return true;
-  const auto bottom_row = static_cast<int>(std::floor(0.9 * cloud.height));
+  const auto bottom_row = static_cast<int>(std::floor(kTableRowsStart * cloud.height));
   long long bottom = 0, on_plane = 0;
   for (int i : candidates) {
     if (i / static_cast<int>(cloud.width) < bottom_row) continue;
@@ -227,7 +234,7 @@ bool IsTable(const CloudXYZ& cloud, const std::vector<int>& candidates, const Pl
     if (std::abs(plane.Distance(cloud[i].getVector3fMap().cast<double>())) <= o.plane_distance) ++on_plane;
   }
   const double view_deg = std::acos(std::min(1.0, std::abs(plane.n.z()))) * 180.0 / M_PI;  // sensor z: the optical axis
-  if (bottom == 0 || 3 * on_plane < bottom) {
+  if (bottom == 0 || kTableRowsShareDivisor * on_plane < bottom) {
     why = fmt::format("holds {} of the {} valid pixels of the frame's bottom rows", on_plane, bottom);
     return false;
   }
@@ -238,10 +245,22 @@ bool IsTable(const CloudXYZ& cloud, const std::vector<int>& candidates, const Pl
   return true;
 }
 
-// ---------------------------------------------------------------- output helpers
+// ---------------------------------------------------------------- oriented points
 
-// VoxelGrid over points with normals; `curvature` carries the reliability flag (0/1) so that
-// the voxel average is the share of reliable samples. Normals of samples without one are 0.
+// Points with normals and, beside them, whether each normal is trusted. A normal of
+// (0, 0, 0) is no normal. `reliable` has one entry per point of `cloud` (PCL's point types
+// have no field for it).
+struct OrientedPoints {
+  CloudPN cloud;
+  std::vector<std::uint8_t> reliable;
+
+  void Add(const pcl::PointNormal& point, bool trusted) {
+    cloud.push_back(point);
+    reliable.push_back(trusted ? 1 : 0);
+  }
+};
+
+// VoxelGrid over points with normals (PCL's, every field averaged).
 CloudPN Voxelize(const std::shared_ptr<CloudPN>& input, double voxel_size) {
   if (voxel_size <= 0.0) return *input;
   CloudPN out;
@@ -256,23 +275,20 @@ CloudPN Voxelize(const std::shared_ptr<CloudPN>& input, double voxel_size) {
 
 // A voxel whose samples' normals spread wider than this straddles a fold: it is split.
 constexpr double kVoxelSplitDeg = 30.0;
+// Lloyd iterations of the 2-means that splits a voxel: the two seeds are already the two
+// extremes, so the parts settle within a few.
+constexpr int kTwoMeansIterations = 3;
 
-// Voxel grid over points with normals that does not average across folds: the samples of a
-// voxel (cubes of voxel_size, as PCL's VoxelGrid) whose normals differ by more than
-// kVoxelSplitDeg from their mean are split in two by 2-means on the normals (seeds: the
-// sample farthest from the mean and the one farthest from that), and each part gives its
-// own point: its centroid, mean normal and mean reliability (curvature). Samples without a
-// normal (0, 0, 0) follow the larger part. A voxel across the crease between a top face
-// and a side wall thus yields a point on each face instead of one in the corner with a
-// normal halfway between (PCL's VoxelGrid averages every field).
-CloudPN VoxelizeByFace(const CloudPN& input, double voxel_size) {
-  if (voxel_size <= 0.0 || input.empty()) return input;
+// A sample's voxel (cubes of voxel_size with a corner at the origin, as PCL's VoxelGrid).
+struct VoxelKeyed {
+  std::array<std::int64_t, 3> key;
+  std::uint32_t index;
+};
+
+// The samples of `input` with a finite position, sorted by voxel, then by index.
+std::vector<VoxelKeyed> SortIntoVoxels(const CloudPN& input, double voxel_size) {
   const double inv = 1.0 / voxel_size;
-  struct Keyed {
-    std::array<std::int64_t, 3> key;
-    std::uint32_t index;
-  };
-  std::vector<Keyed> keyed;
+  std::vector<VoxelKeyed> keyed;
   keyed.reserve(input.size());
   for (std::size_t i = 0; i < input.size(); ++i) {
     const auto& p = input[i];
@@ -281,92 +297,121 @@ CloudPN VoxelizeByFace(const CloudPN& input, double voxel_size) {
                       static_cast<std::int64_t>(std::floor(p.z * inv))},
                      static_cast<std::uint32_t>(i)});
   }
-  std::sort(keyed.begin(), keyed.end(), [](const Keyed& a, const Keyed& b) {
+  std::sort(keyed.begin(), keyed.end(), [](const VoxelKeyed& a, const VoxelKeyed& b) {
     return a.key != b.key ? a.key < b.key : a.index < b.index;
   });
+  return keyed;
+}
+
+// The member of one voxel's samples whose normal is farthest from their mean normal, if
+// farther than `cos_split` (as a cosine); -1 when the samples lie on one face.
+int FarthestFromMean(const CloudPN& input, const std::vector<std::uint32_t>& members, float cos_split) {
+  Eigen::Vector3f mean = Eigen::Vector3f::Zero();
+  for (std::uint32_t i : members) mean += input[i].getNormalVector3fMap();
+  if (!(mean.squaredNorm() > 0.0f)) return -1;
+  mean.normalize();
+  int far = -1;
+  float far_cos = cos_split;
+  for (std::size_t k = 0; k < members.size(); ++k) {
+    const Eigen::Vector3f n = input[members[k]].getNormalVector3fMap();
+    if (n.squaredNorm() == 0.0f) continue;
+    const float c = n.dot(mean);
+    if (c < far_cos) {
+      far_cos = c;
+      far = static_cast<int>(k);
+    }
+  }
+  return far;
+}
+
+// Splits a voxel's members in two (part 0 or 1 each) by 2-means on their normals, seeded
+// with b = the member `far` and a = the normal farthest from b. Members without a normal
+// follow the larger part.
+void SplitByNormal(const CloudPN& input, const std::vector<std::uint32_t>& members, int far,
+                   std::vector<std::uint8_t>& part) {
+  Eigen::Vector3f b = input[members[static_cast<std::size_t>(far)]].getNormalVector3fMap();
+  Eigen::Vector3f a = b;
+  float lowest = 2.0f;  // above any cosine
+  for (std::uint32_t i : members) {
+    const Eigen::Vector3f n = input[i].getNormalVector3fMap();
+    if (n.squaredNorm() > 0.0f && n.dot(b) < lowest) {
+      lowest = n.dot(b);
+      a = n;
+    }
+  }
+  for (int iteration = 0; iteration < kTwoMeansIterations; ++iteration) {
+    Eigen::Vector3f sum_a = Eigen::Vector3f::Zero();
+    Eigen::Vector3f sum_b = Eigen::Vector3f::Zero();
+    for (std::size_t k = 0; k < members.size(); ++k) {
+      const Eigen::Vector3f n = input[members[k]].getNormalVector3fMap();
+      if (n.squaredNorm() == 0.0f) continue;
+      part[k] = n.dot(b) > n.dot(a) ? 1 : 0;
+      (part[k] ? sum_b : sum_a) += n;
+    }
+    if (sum_a.squaredNorm() == 0.0f || sum_b.squaredNorm() == 0.0f) break;
+    a = sum_a.normalized();
+    b = sum_b.normalized();
+  }
+  const auto in_b = std::count(part.begin(), part.end(), std::uint8_t{1});
+  const std::uint8_t larger = 2 * in_b > static_cast<std::ptrdiff_t>(part.size()) ? 1 : 0;
+  for (std::size_t k = 0; k < members.size(); ++k) {
+    if (input[members[k]].getNormalVector3fMap().squaredNorm() == 0.0f) part[k] = larger;
+  }
+}
+
+// One output point for the members of part `which`: their centroid and mean normal, trusted
+// when at least half of them were. Nothing when the part is empty.
+void EmitPart(const OrientedPoints& input, const std::vector<std::uint32_t>& members,
+              const std::vector<std::uint8_t>& part, std::uint8_t which, OrientedPoints& out) {
+  Eigen::Vector3f sum_p = Eigen::Vector3f::Zero();
+  Eigen::Vector3f sum_n = Eigen::Vector3f::Zero();
+  std::size_t trusted = 0;
+  std::size_t count = 0;
+  for (std::size_t k = 0; k < members.size(); ++k) {
+    if (part[k] != which) continue;
+    const auto& p = input.cloud[members[k]];
+    sum_p += p.getVector3fMap();
+    sum_n += p.getNormalVector3fMap();
+    trusted += input.reliable[members[k]];
+    ++count;
+  }
+  if (count == 0) return;
+  pcl::PointNormal q;
+  q.getVector3fMap() = sum_p / static_cast<float>(count);
+  q.getNormalVector3fMap() = sum_n / static_cast<float>(count);
+  out.Add(q, 2 * trusted >= count);
+}
+
+// Voxel grid over points with normals that does not average across folds: the samples of a
+// voxel (cubes of voxel_size, as PCL's VoxelGrid) whose normals differ by more than
+// kVoxelSplitDeg from their mean are split in two by 2-means on the normals (seeds: the
+// sample farthest from the mean and the one farthest from that), and each part gives its
+// own point: its centroid, mean normal, and trusted if most of its samples were. Samples
+// without a normal (0, 0, 0) follow the larger part. A voxel across the crease between a top
+// face and a side wall thus yields a point on each face instead of one in the corner with a
+// normal halfway between (PCL's VoxelGrid averages every field).
+OrientedPoints VoxelizeByFace(const OrientedPoints& input, double voxel_size) {
+  if (voxel_size <= 0.0 || input.cloud.empty()) return input;
+  const std::vector<VoxelKeyed> keyed = SortIntoVoxels(input.cloud, voxel_size);
   const float cos_split = static_cast<float>(std::cos(kVoxelSplitDeg * M_PI / 180.0));
-  CloudPN out;
-  out.reserve(keyed.size() / 2 + 1);
+  OrientedPoints out;
+  out.cloud.reserve(keyed.size() / 2 + 1);
   std::vector<std::uint32_t> members;
   std::vector<std::uint8_t> part;
-  auto emit = [&](std::uint8_t which) {
-    pcl::PointNormal q;
-    Eigen::Vector3f sum_p = Eigen::Vector3f::Zero();
-    Eigen::Vector3f sum_n = Eigen::Vector3f::Zero();
-    float sum_c = 0.0f;
-    int count = 0;
-    for (std::size_t k = 0; k < members.size(); ++k) {
-      if (part[k] != which) continue;
-      const auto& p = input[members[k]];
-      sum_p += p.getVector3fMap();
-      sum_n += p.getNormalVector3fMap();
-      sum_c += p.curvature;
-      ++count;
-    }
-    if (count == 0) return;
-    q.getVector3fMap() = sum_p / static_cast<float>(count);
-    q.getNormalVector3fMap() = sum_n / static_cast<float>(count);
-    q.curvature = sum_c / static_cast<float>(count);
-    out.push_back(q);
-  };
   for (std::size_t begin = 0; begin < keyed.size();) {
     std::size_t end = begin;
     members.clear();
     while (end < keyed.size() && keyed[end].key == keyed[begin].key) members.push_back(keyed[end++].index);
     begin = end;
     part.assign(members.size(), 0);
-    // Spread of the unit normals about their mean.
-    Eigen::Vector3f mean = Eigen::Vector3f::Zero();
-    for (std::uint32_t i : members) mean += input[i].getNormalVector3fMap();
-    const bool any_normal = mean.squaredNorm() > 0.0f;
-    if (any_normal) mean.normalize();
-    int far = -1;
-    float far_cos = cos_split;
-    for (std::size_t k = 0; k < members.size() && any_normal; ++k) {
-      const Eigen::Vector3f n = input[members[k]].getNormalVector3fMap();
-      if (n.squaredNorm() == 0.0f) continue;
-      const float c = n.dot(mean);
-      if (c < far_cos) {
-        far_cos = c;
-        far = static_cast<int>(k);
-      }
-    }
+    const int far = FarthestFromMean(input.cloud, members, cos_split);
     if (far < 0) {  // one face
-      emit(0);
+      EmitPart(input, members, part, 0, out);
       continue;
     }
-    // 2-means on the normals: seed b = the farthest from the mean, seed a = the farthest from b.
-    Eigen::Vector3f b = input[members[static_cast<std::size_t>(far)]].getNormalVector3fMap();
-    Eigen::Vector3f a = b;
-    float lowest = 2.0f;
-    for (std::uint32_t i : members) {
-      const Eigen::Vector3f n = input[i].getNormalVector3fMap();
-      if (n.squaredNorm() > 0.0f && n.dot(b) < lowest) {
-        lowest = n.dot(b);
-        a = n;
-      }
-    }
-    for (int iteration = 0; iteration < 3; ++iteration) {
-      Eigen::Vector3f sum_a = Eigen::Vector3f::Zero();
-      Eigen::Vector3f sum_b = Eigen::Vector3f::Zero();
-      for (std::size_t k = 0; k < members.size(); ++k) {
-        const Eigen::Vector3f n = input[members[k]].getNormalVector3fMap();
-        if (n.squaredNorm() == 0.0f) continue;
-        part[k] = n.dot(b) > n.dot(a) ? 1 : 0;
-        (part[k] ? sum_b : sum_a) += n;
-      }
-      if (sum_a.squaredNorm() == 0.0f || sum_b.squaredNorm() == 0.0f) break;
-      a = sum_a.normalized();
-      b = sum_b.normalized();
-    }
-    // Samples without a normal follow the larger part.
-    const auto in_b = std::count(part.begin(), part.end(), std::uint8_t{1});
-    const std::uint8_t larger = 2 * in_b > static_cast<std::ptrdiff_t>(part.size()) ? 1 : 0;
-    for (std::size_t k = 0; k < members.size(); ++k) {
-      if (input[members[k]].getNormalVector3fMap().squaredNorm() == 0.0f) part[k] = larger;
-    }
-    emit(0);
-    emit(1);
+    SplitByNormal(input.cloud, members, far, part);
+    EmitPart(input, members, part, 0, out);
+    EmitPart(input, members, part, 1, out);
   }
   return out;
 }
@@ -377,75 +422,92 @@ CloudPN VoxelizeByFace(const CloudPN& input, double voxel_size) {
 constexpr int kSurfaceNeighbours = 6;
 constexpr double kSurfaceRadiusVoxels = 2.0;
 
-CloudPN RemoveOutliers(const std::shared_ptr<CloudPN>& input, const PerceptionOptions& o) {
-  if (o.outlier_neighbours <= 0 || input->size() <= static_cast<std::size_t>(o.outlier_neighbours)) return *input;
-  CloudPN out;
+// Statistical outlier removal (PCL's), except for flagged points that lie on a surface patch.
+OrientedPoints RemoveOutliers(const OrientedPoints& input, const PerceptionOptions& o) {
+  const std::size_t n = input.cloud.size();
+  if (o.outlier_neighbours <= 0 || n <= static_cast<std::size_t>(o.outlier_neighbours)) return input;
+  const auto cloud = std::make_shared<CloudPN>(input.cloud);
   pcl::StatisticalOutlierRemoval<pcl::PointNormal> sor;
-  sor.setInputCloud(input);
+  sor.setInputCloud(cloud);
   sor.setMeanK(o.outlier_neighbours);
   sor.setStddevMulThresh(o.outlier_stddev);
   pcl::Indices kept;
   sor.filter(kept);
-  std::vector<std::uint8_t> keep(input->size(), 0);
+  std::vector<std::uint8_t> keep(n, 0);
   for (int k : kept) keep[static_cast<std::size_t>(k)] = 1;
   // SOR flags points whose mean distance to their k nearest is far above the rest's; on a
   // wall seen at a grazing angle the points form a strip a few voxels high, and its points
   // are flagged too. A flagged point with kSurfaceNeighbours points within
   // kSurfaceRadiusVoxels voxels lies on a surface patch, not off it, and stays.
   pcl::search::KdTree<pcl::PointNormal> tree;
-  tree.setInputCloud(input);
+  tree.setInputCloud(cloud);
   pcl::Indices found;
   std::vector<float> distances;
   const auto radius = static_cast<float>(kSurfaceRadiusVoxels * o.voxel_size);
-  for (std::size_t i = 0; i < input->size(); ++i) {
+  for (std::size_t i = 0; i < n; ++i) {
     if (keep[i] || !(radius > 0.0f)) continue;
-    if (tree.radiusSearch((*input)[i], radius, found, distances) > kSurfaceNeighbours) keep[i] = 1;  // (itself counted)
+    if (tree.radiusSearch((*cloud)[i], radius, found, distances) > kSurfaceNeighbours) keep[i] = 1;  // (itself counted)
   }
-  for (std::size_t i = 0; i < input->size(); ++i) {
-    if (keep[i]) out.push_back((*input)[i]);
+  OrientedPoints out;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (keep[i]) out.Add(input.cloud[i], input.reliable[i] != 0);
   }
   return out;
 }
 
+// A mean normal shorter than this has no direction: its samples had none (0, 0, 0).
+constexpr float kMinMeanNormal = 1e-3f;
+// A trusted voxel's samples agree: the mean of their unit normals is at least this long
+// (about 60 degrees of spread).
+constexpr float kMinNormalAgreement = 0.5f;
+// A PCA normal shorter than this came from a degenerate neighbourhood: no direction.
+constexpr double kMinPcaNormal = 1e-6;
+
+// k-NN PCA normals (PCL NormalEstimation) for the points of `cloud` listed in `missing`,
+// over the whole cloud.
+void FillMissingNormals(CloudPN& cloud, const std::vector<int>& missing, int pca_neighbours) {
+  auto xyz = std::make_shared<CloudXYZ>();
+  for (const auto& p : cloud) xyz->push_back(pcl::PointXYZ(p.x, p.y, p.z));
+  pcl::NormalEstimation<pcl::PointXYZ, pcl::Normal> estimator;
+  estimator.setInputCloud(xyz);
+  estimator.setIndices(std::make_shared<pcl::Indices>(missing.begin(), missing.end()));
+  estimator.setSearchMethod(std::make_shared<pcl::search::KdTree<pcl::PointXYZ>>());
+  estimator.setKSearch(std::min<int>(pca_neighbours, static_cast<int>(cloud.size())));
+  pcl::PointCloud<pcl::Normal> normals;
+  estimator.compute(normals);
+  for (std::size_t k = 0; k < missing.size(); ++k) {
+    auto& p = cloud[missing[k]];
+    p.normal_x = normals[k].normal_x;
+    p.normal_y = normals[k].normal_y;
+    p.normal_z = normals[k].normal_z;
+  }
+  spdlog::debug("perceive: {} voxels had no organized normal; PCA fallback, flagged unreliable", missing.size());
+}
+
 // Re-normalises averaged normals; a voxel is reliable if most of its samples were and its
-// samples agree (|mean normal| >= 0.5). Voxels with no normal get a k-NN PCA normal over the
-// output cloud (flagged unreliable), oriented by `orient(point, normal)`.
+// samples agree (|mean normal| >= kMinNormalAgreement). Voxels with no normal get a k-NN PCA
+// normal over the output cloud (flagged unreliable), oriented by `orient(point, normal)`.
 template <typename Orient>
-SurfaceCloud FinishCloud(CloudPN& cloud, int pca_neighbours, const Eigen::Isometry3d& T_out_cloud, Orient orient) {
+SurfaceCloud FinishCloud(OrientedPoints& points, int pca_neighbours, const Eigen::Isometry3d& T_out_cloud,
+                         Orient orient) {
+  CloudPN& cloud = points.cloud;
   std::vector<int> missing;
   std::vector<std::uint8_t> reliable(cloud.size(), 0);
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     auto& p = cloud[i];
     Eigen::Vector3f n(p.normal_x, p.normal_y, p.normal_z);
     const float norm = n.norm();
-    if (!std::isfinite(norm) || norm < 1e-3f) {
+    if (!std::isfinite(norm) || norm < kMinMeanNormal) {
       missing.push_back(static_cast<int>(i));
       continue;
     }
-    reliable[i] = (p.curvature >= 0.5f && norm >= 0.5f) ? 1 : 0;
+    reliable[i] = (points.reliable[i] && norm >= kMinNormalAgreement) ? 1 : 0;
     n /= norm;
     p.normal_x = n.x();
     p.normal_y = n.y();
     p.normal_z = n.z();
   }
-  if (!missing.empty() && cloud.size() >= 3) {
-    auto xyz = std::make_shared<CloudXYZ>();
-    for (const auto& p : cloud) xyz->push_back(pcl::PointXYZ(p.x, p.y, p.z));
-    pcl::NormalEstimation<pcl::PointXYZ, pcl::Normal> estimator;
-    estimator.setInputCloud(xyz);
-    estimator.setIndices(std::make_shared<pcl::Indices>(missing.begin(), missing.end()));
-    estimator.setSearchMethod(std::make_shared<pcl::search::KdTree<pcl::PointXYZ>>());
-    estimator.setKSearch(std::min<int>(pca_neighbours, static_cast<int>(cloud.size())));
-    pcl::PointCloud<pcl::Normal> normals;
-    estimator.compute(normals);
-    for (std::size_t k = 0; k < missing.size(); ++k) {
-      auto& p = cloud[missing[k]];
-      p.normal_x = normals[k].normal_x;
-      p.normal_y = normals[k].normal_y;
-      p.normal_z = normals[k].normal_z;
-    }
-    spdlog::debug("perceive: {} voxels had no organized normal; PCA fallback, flagged unreliable", missing.size());
-  }
+  if (!missing.empty() && cloud.size() >= 3) FillMissingNormals(cloud, missing, pca_neighbours);
   SurfaceCloud out;
   out.points.resize(3, static_cast<Eigen::Index>(cloud.size()));
   out.normals.resize(3, static_cast<Eigen::Index>(cloud.size()));
@@ -458,10 +520,7 @@ SurfaceCloud FinishCloud(CloudPN& cloud, int pca_neighbours, const Eigen::Isomet
     const Eigen::Vector3d x(p.x, p.y, p.z);
     Eigen::Vector3d n(p.normal_x, p.normal_y, p.normal_z);
     if (!x.allFinite()) continue;
-    if (!n.allFinite() || n.norm() < 1e-6) {
-      // Not even PCA gave a direction (degenerate neighbourhood): no trustworthy point.
-      continue;
-    }
+    if (!n.allFinite() || n.norm() < kMinPcaNormal) continue;  // not even PCA gave a direction
     n.normalize();
     n = orient(x, n);
     out.points.col(kept) = T_out_cloud * x;
@@ -482,17 +541,29 @@ bool InsideRoi(const Eigen::Vector3d& p_out, const PerceptionOptions& o) {
 }
 
 // ---------------------------------------------------------------- organized chain
+// One function a stage, in the order PerceiveOrganized runs them; each stage's count goes
+// to the stage log there. Everything stays in the sensor frame (sensor at the origin) until
+// FinishCloud maps it into the output frame.
 
-// `cloud`: organized, sensor frame (sensor at the origin), NaN where there is no reading.
-// `T_out_sensor`: maps sensor-frame points into the output frame (base frame for captures).
-void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, const PerceptionOptions& o,
-                       const std::string& what, PerceptionResult& result, internal::StageRecorder& rec) {
+// An organized frame on its way through the chain, one entry per pixel.
+struct OrganizedFrame {
+  CloudXYZ cloud;                  // NaN where there is no reading, and (after the edge filter) at depth edges
+  std::vector<std::uint8_t> keep;  // 1: the pixel is still a candidate for the workpiece
+
+  [[nodiscard]] int width() const { return static_cast<int>(cloud.width); }
+  [[nodiscard]] int height() const { return static_cast<int>(cloud.height); }
+  [[nodiscard]] long long Kept() const { return std::count(keep.begin(), keep.end(), 1); }
+};
+
+// Edge / flying-pixel removal: a pixel whose range differs from a valid 8-neighbour by more
+// than edge_jump_ratio * range lies on a depth discontinuity (mixed pixel, grazing surface).
+// Local extremes over the 3 x 3 neighbourhood come from OpenCV's dilate and erode of the
+// range image. Edge pixels leave the cloud altogether: they must not feed the normals
+// either. Stage "edge_filter".
+OrganizedFrame RemoveDepthEdges(CloudXYZ cloud, double edge_jump_ratio) {
   const int w = static_cast<int>(cloud.width);
   const int h = static_cast<int>(cloud.height);
   const std::size_t n = cloud.size();
-
-  // Edge / flying-pixel removal: a pixel whose range differs from a valid 8-neighbour by more
-  // than edge_jump_ratio * range lies on a depth discontinuity (mixed pixel, grazing surface).
   cv::Mat range(h, w, CV_32F);
   for (int v = 0; v < h; ++v) {
     for (int u = 0; u < w; ++u) {
@@ -500,8 +571,8 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
       range.at<float>(v, u) = Finite(p) ? p.getVector3fMap().norm() : 0.0f;
     }
   }
-  std::vector<std::uint8_t> keep(n, 0);  // pixel goes on to segmentation and output
-  if (o.edge_jump_ratio > 0.0) {
+  std::vector<std::uint8_t> keep(n, 0);
+  if (edge_jump_ratio > 0.0) {
     cv::Mat range_for_min = range.clone();
     range_for_min.setTo(std::numeric_limits<float>::max(), range == 0.0f);
     cv::Mat local_max;
@@ -510,7 +581,7 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
     cv::dilate(range, local_max, kernel, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
     cv::erode(range_for_min, local_min, kernel, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT,
               cv::Scalar(std::numeric_limits<float>::max()));
-    const auto ratio = static_cast<float>(o.edge_jump_ratio);
+    const auto ratio = static_cast<float>(edge_jump_ratio);
     for (int v = 0; v < h; ++v) {
       for (int u = 0; u < w; ++u) {
         const float r = range.at<float>(v, u);
@@ -523,75 +594,79 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
   } else {
     for (std::size_t i = 0; i < n; ++i) keep[i] = Finite(cloud[i]) ? 1 : 0;
   }
-  // Edge pixels leave the cloud altogether: they must not feed the normals either.
   for (std::size_t i = 0; i < n; ++i) {
     if (!keep[i]) cloud[i].x = cloud[i].y = cloud[i].z = kNaN;
   }
-  rec("edge_filter", std::count(keep.begin(), keep.end(), 1));
+  return OrganizedFrame{std::move(cloud), std::move(keep)};
+}
 
-  if (o.roi_min) {
-    for (std::size_t i = 0; i < n; ++i) {
-      if (keep[i] && !InsideRoi(T_out_sensor * cloud[i].getVector3fMap().cast<double>(), o)) keep[i] = 0;
+// Drops the candidates outside the region of interest (output frame). Stage "roi".
+void CropToRoi(OrganizedFrame& frame, const Eigen::Isometry3d& T_out_sensor, const PerceptionOptions& o) {
+  for (std::size_t i = 0; i < frame.keep.size(); ++i) {
+    if (frame.keep[i] && !InsideRoi(T_out_sensor * frame.cloud[i].getVector3fMap().cast<double>(), o)) {
+      frame.keep[i] = 0;
     }
-    rec("roi", std::count(keep.begin(), keep.end(), 1));
   }
+}
 
-  const double cos_view = std::cos(o.max_view_angle_deg * M_PI / 180.0);
-
-  // Table plane.
+std::vector<int> Candidates(const OrganizedFrame& frame) {
   std::vector<int> candidates;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (keep[i]) candidates.push_back(static_cast<int>(i));
+  for (std::size_t i = 0; i < frame.keep.size(); ++i) {
+    if (frame.keep[i]) candidates.push_back(static_cast<int>(i));
   }
-  if (candidates.empty()) {
-    throw InputError(fmt::format("{}: no valid point is left after the edge filter and the region of interest", what));
-  }
-  std::optional<Plane> table;
-  std::optional<TableSearch> table_found;
-  if (o.remove_table) {
-    std::string why;
-    auto toward_sensor = [](Plane& p) {
-      if (p.d < 0.0) {  // the sensor (origin) must be on the positive side
-        p.n = -p.n;
-        p.d = -p.d;
-      }
-    };
-    const auto found = FindTable(cloud, candidates, o, toward_sensor, &why);
-    if (!found) {
-      throw InputError(fmt::format("{}: no table plane found: {} (pass --no-table for a scene without one)", what, why));
-    }
-    std::string not_table;
-    if (IsTable(cloud, candidates, found->plane, found->fraction, o, not_table)) {
-      table_found = found;
-    } else {
-      spdlog::info("perceive: no table: the largest plane holds {:.1f}% of the points (a table holds at least {:.0f}%, "
-                   "or fills the frame's bottom rows seen from above) and {}; nothing is removed",
-                   100.0 * found->fraction, 100.0 * o.min_table_majority, not_table);
-    }
-  }
-  if (table_found) {
-    const auto& found = table_found;
-    table = found->plane;
-    TablePlane info;
-    info.normal = T_out_sensor.linear() * found->plane.n;
-    info.offset = found->plane.d - info.normal.dot(T_out_sensor.translation());
-    info.inliers = found->inliers;
-    info.inlier_fraction = found->fraction;
-    result.table = info;
-    spdlog::info("perceive: table plane holds {:.1f}% of the points", 100.0 * found->fraction);
-    for (int i : candidates) {
-      if (table->Distance(cloud[static_cast<std::size_t>(i)].getVector3fMap().cast<double>()) <= o.plane_distance) {
-        keep[static_cast<std::size_t>(i)] = 0;
-      }
-    }
-    rec("table_removed", std::count(keep.begin(), keep.end(), 1));
-  }
+  return candidates;
+}
 
-  // Connected components on the pixel grid (PCL's organized segmentation): neighbours join
-  // when closer than cluster_tolerance * depth^2.
-  auto segment_input = std::make_shared<CloudXYZ>(cloud);
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!keep[i]) (*segment_input)[i].x = (*segment_input)[i].y = (*segment_input)[i].z = kNaN;
+// The table among the candidates (RANSAC, normal toward the sensor), if the largest plane
+// is one (IsTable). @throws InputError when no plane at all holds min_plane_fraction.
+std::optional<TableSearch> FindOrganizedTable(const OrganizedFrame& frame, const std::vector<int>& candidates,
+                                              const PerceptionOptions& o, const std::string& what) {
+  std::string why;
+  auto toward_sensor = [](Plane& p) {
+    if (p.d < 0.0) {  // the sensor (origin) must be on the positive side
+      p.n = -p.n;
+      p.d = -p.d;
+    }
+  };
+  const auto found = FindTable(frame.cloud, candidates, o, toward_sensor, &why);
+  if (!found) {
+    throw InputError(fmt::format("{}: no table plane found: {} (pass --no-table for a scene without one)", what, why));
+  }
+  std::string not_table;
+  if (IsTable(frame.cloud, candidates, found->plane, found->fraction, o, not_table)) return found;
+  spdlog::info("perceive: no table: the largest plane holds {:.1f}% of the points (a table holds at least {:.0f}%, "
+               "or fills the frame's bottom rows seen from above) and {}; nothing is removed",
+               100.0 * found->fraction, 100.0 * o.min_table_majority, not_table);
+  return std::nullopt;
+}
+
+// The table in the output frame, for the result.
+TablePlane TableInOutputFrame(const TableSearch& found, const Eigen::Isometry3d& T_out_sensor) {
+  TablePlane info;
+  info.normal = T_out_sensor.linear() * found.plane.n;
+  info.offset = found.plane.d - info.normal.dot(T_out_sensor.translation());
+  info.inliers = found.inliers;
+  info.inlier_fraction = found.fraction;
+  return info;
+}
+
+// Drops the candidates within plane_distance of the table or below it. Stage "table_removed".
+void RemoveTable(OrganizedFrame& frame, const std::vector<int>& candidates, const Plane& table, double band) {
+  for (int i : candidates) {
+    if (table.Distance(frame.cloud[static_cast<std::size_t>(i)].getVector3fMap().cast<double>()) <= band) {
+      frame.keep[static_cast<std::size_t>(i)] = 0;
+    }
+  }
+}
+
+// Connected components of the candidates on the pixel grid (PCL's organized segmentation):
+// neighbours join when closer than cluster_tolerance * depth^2. Components of at least
+// min_cluster_points, summarised in the output frame.
+std::vector<Cluster> OrganizedClusters(const OrganizedFrame& frame, const std::optional<Plane>& table,
+                                       const Eigen::Isometry3d& T_out_sensor, const PerceptionOptions& o) {
+  auto segment_input = std::make_shared<CloudXYZ>(frame.cloud);
+  for (std::size_t i = 0; i < frame.keep.size(); ++i) {
+    if (!frame.keep[i]) (*segment_input)[i].x = (*segment_input)[i].y = (*segment_input)[i].z = kNaN;
   }
   auto comparator = std::make_shared<pcl::EuclideanClusterComparator<pcl::PointXYZ, pcl::Label>>();
   comparator->setInputCloud(segment_input);
@@ -606,31 +681,30 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
     if (component.indices.size() < static_cast<std::size_t>(o.min_cluster_points)) continue;
     Cluster c;
     c.indices.assign(component.indices.begin(), component.indices.end());
-    Summarize(cloud, table, T_out_sensor, c);
+    Summarize(frame.cloud, table, T_out_sensor, c);
     clusters.push_back(std::move(c));
   }
-  if (clusters.empty()) {
-    throw InputError(fmt::format("{}: no cluster of at least {} points {}", what, o.min_cluster_points,
-                                 table ? "above the table" : "in the frame"));
-  }
-  std::optional<Eigen::Vector3d> seed_sensor;
-  if (o.seed) seed_sensor = T_out_sensor.inverse() * *o.seed;
-  const int selected = SelectCluster(clusters, cloud, seed_sensor);
-  CopyClusters(clusters, selected, result);
-  const auto& chosen = clusters[static_cast<std::size_t>(selected)].indices;
-  spdlog::info("perceive: {} clusters, workpiece = cluster {}", clusters.size(), selected);
-  rec("workpiece_cluster", static_cast<long long>(chosen.size()));
+  return clusters;
+}
 
+// With the edge filter off, dropouts are still filled only between neighbours this close
+// (relative range spread): the edge filter's default.
+constexpr float kFillJumpRatioWithoutEdgeFilter = 0.02f;
+
+// The workpiece's pixels (NaN elsewhere) with isolated single-pixel dropouts filled: a
+// pixel whose four 4-neighbours are valid and within the edge ratio of each other gets
+// their mean, so the normal windows are not cut there. Filled pixels serve the normals
+// only; they are never output. (By hand: a 4-neighbour test on the grid, nothing PCL or
+// OpenCV offers directly.)
+CloudXYZ WorkpieceWithDropoutsFilled(const CloudXYZ& cloud, const std::vector<int>& chosen, const PerceptionOptions& o) {
+  const int w = static_cast<int>(cloud.width);
+  const int h = static_cast<int>(cloud.height);
   CloudXYZ workpiece(cloud.width, cloud.height, pcl::PointXYZ(kNaN, kNaN, kNaN));
   workpiece.is_dense = false;
   for (int i : chosen) workpiece[static_cast<std::size_t>(i)] = cloud[static_cast<std::size_t>(i)];
-  // Fill isolated single-pixel dropouts (all four 4-neighbours valid and within the edge
-  // ratio of each other) with their mean, so the normal windows are not cut there.
-  // Filled pixels serve the normals only; they are never output. (By hand: a 4-neighbour
-  // test on the grid, nothing PCL or OpenCV offers directly.)
-  auto filled = std::make_shared<CloudXYZ>(workpiece);
+  CloudXYZ filled = workpiece;
   long long filled_count = 0;
-  const float fill_ratio = o.edge_jump_ratio > 0.0 ? static_cast<float>(o.edge_jump_ratio) : 0.02f;
+  const float fill_ratio = o.edge_jump_ratio > 0.0 ? static_cast<float>(o.edge_jump_ratio) : kFillJumpRatioWithoutEdgeFilter;
   for (int v = 1; v + 1 < h; ++v) {
     for (int u = 1; u + 1 < w; ++u) {
       const std::size_t i = static_cast<std::size_t>(v) * w + u;
@@ -651,113 +725,193 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
         sum += workpiece[j].getVector3fMap();
       }
       if (!ok || hi - lo > fill_ratio * lo) continue;
-      (*filled)[i].getVector3fMap() = sum / 4.0f;
+      filled[i].getVector3fMap() = sum / 4.0f;
       ++filled_count;
     }
   }
   spdlog::debug("perceive: filled {} isolated dropouts for the normals", filled_count);
+  return filled;
+}
 
-  // Normals on the organized cloud, before anything breaks its organisation. Only the
-  // workpiece's pixels are finite, so windows at its rim use its own pixels alone (the
-  // integral images count finite points only) instead of blending in the table; at its
-  // folds (top to side wall) a one-sided window replaces the centred one.
-  // The estimator runs on the workpiece's bounding box in the image (plus a margin wider
-  // than the window), an organized sub-cloud: everything outside is NaN anyway, so the
-  // normals are the same as on the whole frame, at a fraction of the cost.
-  const auto max_variation = static_cast<float>(o.max_surface_variation);
-  pcl::PointCloud<pcl::Normal> normals(cloud.width, cloud.height,
-                                       pcl::Normal(kNaN, kNaN, kNaN));
-  // Pixels not output: at a crease (no normal there) or on the rim, within rim_px 4-steps of
-  // the workpiece's silhouette (the image border included): their windows are half empty,
-  // so their normals are the least certain, and a time-of-flight pixel there mixes the
-  // workpiece with what lies behind it. They still count in their neighbours' windows.
-  std::vector<std::uint8_t> not_output(cloud.size(), 0);
-  {
-    int u0 = w, u1 = -1, v0 = h, v1 = -1;
-    for (int i : chosen) {
-      const int u = i % w;
-      const int v = i / w;
-      u0 = std::min(u0, u);
-      u1 = std::max(u1, u);
-      v0 = std::min(v0, v);
-      v1 = std::max(v1, v);
-    }
-    const int margin = static_cast<int>(std::ceil(o.normal_smoothing_px)) + 2;
-    u0 = std::max(0, u0 - margin);
-    v0 = std::max(0, v0 - margin);
-    u1 = std::min(w - 1, u1 + margin);
-    v1 = std::min(h - 1, v1 + margin);
-    const int bw = u1 - u0 + 1;
-    const int bh = v1 - v0 + 1;
-    auto window = std::make_shared<CloudXYZ>(static_cast<std::uint32_t>(bw), static_cast<std::uint32_t>(bh));
-    window->is_dense = false;
-    for (int v = 0; v < bh; ++v) {
-      for (int u = 0; u < bw; ++u) {
-        (*window)[static_cast<std::size_t>(v) * bw + u] = (*filled)[static_cast<std::size_t>(v + v0) * w + (u + u0)];
-      }
-    }
-    internal::OrganizedNormalOptions normal_options;
-    normal_options.half_window = std::max(1, static_cast<int>(o.normal_smoothing_px / 2.0));
-    pcl::PointCloud<pcl::Normal> window_normals;
-    std::vector<std::uint8_t> at_crease;
-    internal::EstimateOrganizedNormals(*window, normal_options, window_normals, &at_crease);
-    // Rim: erode the window's finite pixels rim_px times (4-neighbourhood; outside = not finite).
-    std::vector<std::uint8_t> inside(window->size(), 0);
-    for (std::size_t k = 0; k < window->size(); ++k) inside[k] = Finite((*window)[k]) ? 1 : 0;
-    for (int step = 0; step < o.rim_px; ++step) {
-      std::vector<std::uint8_t> eroded(inside.size(), 0);
-      for (int v = 1; v + 1 < bh; ++v) {
-        for (int u = 1; u + 1 < bw; ++u) {
-          const std::size_t k = static_cast<std::size_t>(v) * bw + u;
-          eroded[k] = inside[k] && inside[k - 1] && inside[k + 1] && inside[k - bw] && inside[k + bw];
-        }
-      }
-      inside.swap(eroded);
-    }
-    for (int v = 0; v < bh; ++v) {
-      for (int u = 0; u < bw; ++u) {
+// A rectangle of pixels [u0, u1] x [v0, v1], inclusive.
+struct PixelBox {
+  int u0, v0, u1, v1;
+  [[nodiscard]] int width() const { return u1 - u0 + 1; }
+  [[nodiscard]] int height() const { return v1 - v0 + 1; }
+};
+
+// The pixels beyond a window's full width (2 half windows) the normals' box extends past
+// the workpiece: room for the one-sided windows and the refit at folds, which reach a few
+// pixels past the centred window.
+constexpr int kNormalBoxMarginPx = 2;
+
+// The bounding box of `pixels` in a w x h frame, widened by `margin` and clipped to it.
+PixelBox BoundingBox(const std::vector<int>& pixels, int w, int h, int margin) {
+  PixelBox box{w, h, -1, -1};
+  for (int i : pixels) {
+    box.u0 = std::min(box.u0, i % w);
+    box.u1 = std::max(box.u1, i % w);
+    box.v0 = std::min(box.v0, i / w);
+    box.v1 = std::max(box.v1, i / w);
+  }
+  return PixelBox{std::max(0, box.u0 - margin), std::max(0, box.v0 - margin), std::min(w - 1, box.u1 + margin),
+                  std::min(h - 1, box.v1 + margin)};
+}
+
+// The finite pixels of a bw x bh window (`inside`: 1 where finite) eroded `steps` times in
+// the 4-neighbourhood, the window's border counting as outside.
+std::vector<std::uint8_t> Erode(std::vector<std::uint8_t> inside, int bw, int bh, int steps) {
+  for (int step = 0; step < steps; ++step) {
+    std::vector<std::uint8_t> eroded(inside.size(), 0);
+    for (int v = 1; v + 1 < bh; ++v) {
+      for (int u = 1; u + 1 < bw; ++u) {
         const std::size_t k = static_cast<std::size_t>(v) * bw + u;
-        const std::size_t i = static_cast<std::size_t>(v + v0) * w + (u + u0);
-        normals[i] = window_normals[k];
-        not_output[i] = !inside[k] || at_crease[k];
+        eroded[k] = inside[k] && inside[k - 1] && inside[k + 1] && inside[k - bw] && inside[k + bw];
       }
     }
+    inside.swap(eroded);
   }
-  {
-    long long with_normal = 0;
-    for (int i : chosen) with_normal += std::isfinite(normals[static_cast<std::size_t>(i)].normal_x);
-    rec("normals", with_normal);
+  return inside;
+}
+
+// Per pixel of the frame: the normal (toward the sensor) and its window's surface variation,
+// NaN where there is none, and whether the pixel is left out of the output.
+struct FrameNormals {
+  Eigen::Matrix3Xf normals;             // 3 x pixels
+  Eigen::VectorXf variation;            // pixels
+  std::vector<std::uint8_t> not_output;  // pixels
+};
+
+// Normals on the organized cloud `filled` (the workpiece, NaN elsewhere), before anything
+// breaks its organisation: windows at the workpiece's rim use its own pixels alone (the
+// summed-area tables count finite points only) instead of blending in the table; at its
+// folds (top to side wall) a one-sided window replaces the centred one
+// (organized_normals.h). The estimator runs on the workpiece's bounding box in the image
+// (plus a margin wider than the window), an organized sub-frame: everything outside is NaN
+// anyway, at a fraction of the cost of the whole frame. Pixels not output: at a crease (no
+// normal there) or on the rim, within rim_px 4-steps of the workpiece's silhouette (the
+// box's border included): their windows are half empty, so their normals are the least
+// certain, and a time-of-flight pixel there mixes the workpiece with what lies behind it.
+// They still count in their neighbours' windows. Stage "normals".
+FrameNormals EstimateWorkpieceNormals(const CloudXYZ& filled, const std::vector<int>& chosen,
+                                      const PerceptionOptions& o) {
+  const int w = static_cast<int>(filled.width);
+  const int h = static_cast<int>(filled.height);
+  FrameNormals out{Eigen::Matrix3Xf::Constant(3, static_cast<Eigen::Index>(filled.size()), kNaN),
+                   Eigen::VectorXf::Constant(static_cast<Eigen::Index>(filled.size()), kNaN),
+                   std::vector<std::uint8_t>(filled.size(), 0)};
+  const PixelBox box = BoundingBox(chosen, w, h, static_cast<int>(std::ceil(o.normal_smoothing_px)) + kNormalBoxMarginPx);
+  const int bw = box.width();
+  const int bh = box.height();
+  Eigen::Matrix3Xf window(3, static_cast<Eigen::Index>(bw) * bh);
+  for (int v = 0; v < bh; ++v) {
+    for (int u = 0; u < bw; ++u) {
+      window.col(static_cast<Eigen::Index>(v) * bw + u) =
+          filled[static_cast<std::size_t>(v + box.v0) * w + (u + box.u0)].getVector3fMap();
+    }
   }
-  // Points with normals and reliability (curvature field) for the voxel grid.
-  auto points = std::make_shared<CloudPN>();
-  points->reserve(chosen.size());
+  internal::OrganizedNormalOptions normal_options;
+  normal_options.half_window = std::max(1, static_cast<int>(o.normal_smoothing_px / 2.0));
+  const internal::OrganizedNormals window_normals = internal::EstimateOrganizedNormals(window, bw, bh, normal_options);
+  std::vector<std::uint8_t> inside(static_cast<std::size_t>(window.cols()), 0);
+  for (Eigen::Index k = 0; k < window.cols(); ++k) inside[static_cast<std::size_t>(k)] = window.col(k).allFinite() ? 1 : 0;
+  inside = Erode(std::move(inside), bw, bh, o.rim_px);
+  for (int v = 0; v < bh; ++v) {
+    for (int u = 0; u < bw; ++u) {
+      const std::size_t k = static_cast<std::size_t>(v) * bw + u;
+      const std::size_t i = static_cast<std::size_t>(v + box.v0) * w + (u + box.u0);
+      out.normals.col(static_cast<Eigen::Index>(i)) = window_normals.normals.col(static_cast<Eigen::Index>(k));
+      out.variation[static_cast<Eigen::Index>(i)] = window_normals.variation[static_cast<Eigen::Index>(k)];
+      out.not_output[i] = !inside[k] || window_normals.at_crease[k];
+    }
+  }
+  return out;
+}
+
+// A finite estimator normal has unit length; anything much shorter is no normal.
+constexpr float kMinEstimatedNormal = 0.5f;
+
+// The workpiece's output pixels as points with normals, each trusted when its normal is
+// within max_view_angle_deg of the view ray and its window's surface variation at most
+// max_surface_variation. Pixels without a normal get (0, 0, 0), untrusted. Stage
+// "rim_and_creases".
+OrientedPoints WorkpiecePoints(const CloudXYZ& cloud, const std::vector<int>& chosen, const FrameNormals& normals,
+                               const PerceptionOptions& o) {
+  const double cos_view = std::cos(o.max_view_angle_deg * M_PI / 180.0);
+  const auto max_variation = static_cast<float>(o.max_surface_variation);
+  OrientedPoints points;
+  points.cloud.reserve(chosen.size());
   for (int i : chosen) {
-    if (not_output[static_cast<std::size_t>(i)]) continue;
+    if (normals.not_output[static_cast<std::size_t>(i)]) continue;
     const auto& p = cloud[static_cast<std::size_t>(i)];
-    const auto& nn = normals[static_cast<std::size_t>(i)];
     pcl::PointNormal q;
     q.x = p.x;
     q.y = p.y;
     q.z = p.z;
-    const Eigen::Vector3f normal(nn.normal_x, nn.normal_y, nn.normal_z);
-    if (normal.allFinite() && normal.norm() > 0.5f) {
+    const Eigen::Vector3f normal = normals.normals.col(i);
+    bool trusted = false;
+    if (normal.allFinite() && normal.norm() > kMinEstimatedNormal) {
       // EstimateOrganizedNormals has already turned the normal toward the sensor.
       const float c = normal.normalized().dot(-p.getVector3fMap().normalized());
       q.normal_x = normal.x();
       q.normal_y = normal.y();
       q.normal_z = normal.z();
-      q.curvature = (c >= cos_view && nn.curvature <= max_variation) ? 1.0f : 0.0f;
+      trusted = c >= cos_view && normals.variation[i] <= max_variation;
     } else {
       q.normal_x = q.normal_y = q.normal_z = 0.0f;
-      q.curvature = 0.0f;
     }
-    points->push_back(q);
+    q.curvature = 0.0f;
+    points.Add(q, trusted);
   }
-  rec("rim_and_creases", static_cast<long long>(points->size()));
-  auto voxels = std::make_shared<CloudPN>(VoxelizeByFace(*points, o.voxel_size));
-  rec("voxel_grid", static_cast<long long>(voxels->size()));
-  CloudPN inliers = RemoveOutliers(voxels, o);
-  rec("outlier_filter", static_cast<long long>(inliers.size()));
+  return points;
+}
+
+// `cloud`: organized, sensor frame (sensor at the origin), NaN where there is no reading.
+// `T_out_sensor`: maps sensor-frame points into the output frame (base frame for captures).
+void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, const PerceptionOptions& o,
+                       const std::string& what, PerceptionResult& result, internal::StageRecorder& rec) {
+  OrganizedFrame frame = RemoveDepthEdges(std::move(cloud), o.edge_jump_ratio);
+  rec("edge_filter", frame.Kept());
+  if (o.roi_min) {
+    CropToRoi(frame, T_out_sensor, o);
+    rec("roi", frame.Kept());
+  }
+  const std::vector<int> candidates = Candidates(frame);
+  if (candidates.empty()) {
+    throw InputError(fmt::format("{}: no valid point is left after the edge filter and the region of interest", what));
+  }
+  std::optional<Plane> table;
+  const std::optional<TableSearch> found = o.remove_table ? FindOrganizedTable(frame, candidates, o, what) : std::nullopt;
+  if (found) {
+    table = found->plane;
+    result.table = TableInOutputFrame(*found, T_out_sensor);
+    spdlog::info("perceive: table plane holds {:.1f}% of the points", 100.0 * found->fraction);
+    RemoveTable(frame, candidates, *table, o.plane_distance);
+    rec("table_removed", frame.Kept());
+  }
+  std::vector<Cluster> clusters = OrganizedClusters(frame, table, T_out_sensor, o);
+  if (clusters.empty()) {
+    throw InputError(fmt::format("{}: no cluster of at least {} points {}", what, o.min_cluster_points,
+                                 table ? "above the table" : "in the frame"));
+  }
+  std::optional<Eigen::Vector3d> seed_sensor;
+  if (o.seed) seed_sensor = T_out_sensor.inverse() * *o.seed;
+  const int selected = SelectCluster(clusters, frame.cloud, seed_sensor);
+  CopyClusters(clusters, selected, result);
+  const auto& chosen = clusters[static_cast<std::size_t>(selected)].indices;
+  spdlog::info("perceive: {} clusters, workpiece = cluster {}", clusters.size(), selected);
+  rec("workpiece_cluster", static_cast<long long>(chosen.size()));
+
+  const FrameNormals normals = EstimateWorkpieceNormals(WorkpieceWithDropoutsFilled(frame.cloud, chosen, o), chosen, o);
+  long long with_normal = 0;
+  for (int i : chosen) with_normal += std::isfinite(normals.normals(0, i));
+  rec("normals", with_normal);
+  OrientedPoints points = WorkpiecePoints(frame.cloud, chosen, normals, o);
+  rec("rim_and_creases", static_cast<long long>(points.cloud.size()));
+  const OrientedPoints voxels = VoxelizeByFace(points, o.voxel_size);
+  rec("voxel_grid", static_cast<long long>(voxels.cloud.size()));
+  OrientedPoints inliers = RemoveOutliers(voxels, o);
+  rec("outlier_filter", static_cast<long long>(inliers.cloud.size()));
   result.cloud = FinishCloud(inliers, o.normal_neighbours, T_out_sensor,
                              [](const Eigen::Vector3d& x, const Eigen::Vector3d& nrm) -> Eigen::Vector3d {
                                return nrm.dot(-x) < 0.0 ? Eigen::Vector3d(-nrm) : nrm;
@@ -768,58 +922,54 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
 
 // ---------------------------------------------------------------- unorganized chain
 
-PerceptionResult PerceiveUnorganized(const SurfaceCloud& input, const PerceptionOptions& o) {
-  PerceptionResult result;
-  internal::StageRecorder rec(result.stages);
+// The finite points of an unorganized cloud, as floats. Stage "input_finite".
+std::shared_ptr<CloudXYZ> FinitePoints(const SurfaceCloud& input) {
   auto cloud = std::make_shared<CloudXYZ>();
   cloud->reserve(static_cast<std::size_t>(input.size()));
   for (Eigen::Index i = 0; i < input.size(); ++i) {
     const Eigen::Vector3d p = input.points.col(i);
     if (p.allFinite()) cloud->push_back(pcl::PointXYZ(p.cast<float>().x(), p.cast<float>().y(), p.cast<float>().z()));
   }
-  rec("input_finite", static_cast<long long>(cloud->size()));
-  if (cloud->empty()) throw InputError("cloud: no finite point");
-  std::vector<int> candidates;
-  for (std::size_t i = 0; i < cloud->size(); ++i) {
-    if (InsideRoi((*cloud)[i].getVector3fMap().cast<double>(), o)) candidates.push_back(static_cast<int>(i));
-  }
-  if (o.roi_min) rec("roi", static_cast<long long>(candidates.size()));
-  if (candidates.empty()) throw InputError("cloud: no point lies inside the region of interest");
+  return cloud;
+}
 
-  std::optional<Plane> table;
-  if (o.remove_table) {
-    // Objects stand on the table: the normal points to the side holding most off-plane points,
-    // or toward the viewpoint when one is given.
-    auto orient_up = [&](Plane& p) {
-      if (o.viewpoint) {
-        if (p.Distance(*o.viewpoint) < 0.0) p = Plane{-p.n, -p.d};
-        return;
-      }
-      long long above = 0;
-      long long below = 0;
-      for (int i : candidates) {
-        const double dist = p.Distance((*cloud)[static_cast<std::size_t>(i)].getVector3fMap().cast<double>());
-        if (dist > o.plane_distance) ++above;
-        if (dist < -o.plane_distance) ++below;
-      }
-      if (below > above) p = Plane{-p.n, -p.d};
-    };
-    std::string why;
-    const auto found = FindTable(*cloud, candidates, o, orient_up, &why);
-    if (!found) throw InputError(fmt::format("cloud: no table plane found: {} (pass --no-table for a cloud without one)", why));
-    table = found->plane;
-    result.table = TablePlane{found->plane.n, found->plane.d, found->inliers, found->fraction};
-    spdlog::info("perceive: table plane holds {:.1f}% of the points", 100.0 * found->fraction);
-    std::vector<int> above;
-    for (int i : candidates) {
-      if (table->Distance((*cloud)[static_cast<std::size_t>(i)].getVector3fMap().cast<double>()) > o.plane_distance) {
-        above.push_back(i);
-      }
+// The table of an unorganized cloud. Objects stand on the table: its normal points to the
+// side holding most off-plane points, or toward the viewpoint when one is given.
+// @throws InputError when no plane holds min_plane_fraction of the candidates.
+TableSearch FindUnorganizedTable(const CloudXYZ& cloud, const std::vector<int>& candidates, const PerceptionOptions& o) {
+  auto orient_up = [&](Plane& p) {
+    if (o.viewpoint) {
+      if (p.Distance(*o.viewpoint) < 0.0) p = Plane{-p.n, -p.d};
+      return;
     }
-    candidates = std::move(above);
-    rec("table_removed", static_cast<long long>(candidates.size()));
-  }
+    long long above = 0;
+    long long below = 0;
+    for (int i : candidates) {
+      const double dist = p.Distance(cloud[static_cast<std::size_t>(i)].getVector3fMap().cast<double>());
+      if (dist > o.plane_distance) ++above;
+      if (dist < -o.plane_distance) ++below;
+    }
+    if (below > above) p = Plane{-p.n, -p.d};
+  };
+  std::string why;
+  const auto found = FindTable(cloud, candidates, o, orient_up, &why);
+  if (!found) throw InputError(fmt::format("cloud: no table plane found: {} (pass --no-table for a cloud without one)", why));
+  return *found;
+}
 
+// The candidates farther than `band` above the table. Stage "table_removed".
+std::vector<int> AboveTable(const CloudXYZ& cloud, const std::vector<int>& candidates, const Plane& table, double band) {
+  std::vector<int> above;
+  for (int i : candidates) {
+    if (table.Distance(cloud[static_cast<std::size_t>(i)].getVector3fMap().cast<double>()) > band) above.push_back(i);
+  }
+  return above;
+}
+
+// Euclidean clusters of the candidates (PCL's kd-tree EuclideanClusterExtraction) of at
+// least min_cluster_points, summarised.
+std::vector<Cluster> EuclideanClusters(const std::shared_ptr<CloudXYZ>& cloud, const std::vector<int>& candidates,
+                                       const std::optional<Plane>& table, const PerceptionOptions& o) {
   std::vector<pcl::PointIndices> components;
   if (!candidates.empty()) {
     pcl::EuclideanClusterExtraction<pcl::PointXYZ> extraction;
@@ -837,31 +987,14 @@ PerceptionResult PerceiveUnorganized(const SurfaceCloud& input, const Perception
     Summarize(*cloud, table, Eigen::Isometry3d::Identity(), c);
     clusters.push_back(std::move(c));
   }
-  if (clusters.empty()) {
-    throw InputError(fmt::format("cloud: no cluster of at least {} points {}", o.min_cluster_points,
-                                 table ? "above the table" : "in the cloud"));
-  }
-  const int selected = SelectCluster(clusters, *cloud, o.seed);
-  CopyClusters(clusters, selected, result);
-  const auto& chosen = clusters[static_cast<std::size_t>(selected)];
-  spdlog::info("perceive: {} clusters, workpiece = cluster {}", clusters.size(), selected);
-  rec("workpiece_cluster", static_cast<long long>(chosen.indices.size()));
+  return clusters;
+}
 
-  auto points = std::make_shared<CloudPN>();
-  for (int i : chosen.indices) {
-    pcl::PointNormal q;
-    q.getVector3fMap() = (*cloud)[static_cast<std::size_t>(i)].getVector3fMap();
-    q.normal_x = q.normal_y = q.normal_z = q.curvature = 0.0f;
-    points->push_back(q);
-  }
-  auto kept = std::make_shared<CloudPN>(RemoveOutliers(points, o));
-  rec("outlier_filter", static_cast<long long>(kept->size()));
-  CloudPN voxels = Voxelize(kept, o.voxel_size);
-  rec("voxel_grid", static_cast<long long>(voxels.size()));
-
-  // k-NN PCA normals at the voxel centres over the full-density cluster (PCL NormalEstimation).
+// k-NN PCA normals (PCL NormalEstimation) at the voxel centres over the full-density
+// cluster `surface`, each trusted when its surface variation is at most max_surface_variation.
+OrientedPoints PcaNormalsAtVoxels(const CloudPN& surface_points, CloudPN voxels, const PerceptionOptions& o) {
   auto surface = std::make_shared<CloudXYZ>();
-  for (const auto& p : *kept) surface->push_back(pcl::PointXYZ(p.x, p.y, p.z));
+  for (const auto& p : surface_points) surface->push_back(pcl::PointXYZ(p.x, p.y, p.z));
   auto centres = std::make_shared<CloudXYZ>();
   for (const auto& p : voxels) centres->push_back(pcl::PointXYZ(p.x, p.y, p.z));
   pcl::PointCloud<pcl::Normal> normals;
@@ -873,23 +1006,77 @@ PerceptionResult PerceiveUnorganized(const SurfaceCloud& input, const Perception
     estimator.setKSearch(std::min<int>(o.normal_neighbours, static_cast<int>(surface->size())));
     estimator.compute(normals);
   }
-  const double max_variation = o.max_surface_variation;
-  for (std::size_t i = 0; i < voxels.size(); ++i) {
-    auto& p = voxels[i];
+  OrientedPoints out{std::move(voxels), {}};
+  out.reliable.resize(out.cloud.size());
+  for (std::size_t i = 0; i < out.cloud.size(); ++i) {
+    auto& p = out.cloud[i];
     p.normal_x = normals[i].normal_x;
     p.normal_y = normals[i].normal_y;
     p.normal_z = normals[i].normal_z;
-    p.curvature = (std::isfinite(normals[i].curvature) && normals[i].curvature <= max_variation) ? 1.0f : 0.0f;
+    out.reliable[i] = (std::isfinite(normals[i].curvature) && normals[i].curvature <= o.max_surface_variation) ? 1 : 0;
   }
-  // Outward: toward the viewpoint when given; on a table, away from the cluster's foot (its
-  // centroid dropped onto the table), which points along the table normal on top faces and
-  // outward on the sides; with neither, away from the cluster's centroid.
+  return out;
+}
+
+// The cluster's foot: its centroid dropped onto the table (the centroid without one).
+Eigen::Vector3d ClusterFoot(const CloudPN& points, const std::optional<Plane>& table) {
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-  for (const auto& p : *kept) centroid += p.getVector3fMap().cast<double>();
-  centroid /= std::max<double>(1.0, static_cast<double>(kept->size()));
-  const Eigen::Vector3d foot = table ? Eigen::Vector3d(centroid - table->Distance(centroid) * table->n) : centroid;
+  for (const auto& p : points) centroid += p.getVector3fMap().cast<double>();
+  centroid /= std::max<double>(1.0, static_cast<double>(points.size()));
+  return table ? Eigen::Vector3d(centroid - table->Distance(centroid) * table->n) : centroid;
+}
+
+PerceptionResult PerceiveUnorganized(const SurfaceCloud& input, const PerceptionOptions& o) {
+  PerceptionResult result;
+  internal::StageRecorder rec(result.stages);
+  const std::shared_ptr<CloudXYZ> cloud = FinitePoints(input);
+  rec("input_finite", static_cast<long long>(cloud->size()));
+  if (cloud->empty()) throw InputError("cloud: no finite point");
+  std::vector<int> candidates;
+  for (std::size_t i = 0; i < cloud->size(); ++i) {
+    if (InsideRoi((*cloud)[i].getVector3fMap().cast<double>(), o)) candidates.push_back(static_cast<int>(i));
+  }
+  if (o.roi_min) rec("roi", static_cast<long long>(candidates.size()));
+  if (candidates.empty()) throw InputError("cloud: no point lies inside the region of interest");
+
+  std::optional<Plane> table;
+  if (o.remove_table) {
+    const TableSearch found = FindUnorganizedTable(*cloud, candidates, o);
+    table = found.plane;
+    result.table = TablePlane{found.plane.n, found.plane.d, found.inliers, found.fraction};
+    spdlog::info("perceive: table plane holds {:.1f}% of the points", 100.0 * found.fraction);
+    candidates = AboveTable(*cloud, candidates, *table, o.plane_distance);
+    rec("table_removed", static_cast<long long>(candidates.size()));
+  }
+  std::vector<Cluster> clusters = EuclideanClusters(cloud, candidates, table, o);
+  if (clusters.empty()) {
+    throw InputError(fmt::format("cloud: no cluster of at least {} points {}", o.min_cluster_points,
+                                 table ? "above the table" : "in the cloud"));
+  }
+  const int selected = SelectCluster(clusters, *cloud, o.seed);
+  CopyClusters(clusters, selected, result);
+  const auto& chosen = clusters[static_cast<std::size_t>(selected)];
+  spdlog::info("perceive: {} clusters, workpiece = cluster {}", clusters.size(), selected);
+  rec("workpiece_cluster", static_cast<long long>(chosen.indices.size()));
+
+  OrientedPoints points;
+  for (int i : chosen.indices) {
+    pcl::PointNormal q;
+    q.getVector3fMap() = (*cloud)[static_cast<std::size_t>(i)].getVector3fMap();
+    q.normal_x = q.normal_y = q.normal_z = q.curvature = 0.0f;
+    points.Add(q, false);
+  }
+  const auto kept = std::make_shared<CloudPN>(RemoveOutliers(points, o).cloud);
+  rec("outlier_filter", static_cast<long long>(kept->size()));
+  CloudPN voxels = Voxelize(kept, o.voxel_size);
+  rec("voxel_grid", static_cast<long long>(voxels.size()));
+  OrientedPoints oriented = PcaNormalsAtVoxels(*kept, std::move(voxels), o);
+  // Outward: toward the viewpoint when given; on a table, away from the cluster's foot,
+  // which points along the table normal on top faces and outward on the sides; with
+  // neither, away from the cluster's centroid.
+  const Eigen::Vector3d foot = ClusterFoot(*kept, table);
   const std::optional<Eigen::Vector3d> viewpoint = o.viewpoint;
-  result.cloud = FinishCloud(voxels, o.normal_neighbours, Eigen::Isometry3d::Identity(),
+  result.cloud = FinishCloud(oriented, o.normal_neighbours, Eigen::Isometry3d::Identity(),
                              [&](const Eigen::Vector3d& x, const Eigen::Vector3d& nrm) -> Eigen::Vector3d {
                                const Eigen::Vector3d out = viewpoint ? Eigen::Vector3d(*viewpoint - x)
                                                                      : Eigen::Vector3d(x - foot);

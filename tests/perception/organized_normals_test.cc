@@ -8,6 +8,7 @@
 #include <random>
 #include <vector>
 
+#include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
 #include "perception/organized_normals.h"
@@ -22,23 +23,30 @@ constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
 Eigen::Vector3d Ray(int u, int v) { return {(u - kWidth / 2 + 0.5) / kFocal, (v - kHeight / 2 + 0.5) / kFocal, 1.0}; }
 
-double AngleDeg(const pcl::Normal& n, const Eigen::Vector3d& truth) {
-  const Eigen::Vector3d e(n.normal_x, n.normal_y, n.normal_z);
+// A cloud of kWidth x kHeight pixels (3 x N, row-major), NaN where there is no reading.
+using Cloud = Eigen::Matrix3Xf;
+
+OrganizedNormals Estimate(const Cloud& cloud) {
+  return EstimateOrganizedNormals(cloud, kWidth, kHeight, OrganizedNormalOptions{5});
+}
+
+double AngleDeg(const Eigen::Vector3f& n, const Eigen::Vector3d& truth) {
+  const Eigen::Vector3d e = n.cast<double>();
   return std::acos(std::clamp(e.normalized().dot(truth.normalized()), -1.0, 1.0)) * 180.0 / M_PI;
 }
 
 // Every pixel's reading on a surface given as the depth along ray d = (x, y, 1) (the point
 // is d times it), with Gaussian range noise of `sigma` metres along the ray.
 template <typename Depth>
-pcl::PointCloud<pcl::PointXYZ> AlongRays(Depth&& depth, double sigma, unsigned seed) {
+Cloud AlongRays(Depth&& depth, double sigma, unsigned seed) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> noise(0.0, sigma);
-  pcl::PointCloud<pcl::PointXYZ> cloud(kWidth, kHeight);
+  Cloud cloud(3, kWidth * kHeight);
   for (int v = 0; v < kHeight; ++v) {
     for (int u = 0; u < kWidth; ++u) {
       const Eigen::Vector3d d = Ray(u, v);
       const Eigen::Vector3d p = d * depth(d) + (sigma > 0.0 ? noise(rng) : 0.0) * d.normalized();
-      cloud[static_cast<std::size_t>(v) * kWidth + u].getVector3fMap() = p.cast<float>();
+      cloud.col(v * kWidth + u) = p.cast<float>();
     }
   }
   return cloud;
@@ -46,7 +54,7 @@ pcl::PointCloud<pcl::PointXYZ> AlongRays(Depth&& depth, double sigma, unsigned s
 
 // A roof toward the camera: z = 1 + |x| (45 degree faces, the crease along y at x = 0).
 // Range noise of `sigma` metres along the ray.
-pcl::PointCloud<pcl::PointXYZ> Roof(double sigma, unsigned seed) {
+Cloud Roof(double sigma, unsigned seed) {
   return AlongRays([](const Eigen::Vector3d& d) { return 1.0 / (1.0 - std::abs(d.x())); }, sigma, seed);
 }
 
@@ -56,18 +64,17 @@ Eigen::Vector3d RoofNormal(int u, int v) {
 
 TEST(OrganizedNormals, OneSidedWindowsKeepTheFacesOfACreaseApart) {
   const auto cloud = Roof(0.0, 1);
-  pcl::PointCloud<pcl::Normal> normals;
-  EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals);
-  ASSERT_EQ(normals.size(), cloud.size());
+  const OrganizedNormals normals = Estimate(cloud);
+  ASSERT_EQ(normals.normals.cols(), cloud.cols());
   int checked = 0;
   for (int v = 0; v < kHeight; ++v) {
     for (int u = 0; u < kWidth; ++u) {
       // The pixels next to the crease (within one pixel) belong to both faces.
       if (std::abs(u - kWidth / 2 + 0.5) < 1.5) continue;
-      const pcl::Normal& n = normals[static_cast<std::size_t>(v) * kWidth + u];
-      ASSERT_TRUE(std::isfinite(n.normal_x)) << u << ", " << v;
+      const Eigen::Vector3f n = normals.normals.col(v * kWidth + u);
+      ASSERT_TRUE(std::isfinite(n.x())) << u << ", " << v;
       EXPECT_LT(AngleDeg(n, RoofNormal(u, v)), 0.5) << "pixel " << u << ", " << v;
-      EXPECT_LT(n.curvature, 1e-4);  // the chosen window lies on one face
+      EXPECT_LT(normals.variation[v * kWidth + u], 1e-4);  // the chosen window lies on one face
       ++checked;
     }
   }
@@ -76,8 +83,7 @@ TEST(OrganizedNormals, OneSidedWindowsKeepTheFacesOfACreaseApart) {
 
 TEST(OrganizedNormals, NoisyCreaseStaysWithinAFewDegrees) {
   const auto cloud = Roof(0.0015, 2);  // 1.5 mm at 1 m, the Kinect V2's order
-  pcl::PointCloud<pcl::Normal> normals;
-  EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals);
+  const OrganizedNormals normals = Estimate(cloud);
   int total = 0;
   int good = 0;
   int near_total = 0;
@@ -86,7 +92,7 @@ TEST(OrganizedNormals, NoisyCreaseStaysWithinAFewDegrees) {
     for (int u = 0; u < kWidth; ++u) {
       const double from_crease = std::abs(u - kWidth / 2 + 0.5);
       if (from_crease < 1.5) continue;
-      const bool ok = AngleDeg(normals[static_cast<std::size_t>(v) * kWidth + u], RoofNormal(u, v)) < 5.0;
+      const bool ok = AngleDeg(normals.normals.col(v * kWidth + u), RoofNormal(u, v)) < 5.0;
       ++total;
       good += ok;
       if (from_crease < 6.0) {  // within the centred window's reach of the crease
@@ -103,15 +109,14 @@ TEST(OrganizedNormals, NoisyCreaseStaysWithinAFewDegrees) {
 // face's plane as its own readings lie) are marked and get none; all others keep theirs.
 TEST(OrganizedNormals, PixelsOnTheCreaseGetNoNormal) {
   const auto cloud = Roof(0.0015, 5);
-  pcl::PointCloud<pcl::Normal> normals;
-  std::vector<std::uint8_t> at_crease;
-  EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals, &at_crease);
-  ASSERT_EQ(at_crease.size(), cloud.size());
+  const OrganizedNormals normals = Estimate(cloud);
+  const std::vector<std::uint8_t>& at_crease = normals.at_crease;
+  ASSERT_EQ(static_cast<Eigen::Index>(at_crease.size()), cloud.cols());
   std::vector<int> per_column(kWidth, 0);
   for (int v = 0; v < kHeight; ++v) {
     for (int u = 0; u < kWidth; ++u) {
       const std::size_t i = static_cast<std::size_t>(v) * kWidth + u;
-      EXPECT_EQ(std::isfinite(normals[i].normal_x), !at_crease[i]) << u << ", " << v;
+      EXPECT_EQ(std::isfinite(normals.normals(0, static_cast<Eigen::Index>(i))), !at_crease[i]) << u << ", " << v;
       per_column[static_cast<std::size_t>(u)] += at_crease[i];
     }
   }
@@ -127,15 +132,15 @@ TEST(OrganizedNormals, PixelsOnTheCreaseGetNoNormal) {
 }
 
 // The near side of a sphere, seen in the columns left of `columns` (NaN elsewhere).
-pcl::PointCloud<pcl::PointXYZ> Sphere(const Eigen::Vector3d& centre, double radius, int columns) {
-  pcl::PointCloud<pcl::PointXYZ> cloud(kWidth, kHeight, pcl::PointXYZ(kNaN, kNaN, kNaN));
+Cloud Sphere(const Eigen::Vector3d& centre, double radius, int columns) {
+  Cloud cloud = Cloud::Constant(3, kWidth * kHeight, kNaN);
   for (int v = 0; v < kHeight; ++v) {
     for (int u = 0; u < columns; ++u) {
       const Eigen::Vector3d d = Ray(u, v).normalized();
       const double b = d.dot(centre);
       const double disc = b * b - (centre.squaredNorm() - radius * radius);
       if (disc < 0.0) continue;
-      cloud[static_cast<std::size_t>(v) * kWidth + u].getVector3fMap() = (d * (b - std::sqrt(disc))).cast<float>();
+      cloud.col(v * kWidth + u) = (d * (b - std::sqrt(disc))).cast<float>();
     }
   }
   return cloud;
@@ -146,8 +151,7 @@ TEST(OrganizedNormals, SphereNormalsPointAtTheCamera) {
   const Eigen::Vector3d centre(0.0, 0.0, 1.3);
   constexpr double kRadius = 0.3;
   const auto cloud = Sphere(centre, kRadius, kWidth);
-  pcl::PointCloud<pcl::Normal> normals;
-  EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals);
+  const OrganizedNormals normals = Estimate(cloud);
   // Away from the silhouette and the image border (every window on the sphere and in the
   // image), where the view is near-frontal (normal within 30 degrees of the view ray) the
   // plane of the centred window gives the normal; farther out the foreshortening moves the
@@ -157,22 +161,22 @@ TEST(OrganizedNormals, SphereNormalsPointAtTheCamera) {
   int oblique = 0;
   for (int v = 10; v < kHeight - 10; ++v) {
     for (int u = 10; u < kWidth - 10; ++u) {
-      const auto& p = cloud[static_cast<std::size_t>(v) * kWidth + u];
-      const auto& n = normals[static_cast<std::size_t>(v) * kWidth + u];
-      if (!std::isfinite(p.x)) {
-        EXPECT_FALSE(std::isfinite(n.normal_x)) << "a normal where there is no reading";
+      const Eigen::Vector3f p = cloud.col(v * kWidth + u);
+      const Eigen::Vector3f n = normals.normals.col(v * kWidth + u);
+      if (!std::isfinite(p.x())) {
+        EXPECT_FALSE(std::isfinite(n.x())) << "a normal where there is no reading";
         continue;
       }
       bool inside = true;
       for (int dv = -10; dv <= 10 && inside; dv += 5) {
         for (int du = -10; du <= 10 && inside; du += 5) {
-          inside = std::isfinite(cloud[static_cast<std::size_t>(v + dv) * kWidth + u + du].x);
+          inside = std::isfinite(cloud(0, (v + dv) * kWidth + u + du));
         }
       }
       if (!inside) continue;
-      const Eigen::Vector3d x = p.getVector3fMap().cast<double>();
+      const Eigen::Vector3d x = p.cast<double>();
       const Eigen::Vector3d outward = (x - centre).normalized();
-      const Eigen::Vector3d e(n.normal_x, n.normal_y, n.normal_z);
+      const Eigen::Vector3d e = n.cast<double>();
       EXPECT_GT(e.dot(-x), 0.0) << "not toward the camera";
       const double incidence = std::acos(outward.dot(-x.normalized())) * 180.0 / M_PI;
       if (incidence < 30.0) {
@@ -192,7 +196,7 @@ TEST(OrganizedNormals, SphereNormalsPointAtTheCamera) {
 // the radius of curvature comes down to 3 cm, about the window's width at 1 m). Where it
 // curves most, one-sided windows fit planes better than the centred one, as at a fold; a
 // quadric takes that curvature up, so no pixel is taken for a fold.
-pcl::PointCloud<pcl::PointXYZ> Corrugated(double sigma, unsigned seed) {
+Cloud Corrugated(double sigma, unsigned seed) {
   constexpr double kAmplitude = 0.012, kWavelength = 0.12;
   return AlongRays(
       [](const Eigen::Vector3d& d) {
@@ -204,22 +208,21 @@ pcl::PointCloud<pcl::PointXYZ> Corrugated(double sigma, unsigned seed) {
       sigma, seed);
 }
 
-Eigen::Vector3d CorrugatedNormal(const pcl::PointXYZ& p) {
+Eigen::Vector3d CorrugatedNormal(const Eigen::Vector3f& p) {
   constexpr double kAmplitude = 0.012, kWavelength = 0.12;
-  const double slope = kAmplitude * 2.0 * M_PI / kWavelength * std::cos(2.0 * M_PI * p.x / kWavelength);
+  const double slope = kAmplitude * 2.0 * M_PI / kWavelength * std::cos(2.0 * M_PI * p.x() / kWavelength);
   return Eigen::Vector3d(slope, 0.0, -1.0).normalized();  // toward the camera
 }
 
 TEST(OrganizedNormals, CurvedSheetIsNotTakenForAFold) {
   for (const double sigma : {0.0, 0.0015}) {
     const auto cloud = Corrugated(sigma, 3);
-    pcl::PointCloud<pcl::Normal> normals;
-    EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals);
+    const OrganizedNormals normals = Estimate(cloud);
     std::vector<double> errors;
     for (int v = 5; v < kHeight - 5; ++v) {
       for (int u = 5; u < kWidth - 5; ++u) {
-        const std::size_t i = static_cast<std::size_t>(v) * kWidth + u;
-        errors.push_back(AngleDeg(normals[i], CorrugatedNormal(cloud[i])));
+        const Eigen::Index i = v * kWidth + u;
+        errors.push_back(AngleDeg(normals.normals.col(i), CorrugatedNormal(cloud.col(i))));
       }
     }
     std::sort(errors.begin(), errors.end());
@@ -237,14 +240,13 @@ TEST(OrganizedNormals, CurvedSheetIsNotTakenForAFold) {
 // correction takes it out wherever the slope field reaches two half windows each way.
 TEST(OrganizedNormals, ThirdOrderCorrectionRemovesTheWindowsSmoothingOfTheSlope) {
   const auto cloud = Corrugated(0.0, 3);
-  pcl::PointCloud<pcl::Normal> normals;
-  EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals);
+  const OrganizedNormals normals = Estimate(cloud);
   std::vector<double> errors;
   constexpr int kMargin = 2 * 5 + 5;  // the correction's reach plus a window
   for (int v = kMargin; v < kHeight - kMargin; ++v) {
     for (int u = kMargin; u < kWidth - kMargin; ++u) {
-      const std::size_t i = static_cast<std::size_t>(v) * kWidth + u;
-      errors.push_back(AngleDeg(normals[i], CorrugatedNormal(cloud[i])));
+      const Eigen::Index i = v * kWidth + u;
+      errors.push_back(AngleDeg(normals.normals.col(i), CorrugatedNormal(cloud.col(i))));
     }
   }
   std::sort(errors.begin(), errors.end());
@@ -260,14 +262,13 @@ TEST(OrganizedNormals, ClippedWindowsOnACurvedSurfaceGiveThePixelsNormal) {
   constexpr double kRadius = 0.12;
   constexpr int kCut = kWidth / 2 + 10;
   const auto cloud = Sphere(centre, kRadius, kCut);
-  pcl::PointCloud<pcl::Normal> normals;
-  EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals);
+  const OrganizedNormals normals = Estimate(cloud);
   int checked = 0;
   for (int v = kHeight / 2 - 10; v <= kHeight / 2 + 10; ++v) {
     for (int u = kCut - 3; u < kCut; ++u) {  // within 3 px of the cut: windows clipped by 3 to 5 px
-      const std::size_t i = static_cast<std::size_t>(v) * kWidth + u;
-      const Eigen::Vector3d outward = (cloud[i].getVector3fMap().cast<double>() - centre).normalized();
-      EXPECT_LT(AngleDeg(normals[i], outward), 0.5) << "pixel " << u << ", " << v;
+      const Eigen::Index i = v * kWidth + u;
+      const Eigen::Vector3d outward = (cloud.col(i).cast<double>() - centre).normalized();
+      EXPECT_LT(AngleDeg(normals.normals.col(i), outward), 0.5) << "pixel " << u << ", " << v;
       ++checked;
     }
   }
@@ -280,42 +281,38 @@ TEST(OrganizedNormals, ClippedWindowsOnACurvedSurfaceGiveThePixelsNormal) {
 TEST(OrganizedNormals, NormalsDoNotDependOnTheSensorFramesOrientation) {
   const auto cloud = Corrugated(0.0015, 4);
   const Eigen::Matrix3f turn = Eigen::AngleAxisf(2.0f * static_cast<float>(M_PI) / 3.0f, Eigen::Vector3f(1, 1, 0).normalized()).toRotationMatrix();
-  auto turned = cloud;
-  for (auto& p : turned) p.getVector3fMap() = turn * p.getVector3fMap();
-  pcl::PointCloud<pcl::Normal> normals;
-  pcl::PointCloud<pcl::Normal> turned_normals;
-  std::vector<std::uint8_t> crease;
-  std::vector<std::uint8_t> turned_crease;
-  EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals, &crease);
-  EstimateOrganizedNormals(turned, OrganizedNormalOptions{5}, turned_normals, &turned_crease);
-  EXPECT_EQ(crease, turned_crease);
+  Cloud turned = cloud;
+  for (Eigen::Index i = 0; i < turned.cols(); ++i) turned.col(i) = turn * cloud.col(i);
+  const OrganizedNormals normals = Estimate(cloud);
+  const OrganizedNormals turned_normals = Estimate(turned);
+  const std::vector<std::uint8_t>& crease = normals.at_crease;
+  EXPECT_EQ(crease, turned_normals.at_crease);
   // A smooth sheet has (next to) no crease pixels.
-  EXPECT_LE(std::count(crease.begin(), crease.end(), std::uint8_t{1}), static_cast<long>(cloud.size() / 1000));
+  EXPECT_LE(std::count(crease.begin(), crease.end(), std::uint8_t{1}), static_cast<long>(cloud.cols() / 1000));
   int same = 0;
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    ASSERT_EQ(turned_normals[i].getNormalVector3fMap().allFinite(), !crease[i]) << i;
-    if (crease[i]) continue;
-    const Eigen::Vector3f a = turn * normals[i].getNormalVector3fMap();
+  for (Eigen::Index i = 0; i < cloud.cols(); ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    ASSERT_EQ(turned_normals.normals.col(i).allFinite(), !crease[k]) << i;
+    if (crease[k]) continue;
+    const Eigen::Vector3f a = turn * normals.normals.col(i);
     // Float rounding of the turned readings, amplified by the third-order correction's
     // second differences, moves normals by up to about 0.02 degrees.
-    same += AngleDeg(turned_normals[i], a.cast<double>()) < 0.05;
+    same += AngleDeg(turned_normals.normals.col(i), a.cast<double>()) < 0.05;
   }
-  EXPECT_GE(same, static_cast<int>(cloud.size()) * 999 / 1000);
+  EXPECT_GE(same, static_cast<int>(cloud.cols()) * 999 / 1000);
 }
 
 TEST(OrganizedNormals, IsolatedReadingsGetNoNormal) {
-  pcl::PointCloud<pcl::PointXYZ> cloud(kWidth, kHeight, pcl::PointXYZ(kNaN, kNaN, kNaN));
+  Cloud cloud = Cloud::Constant(3, kWidth * kHeight, kNaN);
   // Three lone pixels: no window holds a quarter of its pixels.
-  cloud[10 * kWidth + 10].getVector3fMap() = Eigen::Vector3f(0.0f, 0.0f, 1.0f);
-  cloud[10 * kWidth + 11].getVector3fMap() = Eigen::Vector3f(0.003f, 0.0f, 1.0f);
-  cloud[11 * kWidth + 10].getVector3fMap() = Eigen::Vector3f(0.0f, 0.003f, 1.0f);
-  pcl::PointCloud<pcl::Normal> normals;
-  EstimateOrganizedNormals(cloud, OrganizedNormalOptions{5}, normals);
-  for (const auto& n : normals) EXPECT_FALSE(std::isfinite(n.normal_x));
+  cloud.col(10 * kWidth + 10) = Eigen::Vector3f(0.0f, 0.0f, 1.0f);
+  cloud.col(10 * kWidth + 11) = Eigen::Vector3f(0.003f, 0.0f, 1.0f);
+  cloud.col(11 * kWidth + 10) = Eigen::Vector3f(0.0f, 0.003f, 1.0f);
+  const OrganizedNormals normals = Estimate(cloud);
+  for (Eigen::Index i = 0; i < normals.normals.cols(); ++i) EXPECT_FALSE(std::isfinite(normals.normals(0, i)));
   // An empty cloud is fine too.
-  pcl::PointCloud<pcl::PointXYZ> empty;
-  EstimateOrganizedNormals(empty, OrganizedNormalOptions{5}, normals);
-  EXPECT_TRUE(normals.empty());
+  const OrganizedNormals empty = EstimateOrganizedNormals(Cloud(3, 0), 0, 0, OrganizedNormalOptions{5});
+  EXPECT_EQ(empty.normals.cols(), 0);
 }
 
 }  // namespace
