@@ -1090,7 +1090,7 @@ PerceptionResult PerceiveUnorganized(const SurfaceCloud& input, const Perception
 }  // namespace
 
 PerceptionResult PerceiveCapture(const Capture& capture, const PerceptionOptions& options) {
-  ValidatePerceptionOptions(options);
+  options.Validate();
   const std::string what = capture.folder.empty() ? std::string("capture") : "capture " + capture.folder.string();
   ValidateDepthAgainstCamera(capture.depth, capture.camera, capture.folder);
   Eigen::Isometry3d T_base_camera = Eigen::Isometry3d::Identity();
@@ -1125,7 +1125,7 @@ PerceptionResult PerceiveCapture(const Capture& capture, const PerceptionOptions
 }
 
 PerceptionResult PerceiveCloud(const SurfaceCloud& input, const PerceptionOptions& options) {
-  ValidatePerceptionOptions(options);
+  options.Validate();
   if (input.points.cols() == 0) throw InputError("cloud: it has no point");
   if (!input.organized()) return PerceiveUnorganized(input, options);
   if (static_cast<Eigen::Index>(input.width) * input.height != input.size()) {

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <nlohmann/json_fwd.hpp>
 
 #include "io/capture.h"
 #include "io/geometry.h"
@@ -64,10 +65,13 @@ struct PerceptionOptions {
   double tool_radius = 0.0;                // [m] ball tool radius: surface = centre - radius * n
   double contact_smoothing_radius = 0.005; // [m] normals averaged over contacts this close (0: none)
   double contact_max_spread_deg = 15.0;    // neighbours' normals farther than this from the mean: unreliable
-};
 
-/// Checks every option. @throws InputError naming the option and the accepted range.
-void ValidatePerceptionOptions(const PerceptionOptions& options);
+  /// Checks every option. @throws InputError naming the option and the accepted range.
+  void Validate() const;
+  /// Every option under its field name, in the units above (unset corners and points are
+  /// null, set ones [x, y, z]): the provenance of a perception run.
+  [[nodiscard]] nlohmann::json ToJson() const;
+};
 
 /// How many points one stage kept.
 struct StageCount {

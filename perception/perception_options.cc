@@ -2,6 +2,7 @@
 #include <string>
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include "io/error.h"
 #include "perception/perception.h"
@@ -19,9 +20,15 @@ void RequireFinite(const std::optional<Eigen::Vector3d>& v, const std::string& n
   if (v && !v->allFinite()) throw InputError(fmt::format("perception option {} has a non-finite coordinate", name));
 }
 
+nlohmann::json PointJson(const std::optional<Eigen::Vector3d>& p) {
+  if (!p) return nullptr;
+  return nlohmann::json::array({p->x(), p->y(), p->z()});
+}
+
 }  // namespace
 
-void ValidatePerceptionOptions(const PerceptionOptions& o) {
+void PerceptionOptions::Validate() const {
+  const PerceptionOptions& o = *this;
   RequireFinite(o.roi_min, "roi_min");
   RequireFinite(o.roi_max, "roi_max");
   RequireFinite(o.seed, "seed");
@@ -57,6 +64,36 @@ void ValidatePerceptionOptions(const PerceptionOptions& o) {
   RequireRange(o.tool_radius, 0.0, 1.0, "tool_radius", "0 to 1 m");
   RequireRange(o.contact_smoothing_radius, 0.0, 1.0, "contact_smoothing_radius", "0 to 1 m");
   RequireRange(o.contact_max_spread_deg, 0.0, 180.0, "contact_max_spread_deg", "0 to 180 degrees");
+}
+
+nlohmann::json PerceptionOptions::ToJson() const {
+  return {
+      {"roi_min", PointJson(roi_min)},
+      {"roi_max", PointJson(roi_max)},
+      {"edge_jump_ratio", edge_jump_ratio},
+      {"remove_table", remove_table},
+      {"plane_distance", plane_distance},
+      {"min_plane_fraction", min_plane_fraction},
+      {"min_table_majority", min_table_majority},
+      {"plane_max_iterations", plane_max_iterations},
+      {"plane_sample_points", plane_sample_points},
+      {"seed", PointJson(seed)},
+      {"cluster_tolerance", cluster_tolerance},
+      {"min_cluster_points", min_cluster_points},
+      {"outlier_neighbours", outlier_neighbours},
+      {"outlier_stddev", outlier_stddev},
+      {"voxel_size", voxel_size},
+      {"normal_smoothing_px", normal_smoothing_px},
+      {"rim_px", rim_px},
+      {"normal_neighbours", normal_neighbours},
+      {"max_surface_variation", max_surface_variation},
+      {"max_view_angle_deg", max_view_angle_deg},
+      {"viewpoint", PointJson(viewpoint)},
+      {"contact_force_threshold", contact_force_threshold},
+      {"tool_radius", tool_radius},
+      {"contact_smoothing_radius", contact_smoothing_radius},
+      {"contact_max_spread_deg", contact_max_spread_deg},
+  };
 }
 
 }  // namespace glide

@@ -16,7 +16,7 @@
 namespace glide {
 
 PerceptionResult PerceiveContacts(const std::vector<ContactSample>& contacts, const PerceptionOptions& options) {
-  ValidatePerceptionOptions(options);
+  options.Validate();
   PerceptionResult result;
   internal::StageRecorder rec(result.stages);
   rec("contacts_read", static_cast<long long>(contacts.size()));

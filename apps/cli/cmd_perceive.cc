@@ -66,7 +66,7 @@ void Run(PerceiveArgs& args) {
   if (!args.seed.empty()) o.seed = ParseVector3(args.seed, "--seed");
   if (!args.viewpoint.empty()) o.viewpoint = ParseVector3(args.viewpoint, "--viewpoint");
   o.remove_table = !args.no_table;
-  NamingOptions(kPerceptionOptionNames, [&] { ValidatePerceptionOptions(o); });
+  NamingOptions(kPerceptionOptionNames, [&] { o.Validate(); });
 
   const std::filesystem::path out(args.out);
   const std::string ext = Lower(out.extension().string());

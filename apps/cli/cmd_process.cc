@@ -101,7 +101,7 @@ void RegisterProcess(CLI::App& app) {
     // Every option before the dataset is read.
     ValidateFitOptions(options.fit);
     NamingOptions({{"tool_radius", "--tool-radius"}, {"contact_force_threshold", "--contact-threshold"}},
-                  [&] { ValidatePerceptionOptions(options.perception); });
+                  [&] { options.perception.Validate(); });
     if (!std::filesystem::is_directory(args->dataset)) {
       throw InputError(fmt::format("{}: no such dataset folder", args->dataset));
     }

@@ -118,7 +118,7 @@ void ValidateRunOptions(const RunOptions& options) {
     throw InputError(fmt::format("--tool-radius: {} m; expected a finite value >= 0", *options.tool_radius));
   }
   options.points.Validate();
-  ValidatePerceptionOptions(options.perception);
+  options.perception.Validate();
   ValidateFitOptions(options.fit);
   ValidateLmdsOptions(options.lmds);
   ValidateIntegrationOptions(options.integration);

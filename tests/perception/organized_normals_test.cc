@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <limits>
 #include <random>
+#include <stdexcept>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -313,6 +314,14 @@ TEST(OrganizedNormals, IsolatedReadingsGetNoNormal) {
   // An empty cloud is fine too.
   const OrganizedNormals empty = EstimateOrganizedNormals(Cloud(3, 0), 0, 0, OrganizedNormalOptions{5});
   EXPECT_EQ(empty.normals.cols(), 0);
+}
+
+TEST(OrganizedNormals, BadSizesAndOptionsThrow) {
+  EXPECT_THROW(EstimateOrganizedNormals(Cloud(3, 10), 4, 2, OrganizedNormalOptions{}), std::invalid_argument);
+  OrganizedNormalOptions o;
+  o.fold_residual_ratio = 0.5;  // a centred window would always be a fold
+  EXPECT_THROW(o.Validate(), std::invalid_argument);
+  EXPECT_NO_THROW(OrganizedNormalOptions{}.Validate());
 }
 
 }  // namespace
