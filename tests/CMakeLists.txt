@@ -12,3 +12,15 @@ add_subdirectory(surface)
 add_subdirectory(planning)
 add_subdirectory(control)
 add_subdirectory(apps)
+
+# No function in perception/ longer than 100 lines (tests/check_function_length.py takes
+# any folders).
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME FunctionLength.Perception
+           COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/tests/check_function_length.py --max 100
+                   ${PROJECT_SOURCE_DIR}/perception)
+  set_tests_properties(FunctionLength.Perception PROPERTIES LABELS unit TIMEOUT ${GLIDE_UNIT_TIMEOUT})
+else()
+  message(WARNING "no Python 3 interpreter: the function-length check is not registered")
+endif()

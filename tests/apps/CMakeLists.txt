@@ -1,1 +1,4 @@
-glide_add_test_suite(NAME apps DEPS glide::pipeline glide::cli_common)
+glide_add_test_suite(NAME apps DEPS glide::pipeline glide::cli_common
+  REAL_DATA SlowEndToEnd.GlideRunWithoutFromOrToChoosesAReachableTargetOnTheScannedPart
+            SlowEndToEnd.GlideRunWithoutFromOrToSucceedsOnTheStanfordBunnyStoodUpright
+            SlowSeenTruth.ReportAgreesWithAnIndependentComputationOnTheScannedPart)
