@@ -22,13 +22,14 @@ function(glide_add_library)
 endfunction()
 
 # CTest labels and timeouts [s] of glide's tests (scripts/test --label selects by label):
-#   unit       every test not below: seconds each
+#   unit       every test not below: seconds each (the longest about 40 s in Release with
+#              two jobs on two cores; the timeouts leave room for the sanitized build)
 #   slow       a name holding "Slow": end-to-end runs of the CLI, a minute or more each
 #   real-data  a name holding "RealData", or listed in REAL_DATA: reads the captured data
 #              GLIDE_REAL_DATA names (skipped when it is unset)
 # A test both slow and real-data has both labels and the slow timeout.
-set(GLIDE_UNIT_TIMEOUT 120)
-set(GLIDE_REAL_DATA_TIMEOUT 300)
+set(GLIDE_UNIT_TIMEOUT 300)
+set(GLIDE_REAL_DATA_TIMEOUT 600)
 set(GLIDE_SLOW_TIMEOUT 1200)
 
 # glide_add_test_suite(NAME <module> DEPS <targets...> [REAL_DATA <Suite.Test>...])

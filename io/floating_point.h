@@ -15,6 +15,20 @@
 #endif
 
 namespace glide {
+namespace internal {
+
+// FTZ | DAZ in MXCSR, and the register itself (0 and no-ops without MXCSR).
+#ifdef GLIDE_HAVE_MXCSR
+inline constexpr unsigned kFlushToZeroBits = _MM_FLUSH_ZERO_ON | _MM_DENORMALS_ZERO_ON;
+inline unsigned ReadMxcsr() noexcept { return _mm_getcsr(); }
+inline void WriteMxcsr(unsigned mxcsr) noexcept { _mm_setcsr(mxcsr); }
+#else
+inline constexpr unsigned kFlushToZeroBits = 0;
+inline unsigned ReadMxcsr() noexcept { return 0; }
+inline void WriteMxcsr(unsigned) noexcept {}
+#endif
+
+}  // namespace internal
 
 /// Switches FTZ and DAZ on for the calling thread while it lives, and restores the whole
 /// MXCSR the thread had (modes and status flags) when it ends. Free: no allocation, no
@@ -22,25 +36,17 @@ namespace glide {
 /// copyable nor movable.
 class ScopedFlushToZero {
  public:
-  ScopedFlushToZero() noexcept {
-#ifdef GLIDE_HAVE_MXCSR
-    saved_ = _mm_getcsr();
-    const unsigned flushing = saved_ | _MM_FLUSH_ZERO_ON | _MM_DENORMALS_ZERO_ON;
-    if (flushing != saved_) _mm_setcsr(flushing);
-#endif
+  ScopedFlushToZero() noexcept : saved_(internal::ReadMxcsr()) {
+    if ((saved_ | internal::kFlushToZeroBits) != saved_) internal::WriteMxcsr(saved_ | internal::kFlushToZeroBits);
   }
-  ~ScopedFlushToZero() {
-#ifdef GLIDE_HAVE_MXCSR
-    _mm_setcsr(saved_);
-#endif
-  }
+  ~ScopedFlushToZero() { internal::WriteMxcsr(saved_); }
   ScopedFlushToZero(const ScopedFlushToZero&) = delete;
   ScopedFlushToZero& operator=(const ScopedFlushToZero&) = delete;
   ScopedFlushToZero(ScopedFlushToZero&&) = delete;
   ScopedFlushToZero& operator=(ScopedFlushToZero&&) = delete;
 
  private:
-  unsigned saved_ = 0;
+  unsigned saved_;
 };
 
 }  // namespace glide
