@@ -185,7 +185,7 @@ nlohmann::json FieldModelJson(const FieldFit& fit) {
                 {"extent_m", fit.stats.scale.extent},
                 {"validation", ValidationJson(fit.stats.validation)},
                 {"candidates", candidates},
-                {"split", {{"outcome", fit.stats.split_outcome},
+                {"split", {{"outcome", ToString(fit.stats.split_outcome)},
                            {"relabelled_points", fit.stats.split_relabelled},
                            {"dropped_points", fit.stats.split_dropped},
                            {"one_piece_validation", ValidationJson(fit.stats.one_piece_validation)},

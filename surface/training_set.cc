@@ -351,6 +351,7 @@ TrainingSet BuildTrainingSet(const SurfaceCloud& surface, const TrainingOptions&
 
   set.validation_points.resize(3, static_cast<Eigen::Index>(held.size()));
   set.validation_normals.resize(3, static_cast<Eigen::Index>(held.size()));
+  set.validation_indices.assign(held.begin(), held.end());
   for (std::size_t j = 0; j < held.size(); ++j) {
     set.validation_points.col(static_cast<Eigen::Index>(j)) = surface.points.col(held[j]);
     set.validation_normals.col(static_cast<Eigen::Index>(j)) = surface.normals.col(held[j]);

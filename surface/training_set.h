@@ -42,6 +42,7 @@ struct TrainingSet {
   // Held out (never trained on): surface points and their outward normals.
   Eigen::Matrix3Xd validation_points;   // 3 x V [m]
   Eigen::Matrix3Xd validation_normals;  // 3 x V unit
+  std::vector<Eigen::Index> validation_indices;  // V: the column of each in the surface given to BuildTrainingSet
   TrustedRegion region;
   double spacing = 0.0;  // [m] voxel size of the subsample
 };

@@ -121,7 +121,7 @@ void Run(FitArgs& args) {
   if (o.preset == FieldPreset::kAuto && o.split_pieces) {
     fmt::print("fit: split into face and wall sides: {} ({} pieces; {} steep points given to the face, {} in sides "
                "too small to fit)\n",
-               s.split_outcome, fit.field.piece_count(), s.split_relabelled, s.split_dropped);
+               ToString(s.split_outcome), fit.field.piece_count(), s.split_relabelled, s.split_dropped);
     if (s.pieced_validation.probes > 0) {
       fmt::print("fit: on the one-piece fit's held-out probes: one piece RMS {:.3f} mm, normal p95 {:.2f} deg; "
                  "pieces RMS {:.3f} mm, normal p95 {:.2f} deg\n",

@@ -169,7 +169,7 @@ TEST_F(Mirror, PaperRunOnAnAutoFieldFittedToThePerceivedDepthFrame) {
   const FieldFit fit = FitDistanceField(perceived.cloud, FitOptions{}, "perceived mirror");
   std::printf("[ measured ] mirror perceived auto fit: %zu piece(s) (split: %s), %ld SV, %.2f s in all, validation "
               "RMS %.3f mm\n",
-              fit.field.piece_count(), fit.stats.split_outcome.c_str(), static_cast<long>(fit.field.size()),
+              fit.field.piece_count(), ToString(fit.stats.split_outcome), static_cast<long>(fit.field.size()),
               fit.stats.total_time_s, fit.stats.validation.rms_m * 1e3);
   ExpectPaperRun(fit.field, *truth_, 0.0, "perceived auto field");
   ExpectPaperRun(fit.field, *truth_, 0.005, "perceived auto field");

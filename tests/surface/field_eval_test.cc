@@ -15,7 +15,8 @@
 
 #include "io/error.h"
 #include "surface/distance_field.h"
-#include "surface/svr_fit.h"
+#include "surface/svm_adapter.h"
+#include "surface/svm_adapter_internal.h"
 #include "surface/training_set.h"
 #include "tests/surface/field_test_shapes.h"
 

@@ -176,8 +176,8 @@ TEST(FieldPieces, AutoSplitsA90DegreeEdgeAndTheMaxTurnsTheNormalAtTheCrease) {
   const FieldFit pieced = FitDistanceField(cloud, split_options, "edge");
   const FieldFit one = FitDistanceField(cloud, QuickAuto(), "edge");
   ASSERT_EQ(one.field.piece_count(), 1u);
-  ASSERT_EQ(pieced.field.piece_count(), 2u) << pieced.stats.split_outcome;
-  EXPECT_EQ(pieced.stats.split_outcome, "kept");
+  ASSERT_EQ(pieced.field.piece_count(), 2u) << ToString(pieced.stats.split_outcome);
+  EXPECT_STREQ(ToString(pieced.stats.split_outcome), "kept");
   ASSERT_EQ(pieced.pieces.size(), 3u);  // the one-piece fit it was compared with, the face, the wall
   EXPECT_EQ(pieced.pieces[0].name, "one piece");
   EXPECT_EQ(pieced.pieces[1].name, "face");
@@ -212,7 +212,7 @@ TEST(FieldPieces, FittedPiecedFieldFastPathGradientAndModelRoundTrip) {
   FitOptions o = QuickAuto();
   o.split_pieces = true;
   const FieldFit fit = FitDistanceField(EdgeCloud(4u), o, "edge");
-  ASSERT_EQ(fit.field.piece_count(), 2u) << fit.stats.split_outcome;
+  ASSERT_EQ(fit.field.piece_count(), 2u) << ToString(fit.stats.split_outcome);
   const DistanceField& field = fit.field;
   std::mt19937 rng(5);
   std::uniform_real_distribution<double> x(-0.02, kEdgeX + 0.02), y(-0.05, 0.05), z(kTopZ - 0.03, kTopZ + 0.03);
@@ -267,7 +267,7 @@ TEST(FieldPieces, AConcaveCreaseKeepsOnePiece) {
   o.split_pieces = true;
   const FieldFit fit = FitDistanceField(test::CloudFromPoints(p, n), o, "step");
   EXPECT_EQ(fit.field.piece_count(), 1u);
-  EXPECT_EQ(fit.stats.split_outcome, "concave crease");
+  EXPECT_STREQ(ToString(fit.stats.split_outcome), "concave crease");
 }
 
 TEST(FieldPieces, PaperAndSinglePieceAreOnePiece) {
@@ -280,7 +280,7 @@ TEST(FieldPieces, PaperAndSinglePieceAreOnePiece) {
   EXPECT_TRUE(p.pieces.empty());
   const FieldFit single = FitDistanceField(cloud, QuickAuto(), "edge");
   EXPECT_EQ(single.field.piece_count(), 1u);
-  EXPECT_EQ(single.stats.split_outcome, "off");
+  EXPECT_STREQ(ToString(single.stats.split_outcome), "off");
 }
 
 }  // namespace

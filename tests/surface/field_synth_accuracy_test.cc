@@ -222,7 +222,7 @@ void Print(const std::string& name, const char* preset, const FieldFit& fit, con
               "cand.) | RMS %.3f mm, trusted %.1f %%, normal p95 %.2f deg (against n(q): %.2f) | face >= 3 cm from "
               "walls: RMS %.3f mm, normal p95 %.2f deg\n",
               name.c_str(), preset, fit.params.sigma, fit.params.C, fit.params.epsilon, levels.c_str(),
-              fit.field.piece_count(), fit.stats.split_outcome.c_str(), fit.stats.fit_time_s, fit.stats.total_time_s,
+              fit.field.piece_count(), ToString(fit.stats.split_outcome), fit.stats.fit_time_s, fit.stats.total_time_s,
               fit.stats.candidates.size(), a.rms_m * 1e3, a.trusted * 100.0, a.normal_p95_deg, a.base_normal_p95_deg,
               face.rms_m * 1e3, face.normal_p95_deg);
 }
@@ -293,7 +293,7 @@ TEST_P(FieldSynthAccuracySlow, AutoPresetMeetsIssueTargetsPaperPresetReportedBes
   EXPECT_LE(r.seen.normal_p95_deg, 5.0) << CaseName(tc);
   if (tc.source == Source::kDepth) {
     EXPECT_LE(r.face.normal_p95_deg, 5.0) << CaseName(tc) << " (face >= 3 cm from the walls)";
-    EXPECT_EQ(r.fit.stats.split_outcome, "kept") << CaseName(tc) << ": every scene shows a wall side";
+    EXPECT_STREQ(ToString(r.fit.stats.split_outcome), "kept") << CaseName(tc) << ": every scene shows a wall side";
   }
   // The paper's 1 cm tube is far coarser.
   EXPECT_GT(r.paper_seen.rms_m, r.seen.rms_m) << CaseName(tc);

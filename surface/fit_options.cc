@@ -1,0 +1,81 @@
+// The options of a distance-field fit: validation and record.
+
+#include "surface/fit_options.h"
+
+#include <cmath>
+
+#include <fmt/format.h>
+
+#include "io/error.h"
+
+namespace glide {
+
+FieldPreset ParseFieldPreset(const std::string& text) {
+  if (text == "auto") return FieldPreset::kAuto;
+  if (text == "paper") return FieldPreset::kPaper;
+  throw InputError(fmt::format("--preset '{}': expected 'auto' or 'paper'", text));
+}
+
+const char* ToString(FieldPreset preset) { return preset == FieldPreset::kAuto ? "auto" : "paper"; }
+
+void FitOptions::Validate() const {
+  if (!(std::isfinite(time_budget_s) && time_budget_s > 0.0)) {
+    throw InputError(fmt::format("--time-budget {} s; expected a positive number", time_budget_s));
+  }
+  if (max_points < 20) throw InputError(fmt::format("--max-points {}; expected at least 20", max_points));
+  const auto positive_below = [](const char* option, double value, double limit, const char* unit) {
+    if (!(std::isfinite(value) && value > 0.0 && value < limit)) {
+      throw InputError(fmt::format("{} {}{}; expected 0 < {} < {}", option, value, unit, option + 2, limit));
+    }
+  };
+  if (sigma) positive_below("--sigma", *sigma, 10.0, " m");
+  if (fine_sigma) positive_below("--fine-sigma", *fine_sigma, 10.0, " m");
+  if (C && !(std::isfinite(*C) && *C > 0.0)) throw InputError(fmt::format("--C {}; expected C > 0", *C));
+  if (epsilon && !(std::isfinite(*epsilon) && *epsilon >= 0.0 && *epsilon < 1.0)) {
+    throw InputError(fmt::format("--epsilon {} m; expected 0 <= epsilon < 1", *epsilon));
+  }
+  for (double d : offsets) positive_below("--offset", d, 1.0, " m");
+  if (shell_heights) {
+    for (double h : *shell_heights) positive_below("--shell", h, 1.0, " m");
+  }
+  if (!(std::isfinite(min_gradient_norm) && min_gradient_norm >= 0.0)) {
+    throw InputError(fmt::format("--min-gradient-norm {}; expected a number >= 0", min_gradient_norm));
+  }
+  if (!(std::isfinite(solver_tolerance) && solver_tolerance > 0.0)) {
+    throw InputError(fmt::format("solver tolerance {}; expected > 0", solver_tolerance));
+  }
+  if (fine_sigma && (preset != FieldPreset::kAuto || !fine_levels)) {
+    throw InputError("--fine-sigma: a fine level needs --preset auto (and no --single-level)");
+  }
+}
+
+void ValidateFitOptions(const FitOptions& options) { options.Validate(); }
+
+nlohmann::json ToJson(const FitOptions& options, const ResolvedFitValues& resolved) {
+  const bool automatic = options.preset == FieldPreset::kAuto;
+  const auto level = [](const SvrParameters& p) {
+    return nlohmann::json{{"sigma_m", p.sigma}, {"C", p.C}, {"epsilon_m", p.epsilon}};
+  };
+  nlohmann::json levels = nlohmann::json::array();
+  levels.push_back(level(resolved.coarse));
+  for (const SvrParameters& p : resolved.fine) levels.push_back(level(p));
+  return {{"preset", ToString(options.preset)},
+          {"sigma_m", resolved.coarse.sigma},
+          {"C", resolved.coarse.C},
+          {"epsilon_m", resolved.coarse.epsilon},
+          {"offsets_m", resolved.offsets},
+          {"shell_heights_m", resolved.shell_heights},
+          {"time_budget_s", options.time_budget_s},
+          {"work_budget", options.time_budget_s * kReferenceWorkPerSecond},
+          {"max_points", options.max_points},
+          {"seed", options.seed},
+          {"min_gradient_norm", options.min_gradient_norm},
+          {"solver_tolerance", options.solver_tolerance},
+          {"consistent_offset_labels", automatic},
+          {"fine_levels", automatic && options.fine_levels},
+          {"fine_sigma_m", options.fine_sigma ? nlohmann::json(*options.fine_sigma) : nlohmann::json(nullptr)},
+          {"split_pieces", automatic && options.split_pieces},
+          {"levels", std::move(levels)}};
+}
+
+}  // namespace glide
