@@ -59,23 +59,18 @@ nlohmann::json ToJson(const FitOptions& options, const ResolvedFitValues& resolv
   nlohmann::json levels = nlohmann::json::array();
   levels.push_back(level(resolved.coarse));
   for (const SvrParameters& p : resolved.fine) levels.push_back(level(p));
-  return {{"preset", ToString(options.preset)},
-          {"sigma_m", resolved.coarse.sigma},
-          {"C", resolved.coarse.C},
-          {"epsilon_m", resolved.coarse.epsilon},
-          {"offsets_m", resolved.offsets},
-          {"shell_heights_m", resolved.shell_heights},
-          {"time_budget_s", options.time_budget_s},
-          {"work_budget", options.time_budget_s * kReferenceWorkPerSecond},
-          {"max_points", options.max_points},
-          {"seed", options.seed},
-          {"min_gradient_norm", options.min_gradient_norm},
-          {"solver_tolerance", options.solver_tolerance},
-          {"consistent_offset_labels", automatic},
-          {"fine_levels", automatic && options.fine_levels},
-          {"fine_sigma_m", options.fine_sigma ? nlohmann::json(*options.fine_sigma) : nlohmann::json(nullptr)},
-          {"split_pieces", automatic && options.split_pieces},
-          {"levels", std::move(levels)}};
+  // (An nlohmann::json object sorts its keys: the model file lists them alphabetically.)
+  const nlohmann::json fine_sigma = options.fine_sigma ? nlohmann::json(*options.fine_sigma) : nlohmann::json(nullptr);
+  return {// What the fit resolved.
+          {"sigma_m", resolved.coarse.sigma}, {"C", resolved.coarse.C}, {"epsilon_m", resolved.coarse.epsilon},
+          {"levels", std::move(levels)}, {"offsets_m", resolved.offsets}, {"shell_heights_m", resolved.shell_heights},
+          // The switches as they took effect.
+          {"preset", ToString(options.preset)}, {"consistent_offset_labels", automatic},
+          {"fine_levels", automatic && options.fine_levels}, {"split_pieces", automatic && options.split_pieces},
+          // The rest as given.
+          {"fine_sigma_m", fine_sigma}, {"max_points", options.max_points}, {"seed", options.seed},
+          {"min_gradient_norm", options.min_gradient_norm}, {"solver_tolerance", options.solver_tolerance},
+          {"time_budget_s", options.time_budget_s}, {"work_budget", options.time_budget_s * kReferenceWorkPerSecond}};
 }
 
 }  // namespace glide
