@@ -281,11 +281,7 @@ std::vector<bool> SmoothMask(const MeshSamples& samples, const std::vector<Eigen
   return smooth;
 }
 
-}  // namespace
-
-FieldMetrics ComputeFieldMetrics(const DistanceField& field, const MeshScene& reference, const Eigen::AlignedBox3d& box,
-                                 const FieldMetricsOptions& options, const char* what_reference) {
-  if (field.size() == 0) throw InputError("ComputeFieldMetrics: the field has no support vectors");
+void CheckMetricsOptions(const FieldMetricsOptions& options) {
   if (!(options.band_m > 0.0) || options.surface_samples < 1 || !(options.coverage_tolerance_m > 0.0) ||
       !(options.smooth_radius_m > 0.0) || !(options.smooth_max_deg > 0.0) || !(options.visibility_tolerance_m >= 0.0)) {
     throw InputError(fmt::format("ComputeFieldMetrics: band {} m, {} samples, coverage tolerance {} m, smooth radius {} "
@@ -293,17 +289,12 @@ FieldMetrics ComputeFieldMetrics(const DistanceField& field, const MeshScene& re
                                  options.band_m, options.surface_samples, options.coverage_tolerance_m,
                                  options.smooth_radius_m, options.smooth_max_deg, options.visibility_tolerance_m));
   }
-  const TriangleMesh& mesh = reference.mesh();
-  FieldMetrics m;
-  m.box = box;
-  m.part = options.part;
-  m.observed = field.observed_space() != nullptr;
-  m.reference_triangles = mesh.triangles.cols();
-  m.coverage_tolerance_m = options.coverage_tolerance_m;
-  std::mt19937_64 rng(options.seed);
-  std::vector<FieldSample> values;
+}
 
-  // 1. Gamma at the reference's vertices in the box, in the measured part.
+// 1. Gamma at the reference's vertices in the box, in the measured part.
+void VertexMetrics(const DistanceField& field, const MeshScene& reference, const Eigen::AlignedBox3d& box,
+                   const FieldMetricsOptions& options, const char* what_reference, FieldMetrics& m) {
+  const TriangleMesh& mesh = reference.mesh();
   std::vector<Eigen::Index> in_box;
   for (Eigen::Index v = 0; v < mesh.vertices.cols(); ++v) {
     if (box.contains(mesh.vertices.col(v))) in_box.push_back(v);
@@ -314,36 +305,42 @@ FieldMetrics ComputeFieldMetrics(const DistanceField& field, const MeshScene& re
                                  what_reference, box.min().x(), box.min().y(), box.min().z(), box.max().x(),
                                  box.max().y(), box.max().z()));
   }
-  {
-    Eigen::Matrix3Xd box_vertices(3, static_cast<Eigen::Index>(in_box.size()));
-    for (std::size_t i = 0; i < in_box.size(); ++i) box_vertices.col(static_cast<Eigen::Index>(i)) = mesh.vertices.col(in_box[i]);
-    const std::vector<bool> measured = MeasuredMask(field, reference, box_vertices, options);
-    Eigen::Matrix3Xd vertex_points(3, std::count(measured.begin(), measured.end(), true));
-    Eigen::Index k = 0;
-    for (Eigen::Index i = 0; i < box_vertices.cols(); ++i) {
-      if (measured[static_cast<std::size_t>(i)]) vertex_points.col(k++) = box_vertices.col(i);
-    }
-    field.EvaluateBatch(vertex_points, values);
-    for (const auto& s : values) m.vertex_gamma.push_back(s.gamma);
-    m.gamma_at_vertices = Summarize(m.vertex_gamma);
+  Eigen::Matrix3Xd box_vertices(3, static_cast<Eigen::Index>(in_box.size()));
+  for (std::size_t i = 0; i < in_box.size(); ++i) box_vertices.col(static_cast<Eigen::Index>(i)) = mesh.vertices.col(in_box[i]);
+  const std::vector<bool> measured = MeasuredMask(field, reference, box_vertices, options);
+  Eigen::Matrix3Xd vertex_points(3, std::count(measured.begin(), measured.end(), true));
+  Eigen::Index k = 0;
+  for (Eigen::Index i = 0; i < box_vertices.cols(); ++i) {
+    if (measured[static_cast<std::size_t>(i)]) vertex_points.col(k++) = box_vertices.col(i);
   }
+  std::vector<FieldSample> values;
+  field.EvaluateBatch(vertex_points, values);
+  for (const auto& s : values) m.vertex_gamma.push_back(s.gamma);
+  m.gamma_at_vertices = Summarize(m.vertex_gamma);
+}
 
-  // 2. Reference samples in the box and in the measured part: normals (where the reference is
-  //    smooth), band errors, coverage.
-  MeshSamples all = SampleMesh(mesh, options.surface_samples, rng);
-  MeshSamples in_box_samples;
-  {
-    std::vector<Eigen::Index> box_index;
-    for (Eigen::Index s = 0; s < all.points.cols(); ++s) {
-      if (box.contains(all.points.col(s))) box_index.push_back(s);
-    }
-    in_box_samples.points.resize(3, static_cast<Eigen::Index>(box_index.size()));
-    in_box_samples.normals.resize(3, static_cast<Eigen::Index>(box_index.size()));
-    for (std::size_t i = 0; i < box_index.size(); ++i) {
-      in_box_samples.points.col(static_cast<Eigen::Index>(i)) = all.points.col(box_index[i]);
-      in_box_samples.normals.col(static_cast<Eigen::Index>(i)) = all.normals.col(box_index[i]);
-    }
+// The columns `index` of `samples`.
+MeshSamples Select(const MeshSamples& samples, const std::vector<Eigen::Index>& index) {
+  MeshSamples out;
+  out.points.resize(3, static_cast<Eigen::Index>(index.size()));
+  out.normals.resize(3, static_cast<Eigen::Index>(index.size()));
+  for (std::size_t i = 0; i < index.size(); ++i) {
+    out.points.col(static_cast<Eigen::Index>(i)) = samples.points.col(index[i]);
+    out.normals.col(static_cast<Eigen::Index>(i)) = samples.normals.col(index[i]);
   }
+  return out;
+}
+
+// 2. Reference samples in the box and in the measured part: normals (where the reference is
+//    smooth), band errors. Returns the measured samples (for the coverage).
+MeshSamples SampleMetrics(const DistanceField& field, const MeshScene& reference, const Eigen::AlignedBox3d& box,
+                          const FieldMetricsOptions& options, std::mt19937_64& rng, FieldMetrics& m) {
+  const MeshSamples all = SampleMesh(reference.mesh(), options.surface_samples, rng);
+  std::vector<Eigen::Index> box_index;
+  for (Eigen::Index s = 0; s < all.points.cols(); ++s) {
+    if (box.contains(all.points.col(s))) box_index.push_back(s);
+  }
+  const MeshSamples in_box_samples = Select(all, box_index);
   m.samples_in_box = in_box_samples.points.cols();
   const std::vector<bool> measured = MeasuredMask(field, reference, in_box_samples.points, options);
   std::vector<Eigen::Index> keep;
@@ -351,24 +348,20 @@ FieldMetrics ComputeFieldMetrics(const DistanceField& field, const MeshScene& re
     if (measured[static_cast<std::size_t>(s)]) keep.push_back(s);
   }
   m.measured_samples = static_cast<Eigen::Index>(keep.size());
-  Eigen::Matrix3Xd ref_points(3, static_cast<Eigen::Index>(keep.size()));
-  Eigen::Matrix3Xd ref_normals(3, static_cast<Eigen::Index>(keep.size()));
-  for (std::size_t i = 0; i < keep.size(); ++i) {
-    ref_points.col(static_cast<Eigen::Index>(i)) = in_box_samples.points.col(keep[i]);
-    ref_normals.col(static_cast<Eigen::Index>(i)) = in_box_samples.normals.col(keep[i]);
-  }
+  const MeshSamples ref = Select(in_box_samples, keep);
   const std::vector<bool> smooth = SmoothMask(in_box_samples, keep, options.smooth_radius_m, options.smooth_max_deg);
-  field.EvaluateBatch(ref_points, values);
-  for (Eigen::Index i = 0; i < ref_points.cols(); ++i) {
+  std::vector<FieldSample> values;
+  field.EvaluateBatch(ref.points, values);
+  for (Eigen::Index i = 0; i < ref.points.cols(); ++i) {
     if (!smooth[static_cast<std::size_t>(i)]) continue;
-    m.normal_angle_deg.push_back(Angle(values[static_cast<std::size_t>(i)].gradient, ref_normals.col(i)));
+    m.normal_angle_deg.push_back(Angle(values[static_cast<std::size_t>(i)].gradient, ref.normals.col(i)));
   }
   m.smooth_samples = static_cast<Eigen::Index>(m.normal_angle_deg.size());
   m.normal_deg = Summarize(m.normal_angle_deg);
 
   std::uniform_real_distribution<double> offset(-options.band_m, options.band_m);
-  Eigen::Matrix3Xd probes(3, ref_points.cols());
-  for (Eigen::Index i = 0; i < ref_points.cols(); ++i) probes.col(i) = ref_points.col(i) + offset(rng) * ref_normals.col(i);
+  Eigen::Matrix3Xd probes(3, ref.points.cols());
+  for (Eigen::Index i = 0; i < ref.points.cols(); ++i) probes.col(i) = ref.points.col(i) + offset(rng) * ref.normals.col(i);
   const Eigen::VectorXd sd = reference.SignedDistanceBatch(probes, 2.0 * options.band_m);
   field.EvaluateBatch(probes, values);
   for (Eigen::Index i = 0; i < probes.cols(); ++i) {
@@ -377,25 +370,15 @@ FieldMetrics ComputeFieldMetrics(const DistanceField& field, const MeshScene& re
     }
   }
   m.band = Summarize(m.band_error);
+  return ref;
+}
 
-  // 3. Zero set against the reference, both ways: the seen part only, the zero set clipped to
-  //    the trusted space (where the field extrapolates its zero set is no claim about the part).
-  m.grid_step_m = options.grid_step_m > 0.0 ? options.grid_step_m : std::max(0.0005, box.sizes().maxCoeff() / 120.0);
-  m.hausdorff_m = m.mean_distance_m = m.coverage = kNaN;
-  m.zero_to_reference = m.reference_to_zero = Summarize({});
-  if (options.part != MeasuredPart::kSeen) return m;
-  const TriangleMesh whole = ExtractZeroSet(field, box, m.grid_step_m);
-  for (Eigen::Index f = 0; f < whole.triangles.cols(); ++f) m.zero_set_area_m2 += TriangleArea(whole, f);
-  m.zero_set =
-      m.observed ? KeepTriangles(whole, [&field](const Eigen::Vector3d& c) { return SeenSurface(field, c); }) : whole;
-  double kept_area = 0.0;
-  for (Eigen::Index f = 0; f < m.zero_set.triangles.cols(); ++f) kept_area += TriangleArea(m.zero_set, f);
-  m.untrusted_zero_set_area_m2 = std::max(0.0, m.zero_set_area_m2 - kept_area);
-  if (ref_points.cols() > 0) m.coverage = 0.0;
-  if (m.zero_set.triangles.cols() == 0) return m;
-  m.zero_set_vertex_error = reference.SignedDistanceBatch(m.zero_set.vertices);
-
-  const Border reference_border(mesh);
+// 3b. The distances between the zero set and the reference, both ways (each without the
+//     points whose closest point lies beyond the other's border), and the coverage of the
+//     measured reference samples `ref_points`.
+void DistanceMetrics(const MeshScene& reference, const Eigen::Matrix3Xd& ref_points, const FieldMetricsOptions& options,
+                     std::mt19937_64& rng, FieldMetrics& m) {
+  const Border reference_border(reference.mesh());
   const MeshScene zero_scene(m.zero_set, "zero set");
   const Border zero_border(zero_scene.mesh());
 
@@ -423,6 +406,41 @@ FieldMetrics ComputeFieldMetrics(const DistanceField& field, const MeshScene& re
   const std::size_t n = zero_to_ref.size() + ref_to_zero.size();
   m.hausdorff_m = n > 0 ? max_d : kNaN;
   m.mean_distance_m = n > 0 ? sum_d / static_cast<double>(n) : kNaN;
+}
+
+}  // namespace
+
+FieldMetrics ComputeFieldMetrics(const DistanceField& field, const MeshScene& reference, const Eigen::AlignedBox3d& box,
+                                 const FieldMetricsOptions& options, const char* what_reference) {
+  if (field.size() == 0) throw InputError("ComputeFieldMetrics: the field has no support vectors");
+  CheckMetricsOptions(options);
+  FieldMetrics m;
+  m.box = box;
+  m.part = options.part;
+  m.observed = field.observed_space() != nullptr;
+  m.reference_triangles = reference.mesh().triangles.cols();
+  m.coverage_tolerance_m = options.coverage_tolerance_m;
+  std::mt19937_64 rng(options.seed);
+  VertexMetrics(field, reference, box, options, what_reference, m);
+  const MeshSamples ref = SampleMetrics(field, reference, box, options, rng, m);
+
+  // 3. Zero set against the reference, both ways: the seen part only, the zero set clipped to
+  //    the trusted space (where the field extrapolates its zero set is no claim about the part).
+  m.grid_step_m = options.grid_step_m > 0.0 ? options.grid_step_m : std::max(0.0005, box.sizes().maxCoeff() / 120.0);
+  m.hausdorff_m = m.mean_distance_m = m.coverage = kNaN;
+  m.zero_to_reference = m.reference_to_zero = Summarize({});
+  if (options.part != MeasuredPart::kSeen) return m;
+  const TriangleMesh whole = ExtractZeroSet(field, box, m.grid_step_m);
+  for (Eigen::Index f = 0; f < whole.triangles.cols(); ++f) m.zero_set_area_m2 += TriangleArea(whole, f);
+  m.zero_set =
+      m.observed ? KeepTriangles(whole, [&field](const Eigen::Vector3d& c) { return SeenSurface(field, c); }) : whole;
+  double kept_area = 0.0;
+  for (Eigen::Index f = 0; f < m.zero_set.triangles.cols(); ++f) kept_area += TriangleArea(m.zero_set, f);
+  m.untrusted_zero_set_area_m2 = std::max(0.0, m.zero_set_area_m2 - kept_area);
+  if (ref.points.cols() > 0) m.coverage = 0.0;
+  if (m.zero_set.triangles.cols() == 0) return m;
+  m.zero_set_vertex_error = reference.SignedDistanceBatch(m.zero_set.vertices);
+  DistanceMetrics(reference, ref.points, options, rng, m);
   return m;
 }
 

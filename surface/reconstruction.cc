@@ -153,15 +153,17 @@ int CountFlippedFaces(const TriangleMesh& mesh, const Eigen::Matrix3Xd& vertex_n
   return flipped;
 }
 
-Reconstruction ReconstructSurface(const SurfaceCloud& cloud, const ReconstructionOptions& options, const char* what) {
-  if (cloud.size() == 0) throw InputError(fmt::format("{}: the cloud is empty, nothing to reconstruct", what));
-  if (!cloud.has_normals()) {
-    throw InputError(fmt::format("{}: reconstruction needs outward normals, the cloud has none", what));
-  }
-  // Finite points with finite, non-zero normals; NaN is "no reading" only in an organized cloud.
-  struct Entry {
-    Eigen::Vector3d p, n;
-  };
+namespace {
+
+// A usable point of the cloud and its unit normal.
+struct Entry {
+  Eigen::Vector3d p, n;
+};
+
+// Finite points with finite, non-zero normals (NaN is "no reading" only in an organized
+// cloud), sorted, exact duplicates dropped (the Delaunay triangulation under AFSR would merge
+// them). @throws InputError on a non-finite entry of an unorganized cloud or too few points.
+std::vector<Entry> UsableEntries(const SurfaceCloud& cloud, const char* what) {
   std::vector<Entry> entries;
   entries.reserve(static_cast<std::size_t>(cloud.size()));
   for (Eigen::Index i = 0; i < cloud.size(); ++i) {
@@ -177,7 +179,6 @@ Reconstruction ReconstructSurface(const SurfaceCloud& cloud, const Reconstructio
     }
     entries.push_back({p, n.normalized()});
   }
-  // Exact duplicates would be merged by the Delaunay triangulation under AFSR; drop them first.
   std::sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) {
     return std::lexicographical_compare(a.p.data(), a.p.data() + 3, b.p.data(), b.p.data() + 3);
   });
@@ -187,7 +188,79 @@ Reconstruction ReconstructSurface(const SurfaceCloud& cloud, const Reconstructio
     throw InputError(fmt::format("{}: {} usable points, at least {} are needed to reconstruct a surface", what,
                                  entries.size(), kMinPoints));
   }
+  return entries;
+}
 
+// The jet smoothing's neighbour count: options.smoothing_neighbors, or the count that brings
+// the noise to the target residual, at most one less than the points.
+int SmoothingNeighbours(const ReconstructionOptions& options, const Reconstruction& result, std::size_t points,
+                        const char* what) {
+  int k = 0;
+  if (options.smoothing_neighbors) {
+    k = *options.smoothing_neighbors;
+    if (k < 6) throw InputError(fmt::format("{}: smoothing_neighbors {} is below 6", what, k));
+  } else {
+    // A degree-2 jet fits 6 coefficients; with k neighbours the residual noise is about
+    // noise * sqrt(6 / k). Cap: the neighbourhood radius ~ spacing * sqrt(k / pi).
+    const double ratio = result.noise_estimate_m / options.target_residual_noise_m;
+    const double wanted = 6.0 * ratio * ratio;
+    const double cap = M_PI * std::pow(options.max_smoothing_radius_m / result.average_spacing_m, 2.0);
+    k = static_cast<int>(std::lround(std::clamp(wanted, 12.0, std::max(12.0, cap))));
+  }
+  return std::min(k, static_cast<int>(points) - 1);
+}
+
+// AFSR's facets of `points`, in a canonical order. AFSR returns the same surface from run to
+// run but in an order (and windings) that follow its triangulation's memory layout, which
+// differs between runs. Everything sampled from the mesh later (the vs_reference figures)
+// would differ with it: indices ascending within a facet, facets sorted; OrientFaces then
+// sets the windings from that order alone.
+std::vector<Facet> AdvancingFrontFacets(const std::vector<Point>& points, const ReconstructionOptions& options,
+                                        double average_spacing, const char* what) {
+  std::vector<Facet> facets;
+  const PerimeterBound priority{options.max_perimeter_spacings * average_spacing};
+  CGAL::advancing_front_surface_reconstruction(points.begin(), points.end(), std::back_inserter(facets), priority,
+                                               options.radius_ratio_bound, options.beta);
+  if (facets.empty()) {
+    throw InputError(fmt::format("{}: the reconstruction found no surface in {} points (collinear or too sparse?)",
+                                 what, points.size()));
+  }
+  for (auto& t : facets) std::sort(t.begin(), t.end());
+  std::sort(facets.begin(), facets.end());
+  return facets;
+}
+
+// result.mesh and result.vertex_normals: the vertices that carry a facet, in index order.
+void CompactMesh(const std::vector<Facet>& facets, const std::vector<Eigen::Vector3d>& positions,
+                 const std::vector<Eigen::Vector3d>& normals, Reconstruction& result) {
+  std::vector<int> remap(positions.size(), -1);
+  int v_count = 0;
+  for (const auto& t : facets) {
+    for (std::size_t v : t) {
+      if (remap[v] < 0) remap[v] = v_count++;
+    }
+  }
+  result.mesh.vertices.resize(3, v_count);
+  result.vertex_normals.resize(3, v_count);
+  for (std::size_t i = 0; i < positions.size(); ++i) {
+    if (remap[i] < 0) continue;
+    result.mesh.vertices.col(remap[i]) = positions[i];
+    result.vertex_normals.col(remap[i]) = normals[i];
+  }
+  result.mesh.triangles.resize(3, static_cast<Eigen::Index>(facets.size()));
+  for (std::size_t f = 0; f < facets.size(); ++f) {
+    for (int c = 0; c < 3; ++c) result.mesh.triangles(c, static_cast<Eigen::Index>(f)) = remap[facets[f][c]];
+  }
+}
+
+}  // namespace
+
+Reconstruction ReconstructSurface(const SurfaceCloud& cloud, const ReconstructionOptions& options, const char* what) {
+  if (cloud.size() == 0) throw InputError(fmt::format("{}: the cloud is empty, nothing to reconstruct", what));
+  if (!cloud.has_normals()) {
+    throw InputError(fmt::format("{}: reconstruction needs outward normals, the cloud has none", what));
+  }
+  const std::vector<Entry> entries = UsableEntries(cloud, what);
   std::vector<Point> points;
   points.reserve(entries.size());
   for (const auto& e : entries) points.emplace_back(e.p.x(), e.p.y(), e.p.z());
@@ -200,40 +273,12 @@ Reconstruction ReconstructSurface(const SurfaceCloud& cloud, const Reconstructio
     throw InputError(fmt::format("{}: the points have no spread (average spacing 0)", what));
   }
   result.noise_estimate_m = EstimateNoise(points);
-
   if (options.smooth) {
-    int k = 0;
-    if (options.smoothing_neighbors) {
-      k = *options.smoothing_neighbors;
-      if (k < 6) throw InputError(fmt::format("{}: smoothing_neighbors {} is below 6", what, k));
-    } else {
-      // A degree-2 jet fits 6 coefficients; with k neighbours the residual noise is about
-      // noise * sqrt(6 / k). Cap: the neighbourhood radius ~ spacing * sqrt(k / pi).
-      const double ratio = result.noise_estimate_m / options.target_residual_noise_m;
-      const double wanted = 6.0 * ratio * ratio;
-      const double cap = M_PI * std::pow(options.max_smoothing_radius_m / result.average_spacing_m, 2.0);
-      k = static_cast<int>(std::lround(std::clamp(wanted, 12.0, std::max(12.0, cap))));
-    }
-    k = std::min(k, static_cast<int>(points.size()) - 1);
+    const int k = SmoothingNeighbours(options, result, points.size(), what);
     CGAL::jet_smooth_point_set<CGAL::Sequential_tag>(points, static_cast<unsigned>(k));
     result.smoothing_neighbors = k;
   }
-
-  std::vector<Facet> facets;
-  const PerimeterBound priority{options.max_perimeter_spacings * result.average_spacing_m};
-  CGAL::advancing_front_surface_reconstruction(points.begin(), points.end(), std::back_inserter(facets), priority,
-                                               options.radius_ratio_bound, options.beta);
-  if (facets.empty()) {
-    throw InputError(fmt::format("{}: the reconstruction found no surface in {} points (collinear or too sparse?)",
-                                 what, points.size()));
-  }
-  // AFSR returns the same surface from run to run but in an order (and windings) that follow
-  // its triangulation's memory layout, which differs between runs. Everything sampled from
-  // the mesh later (the vs_reference figures) would differ with it: put the facets in a
-  // canonical order (indices ascending within a facet, facets sorted); OrientFaces then
-  // sets the windings from that order alone.
-  for (auto& t : facets) std::sort(t.begin(), t.end());
-  std::sort(facets.begin(), facets.end());
+  std::vector<Facet> facets = AdvancingFrontFacets(points, options, result.average_spacing_m, what);
 
   std::vector<Eigen::Vector3d> positions(points.size()), normals(points.size());
   for (std::size_t i = 0; i < points.size(); ++i) {
@@ -252,26 +297,7 @@ Reconstruction ReconstructSurface(const SurfaceCloud& cloud, const Reconstructio
   if (facets.empty()) {
     throw InputError(fmt::format("{}: every reconstructed face points against the normals", what));
   }
-
-  // Keep only vertices that carry a facet.
-  std::vector<int> remap(points.size(), -1);
-  int v_count = 0;
-  for (const auto& t : facets) {
-    for (std::size_t v : t) {
-      if (remap[v] < 0) remap[v] = v_count++;
-    }
-  }
-  result.mesh.vertices.resize(3, v_count);
-  result.vertex_normals.resize(3, v_count);
-  for (std::size_t i = 0; i < points.size(); ++i) {
-    if (remap[i] < 0) continue;
-    result.mesh.vertices.col(remap[i]) = positions[i];
-    result.vertex_normals.col(remap[i]) = normals[i];
-  }
-  result.mesh.triangles.resize(3, static_cast<Eigen::Index>(facets.size()));
-  for (std::size_t f = 0; f < facets.size(); ++f) {
-    for (int c = 0; c < 3; ++c) result.mesh.triangles(c, static_cast<Eigen::Index>(f)) = remap[facets[f][c]];
-  }
+  CompactMesh(facets, positions, normals, result);
   result.flipped_faces = CountFlippedFaces(result.mesh, result.vertex_normals);
   return result;
 }

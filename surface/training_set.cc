@@ -15,6 +15,7 @@
 #include <fmt/format.h>
 
 #include "io/error.h"
+#include "surface/point_grid.h"
 
 namespace glide {
 namespace {
@@ -208,8 +209,9 @@ std::vector<Eigen::Index> VoxelSubsample(const Eigen::Matrix3Xd& points, int max
 
 }  // namespace internal
 
-TrainingSet BuildTrainingSet(const SurfaceCloud& surface, const TrainingOptions& options) {
-  if (!surface.has_normals()) throw InputError("BuildTrainingSet: the surface has no normals");
+namespace {
+
+void CheckTrainingOptions(const TrainingOptions& options) {
   if (options.offsets.empty()) throw InputError("training options: expected at least one offset d > 0");
   for (double d : options.offsets) {
     if (!(std::isfinite(d) && d > 0.0 && d < 1.0)) {
@@ -226,11 +228,13 @@ TrainingSet BuildTrainingSet(const SurfaceCloud& surface, const TrainingOptions&
                                  options.max_surface_points));
   }
   if (options.shell_stride < 1) throw InputError("training options: shell stride must be >= 1");
+}
 
-  TrainingSet set;
-  const Eigen::Index n = surface.size();
+// The held-out points of a surface of n points whose subsample is `train`: the points left
+// over, or (fewer than 20 left over) a random fraction of the subsample, taken out of `train`;
+// shuffled and cut to options.max_validation_points.
+std::vector<Eigen::Index> HoldOut(Eigen::Index n, std::vector<Eigen::Index>& train, const TrainingOptions& options) {
   std::mt19937_64 rng(options.seed);
-  std::vector<Eigen::Index> train = internal::VoxelSubsample(surface.points, options.max_surface_points, set.spacing);
   std::vector<Eigen::Index> held;
   {
     std::vector<std::uint8_t> used(static_cast<std::size_t>(n), 0);
@@ -252,7 +256,14 @@ TrainingSet BuildTrainingSet(const SurfaceCloud& surface, const TrainingOptions&
   if (static_cast<int>(held.size()) > options.max_validation_points) {
     held.resize(static_cast<std::size_t>(options.max_validation_points));
   }
+  return held;
+}
 
+// The surface samples of `set`: per training point p (normal n) p itself (label 0), then
+// p + d n and p - d n (labels +d, -d) per offset d; set.x and set.y sized for the shell too.
+// Returns the samples written.
+Eigen::Index AddSurfaceSamples(const SurfaceCloud& surface, const std::vector<Eigen::Index>& train,
+                               const TrainingOptions& options, TrainingSet& set) {
   const auto m = static_cast<Eigen::Index>(train.size());
   const auto offsets = static_cast<Eigen::Index>(options.offsets.size());
   const Eigen::Index shell_seeds = (m + options.shell_stride - 1) / options.shell_stride;
@@ -264,12 +275,10 @@ TrainingSet BuildTrainingSet(const SurfaceCloud& surface, const TrainingOptions&
   set.y.resize(total);
   set.source.assign(static_cast<std::size_t>(total), -1);
   set.surface_normals.resize(3, m);
-  Eigen::Matrix3Xd train_points(3, m);
   Eigen::Index k = 0;
   for (Eigen::Index j = 0; j < m; ++j) {
     const Eigen::Vector3d p = surface.points.col(train[static_cast<std::size_t>(j)]);
     const Eigen::Vector3d nrm = surface.normals.col(train[static_cast<std::size_t>(j)]);
-    train_points.col(j) = p;
     set.surface_normals.col(j) = nrm;
     for (Eigen::Index o = 0; o < 1 + 2 * offsets; ++o) set.source[static_cast<std::size_t>(k + o)] = j;
     set.x.col(k) = p;
@@ -281,47 +290,65 @@ TrainingSet BuildTrainingSet(const SurfaceCloud& surface, const TrainingOptions&
       set.y[k++] = -d;
     }
   }
-  if (options.consistent_offset_labels) {
-    // An offset sample x -/+ d n near a crease is closer than d to the other side of the
-    // crease (the inner offset of a point near a convex edge lies under the wall): the label
-    // -/+d is then wrong. Such a sample is relabelled with its distance to the nearest
-    // training surface point whose normal differs from its own point's by more than 30 deg
-    // (points of the same smooth piece are left out: with noise they lie a little closer
-    // than d and would bias every label toward 0). docs/method.md section 1.
-    constexpr double kOtherPieceCos = 0.8660254037844387;  // cos 30 deg
-    const Eigen::Index per = 1 + 2 * offsets;
-    for (Eigen::Index j = 0; j < m; ++j) {
-      const Eigen::Vector3d nrm = surface.normals.col(train[static_cast<std::size_t>(j)]);
-      for (Eigen::Index o = 1; o < per; ++o) {
-        const Eigen::Index idx = j * per + o;
-        const Eigen::Vector3d q = set.x.col(idx);
-        double r2 = std::numeric_limits<double>::infinity();
-        for (Eigen::Index i = 0; i < m; ++i) {
-          if (surface.normals.col(train[static_cast<std::size_t>(i)]).dot(nrm) >= kOtherPieceCos) continue;
-          r2 = std::min(r2, (train_points.col(i) - q).squaredNorm());
-        }
-        if (r2 < set.y[idx] * set.y[idx]) {
-          set.y[idx] = std::copysign(std::sqrt(r2), set.y[idx]);
-          ++set.relabelled;
-        }
+  return k;
+}
+
+// An offset sample x -/+ d n near a crease is closer than d to the other side of the crease
+// (the inner offset of a point near a convex edge lies under the wall): the label -/+d is then
+// wrong. Such a sample is relabelled with its distance to the nearest training surface point
+// whose normal differs from its own point's by more than 30 deg (points of the same smooth
+// piece are left out: with noise they lie a little closer than d and would bias every label
+// toward 0). docs/method.md section 1. `train_points`: 3 x m, the training points. Only a
+// point nearer than the sample's d can relabel it, so the search for the nearest looks no
+// further than the largest offset (a PointGrid of that reach).
+void RelabelNearCreases(const SurfaceCloud& surface, const std::vector<Eigen::Index>& train,
+                        const Eigen::Matrix3Xd& train_points, const TrainingOptions& options, TrainingSet& set) {
+  constexpr double kOtherPieceCos = 0.8660254037844387;  // cos 30 deg
+  const auto m = static_cast<Eigen::Index>(train.size());
+  const Eigen::Index per = 1 + 2 * static_cast<Eigen::Index>(options.offsets.size());
+  const internal::PointGrid grid(train_points, *std::max_element(options.offsets.begin(), options.offsets.end()));
+  for (Eigen::Index j = 0; j < m; ++j) {
+    const Eigen::Vector3d nrm = surface.normals.col(train[static_cast<std::size_t>(j)]);
+    for (Eigen::Index o = 1; o < per; ++o) {
+      const Eigen::Index idx = j * per + o;
+      const Eigen::Vector3d q = set.x.col(idx);
+      double r2 = std::numeric_limits<double>::infinity();
+      for (Eigen::Index i : grid.Candidates(q)) {
+        if (surface.normals.col(train[static_cast<std::size_t>(i)]).dot(nrm) >= kOtherPieceCos) continue;
+        r2 = std::min(r2, (train_points.col(i) - q).squaredNorm());
+      }
+      if (r2 < set.y[idx] * set.y[idx]) {
+        set.y[idx] = std::copysign(std::sqrt(r2), set.y[idx]);
+        ++set.relabelled;
       }
     }
   }
-  // Lateral extent of the trusted box: every input point (the subsample covers the data's
-  // footprint only to within a voxel, and the field is learned over all of it) and the
-  // training samples' offsets.
+}
+
+// The first `k` samples of `set` (the surface and its offsets) and every input point, each
+// with its surface point's normal: what the trusted box must span laterally (the subsample
+// covers the data's footprint only to within a voxel, and the field is learned over all of it).
+SurfaceCloud NearSamples(const SurfaceCloud& surface, const std::vector<Eigen::Index>& train, Eigen::Index offsets,
+                         const TrainingSet& set, Eigen::Index k) {
+  const Eigen::Index n = surface.size();
   SurfaceCloud near_samples;
   near_samples.points.resize(3, k + n);
   near_samples.points << set.x.leftCols(k), surface.points;
   near_samples.normals.resize(3, k + n);
-  for (Eigen::Index j = 0; j < m; ++j) {
+  for (Eigen::Index j = 0; j < static_cast<Eigen::Index>(train.size()); ++j) {
     near_samples.normals.middleCols(j * (1 + 2 * offsets), 1 + 2 * offsets).colwise() =
         Eigen::Vector3d(surface.normals.col(train[static_cast<std::size_t>(j)]));
   }
   near_samples.normals.rightCols(n) = surface.normals;
-  // Far-field shell: label = distance to the nearest training surface point (<= h; less
-  // where the surface curves toward the sample).
-  for (Eigen::Index j = 0; j < m; j += options.shell_stride) {
+  return near_samples;
+}
+
+// Far-field shell from sample k on: label = distance to the nearest training surface point
+// (<= h; less where the surface curves toward the sample). Returns the samples written in all.
+Eigen::Index AddShell(const SurfaceCloud& surface, const std::vector<Eigen::Index>& train,
+                      const Eigen::Matrix3Xd& train_points, const TrainingOptions& options, TrainingSet& set,
+                      Eigen::Index k) {
+  for (Eigen::Index j = 0; j < static_cast<Eigen::Index>(train.size()); j += options.shell_stride) {
     const Eigen::Vector3d p = train_points.col(j);
     const Eigen::Vector3d nrm = surface.normals.col(train[static_cast<std::size_t>(j)]);
     for (double h : options.shell_heights) {
@@ -331,14 +358,16 @@ TrainingSet BuildTrainingSet(const SurfaceCloud& surface, const TrainingOptions&
       set.y[k++] = std::min(h, nearest);
     }
   }
-  set.x.conservativeResize(3, k);
-  set.y.conservativeResize(k);
-  set.source.resize(static_cast<std::size_t>(k));
+  return k;
+}
+
+// The trusted box: axes and lateral extent from `near_samples`; along its normal axis from
+// the surface's lowest point less the largest offset to its highest plus the highest shell.
+TrustedRegion TrustedBox(const SurfaceCloud& surface, const SurfaceCloud& near_samples, const TrainingOptions& options) {
   const double max_offset = *std::max_element(options.offsets.begin(), options.offsets.end());
   const double top = options.shell_heights.empty()
                          ? max_offset
                          : *std::max_element(options.shell_heights.begin(), options.shell_heights.end());
-  // Box axes and lateral extent from the surface and its offsets; height from the shell.
   TrustedRegion lateral = FootprintRegion(near_samples, 0.0, 0.0, 0.0, options.min_gradient_norm);
   const Eigen::Vector3d z = lateral.R_base_box.col(2);
   const Eigen::RowVectorXd heights_along = z.transpose() * surface.points;
@@ -347,7 +376,29 @@ TrainingSet BuildTrainingSet(const SurfaceCloud& surface, const TrainingOptions&
   const double c_z = z.dot(lateral.center);
   lateral.center += z * (0.5 * (z_lo + z_hi) - c_z);
   lateral.half_extent.z() = 0.5 * (z_hi - z_lo);
-  set.region = lateral;
+  return lateral;
+}
+
+}  // namespace
+
+TrainingSet BuildTrainingSet(const SurfaceCloud& surface, const TrainingOptions& options) {
+  if (!surface.has_normals()) throw InputError("BuildTrainingSet: the surface has no normals");
+  CheckTrainingOptions(options);
+  TrainingSet set;
+  std::vector<Eigen::Index> train = internal::VoxelSubsample(surface.points, options.max_surface_points, set.spacing);
+  const std::vector<Eigen::Index> held = HoldOut(surface.size(), train, options);
+  const auto m = static_cast<Eigen::Index>(train.size());
+  const auto offsets = static_cast<Eigen::Index>(options.offsets.size());
+  Eigen::Matrix3Xd train_points(3, m);
+  for (Eigen::Index j = 0; j < m; ++j) train_points.col(j) = surface.points.col(train[static_cast<std::size_t>(j)]);
+  Eigen::Index k = AddSurfaceSamples(surface, train, options, set);
+  if (options.consistent_offset_labels) RelabelNearCreases(surface, train, train_points, options, set);
+  const SurfaceCloud near_samples = NearSamples(surface, train, offsets, set, k);
+  k = AddShell(surface, train, train_points, options, set, k);
+  set.x.conservativeResize(3, k);
+  set.y.conservativeResize(k);
+  set.source.resize(static_cast<std::size_t>(k));
+  set.region = TrustedBox(surface, near_samples, options);
 
   set.validation_points.resize(3, static_cast<Eigen::Index>(held.size()));
   set.validation_normals.resize(3, static_cast<Eigen::Index>(held.size()));
