@@ -6,6 +6,16 @@ target_compile_definitions(glide_test_support PRIVATE
   GLIDE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GLIDE_BINARY_PATH="$<TARGET_FILE:glide>")
 add_dependencies(glide_test_support glide)
 
+# Source checks (Python): the public headers of surface/, planning/ and control/ include no
+# third-party header but Eigen, fmt and nlohmann/json, and name no third-party type.
+# perception/ is not checked: organized_normals.h includes PCL, stage_log.h spdlog.
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME PublicHeaders.IncludeNoThirdPartyLibrary
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/public_header_check.py ${PROJECT_SOURCE_DIR}
+            surface planning control)
+endif()
+
 add_subdirectory(io)
 add_subdirectory(perception)
 add_subdirectory(surface)
