@@ -2,6 +2,8 @@
 
 #include "surface/field_search.h"
 
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -10,8 +12,6 @@
 #include <set>
 #include <tuple>
 #include <utility>
-
-#include <spdlog/spdlog.h>
 
 namespace glide::internal {
 namespace {
@@ -51,7 +51,8 @@ constexpr int kSearchPoints = 600;          // surface points of the search subs
 // The rungs of the sigma ladder for data of `scale` trained on at most `max_points` points.
 std::vector<double> SigmaLadder(const CloudScale& scale, int max_points) {
   const double area = std::pow(0.5 * scale.extent, 2.0) * 2.0;  // footprint, from the diagonal
-  const double subsample_spacing = std::max(scale.spacing, std::sqrt(area / static_cast<double>(std::max(1, max_points))));
+  const double subsample_spacing =
+      std::max(scale.spacing, std::sqrt(area / static_cast<double>(std::max(1, max_points))));
   std::vector<double> sigmas;
   for (double s = kSigmaLadderTop; s > kSigmaLadderEnd; s /= kSigmaStep) {
     if (s >= kMinSigmaSpacings * subsample_spacing && s <= kMaxSigmaExtents * scale.extent) sigmas.push_back(s);
@@ -144,11 +145,11 @@ void ParameterSearch::Keep(const GridPoint& g, FitCandidate c, Eigen::Index surf
     result_.best = g;
     result_.best_work = c.work;
   }
-  spdlog::debug("fit candidate sigma {} C {:.3g} epsilon {:.3g} offset {}: {} samples, {} SV, {} iterations, "
-                "{:.2f} s, validation RMS {:.3f} mm, normal RMS {:.2f} deg, score {:.3f}",
-                c.params.sigma, c.params.C, c.params.epsilon, g.offsets.front(), c.training_samples,
-                c.support_vectors, c.iterations, c.fit_time_s, c.validation.rms_m * 1e3, c.validation.normal_rms_deg,
-                c.score);
+  spdlog::debug(
+      "fit candidate sigma {} C {:.3g} epsilon {:.3g} offset {}: {} samples, {} SV, {} iterations, "
+      "{:.2f} s, validation RMS {:.3f} mm, normal RMS {:.2f} deg, score {:.3f}",
+      c.params.sigma, c.params.C, c.params.epsilon, g.offsets.front(), c.training_samples, c.support_vectors,
+      c.iterations, c.fit_time_s, c.validation.rms_m * 1e3, c.validation.normal_rms_deg, c.score);
   result_.candidates.push_back(std::move(c));
 }
 
@@ -191,11 +192,10 @@ SvrParameters ResolveParameters(const GridPoint& g, const SearchGrid& grid, cons
   SvrParameters p;
   p.sigma = g.sigma;
   p.C = options.C ? *options.C : grid.fixed_c ? kPaperC : g.c_factor * LabelScaleC(set.y);
-  p.epsilon = options.epsilon ? *options.epsilon
-              : grid.fixed_epsilon
-                  ? kPaperEpsilon
-                  : std::clamp(g.epsilon_factor * NoiseEpsilon(scale.noise, set.x.cols()), kMinEpsilon,
-                               std::max(kMinEpsilon, scale.noise));
+  p.epsilon = options.epsilon      ? *options.epsilon
+              : grid.fixed_epsilon ? kPaperEpsilon
+                                   : std::clamp(g.epsilon_factor * NoiseEpsilon(scale.noise, set.x.cols()), kMinEpsilon,
+                                                std::max(kMinEpsilon, scale.noise));
   return p;
 }
 

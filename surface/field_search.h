@@ -4,10 +4,9 @@
 // each candidate fitted on a subsample and scored on its held-out points, all within a
 // deterministic work budget (libsvm solver iterations x training samples).
 
+#include <Eigen/Core>
 #include <cstddef>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "io/geometry.h"
 #include "surface/field_validation.h"
@@ -68,12 +67,12 @@ struct GridPoint {
 
 /// The grid's axes, each tried in this order (the first value of each is the start).
 struct SearchGrid {
-  std::vector<double> sigmas;            // [m]
-  std::vector<double> c_factors;         // of LabelScaleC; {1} when C is fixed
-  std::vector<double> epsilon_factors;   // of NoiseEpsilon; {1} when epsilon is fixed
+  std::vector<double> sigmas;                    // [m]
+  std::vector<double> c_factors;                 // of LabelScaleC; {1} when C is fixed
+  std::vector<double> epsilon_factors;           // of NoiseEpsilon; {1} when epsilon is fixed
   std::vector<std::vector<double>> offset_sets;  // [m]
-  bool fixed_c = false;        // --C or the paper preset
-  bool fixed_epsilon = false;  // --epsilon or the paper preset
+  bool fixed_c = false;                          // --C or the paper preset
+  bool fixed_epsilon = false;                    // --epsilon or the paper preset
 
   [[nodiscard]] std::size_t size() const {
     return sigmas.size() * c_factors.size() * epsilon_factors.size() * offset_sets.size();
@@ -96,8 +95,8 @@ SvrParameters ResolveParameters(const GridPoint& g, const SearchGrid& grid, cons
 
 struct SearchResult {
   GridPoint best;
-  double best_work = 0.0;          // work of the best candidate's search fit
-  Eigen::Index search_points = 0;  // surface points of the search subsample
+  double best_work = 0.0;                // work of the best candidate's search fit
+  Eigen::Index search_points = 0;        // surface points of the search subsample
   std::vector<FitCandidate> candidates;  // every candidate fitted, in order
 };
 

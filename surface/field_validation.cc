@@ -61,7 +61,9 @@ ValidationError ValidateAt(const DistanceField& field, const TrainingSet& set, c
 
 }  // namespace
 
-ValidationError Validate(const DistanceField& field, const TrainingSet& set) { return ValidateAt(field, set, kAllProbes); }
+ValidationError Validate(const DistanceField& field, const TrainingSet& set) {
+  return ValidateAt(field, set, kAllProbes);
+}
 
 namespace internal {
 ValidationError ValidateOutside(const DistanceField& field, const TrainingSet& set) {

@@ -2,13 +2,13 @@
 
 #include "surface/fine_level.h"
 
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cstddef>
 #include <limits>
 #include <utility>
-
-#include <spdlog/spdlog.h>
 
 #include "surface/field_validation.h"
 #include "surface/point_grid.h"
@@ -25,8 +25,8 @@ constexpr double kFineEpsilonFactor = 3.0;         // epsilon = 3 x the noise ep
 // The near-surface samples of a training set (the shell left out), the coarse field's
 // residual at each and the crease distance of each surface point.
 struct NearSamples {
-  Eigen::Matrix3Xd x;         // 3 x S' [m]
-  Eigen::VectorXd residual;   // S' [m]
+  Eigen::Matrix3Xd x;          // 3 x S' [m]
+  Eigen::VectorXd residual;    // S' [m]
   std::vector<double> crease;  // per training surface point [m] (CreaseDistances)
 };
 
@@ -68,8 +68,8 @@ std::optional<std::pair<FitCandidate, DistanceField>> FitFine(const DistanceFiel
   SvrParameters p;
   p.sigma = sigma;
   p.C = c;
-  p.epsilon = std::clamp(kFineEpsilonFactor * NoiseEpsilon(scale.noise, n), kMinEpsilon,
-                         std::max(kMinEpsilon, scale.noise));
+  p.epsilon =
+      std::clamp(kFineEpsilonFactor * NoiseEpsilon(scale.noise, n), kMinEpsilon, std::max(kMinEpsilon, scale.noise));
   const auto t0 = std::chrono::steady_clock::now();
   TrainCost cost;
   FieldLevel level = TrainLevel(near.x, target, p, options.solver_tolerance, &cost);
@@ -157,11 +157,12 @@ FineChoice FineLevel(const DistanceField& coarse, const TrainingSet& set, double
     auto& [cand, field] = *fitted;
     choice.work += cand.work;
     worst = std::max(worst, cand.work);
-    spdlog::debug("fine level sigma {} C {:.3g} epsilon {:.3g}: {} crease points, {} SV, {} iterations, {:.2f} s, "
-                  "validation RMS {:.3f} mm, normal RMS {:.2f} deg, score {:.3f} (coarse alone or best {:.3f})",
-                  cand.params.sigma, cand.params.C, cand.params.epsilon, cand.surface_points, cand.support_vectors,
-                  cand.iterations, cand.fit_time_s, cand.validation.rms_m * 1e3, cand.validation.normal_rms_deg,
-                  cand.score, best_score);
+    spdlog::debug(
+        "fine level sigma {} C {:.3g} epsilon {:.3g}: {} crease points, {} SV, {} iterations, {:.2f} s, "
+        "validation RMS {:.3f} mm, normal RMS {:.2f} deg, score {:.3f} (coarse alone or best {:.3f})",
+        cand.params.sigma, cand.params.C, cand.params.epsilon, cand.surface_points, cand.support_vectors,
+        cand.iterations, cand.fit_time_s, cand.validation.rms_m * 1e3, cand.validation.normal_rms_deg, cand.score,
+        best_score);
     if (options.fine_sigma || cand.score < best_score * (1.0 - kScoreMargin)) {
       best_score = cand.score;
       choice.chosen = true;

@@ -2,9 +2,9 @@
 
 #include "surface/fit_options.h"
 
-#include <cmath>
-
 #include <fmt/format.h>
+
+#include <cmath>
 
 #include "io/error.h"
 
@@ -62,15 +62,25 @@ nlohmann::json ToJson(const FitOptions& options, const ResolvedFitValues& resolv
   // (An nlohmann::json object sorts its keys: the model file lists them alphabetically.)
   const nlohmann::json fine_sigma = options.fine_sigma ? nlohmann::json(*options.fine_sigma) : nlohmann::json(nullptr);
   return {// What the fit resolved.
-          {"sigma_m", resolved.coarse.sigma}, {"C", resolved.coarse.C}, {"epsilon_m", resolved.coarse.epsilon},
-          {"levels", std::move(levels)}, {"offsets_m", resolved.offsets}, {"shell_heights_m", resolved.shell_heights},
+          {"sigma_m", resolved.coarse.sigma},
+          {"C", resolved.coarse.C},
+          {"epsilon_m", resolved.coarse.epsilon},
+          {"levels", std::move(levels)},
+          {"offsets_m", resolved.offsets},
+          {"shell_heights_m", resolved.shell_heights},
           // The switches as they took effect.
-          {"preset", ToString(options.preset)}, {"consistent_offset_labels", automatic},
-          {"fine_levels", automatic && options.fine_levels}, {"split_pieces", automatic && options.split_pieces},
+          {"preset", ToString(options.preset)},
+          {"consistent_offset_labels", automatic},
+          {"fine_levels", automatic && options.fine_levels},
+          {"split_pieces", automatic && options.split_pieces},
           // The rest as given.
-          {"fine_sigma_m", fine_sigma}, {"max_points", options.max_points}, {"seed", options.seed},
-          {"min_gradient_norm", options.min_gradient_norm}, {"solver_tolerance", options.solver_tolerance},
-          {"time_budget_s", options.time_budget_s}, {"work_budget", options.time_budget_s * kReferenceWorkPerSecond}};
+          {"fine_sigma_m", fine_sigma},
+          {"max_points", options.max_points},
+          {"seed", options.seed},
+          {"min_gradient_norm", options.min_gradient_norm},
+          {"solver_tolerance", options.solver_tolerance},
+          {"time_budget_s", options.time_budget_s},
+          {"work_budget", options.time_budget_s * kReferenceWorkPerSecond}};
 }
 
 }  // namespace glide

@@ -3,11 +3,10 @@
 // validation, and the options as the model file records them.
 
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "surface/svm_adapter.h"
 
@@ -29,29 +28,29 @@ inline constexpr double kReferenceWorkPerSecond = 5.0e7;
 /// Every option of `glide fit`. Unset optionals take the preset's value.
 struct FitOptions {
   FieldPreset preset = FieldPreset::kAuto;
-  std::optional<double> sigma;             // [m]
-  std::optional<double> C;                 // [-]
-  std::optional<double> epsilon;           // [m]
+  std::optional<double> sigma;    // [m]
+  std::optional<double> C;        // [-]
+  std::optional<double> epsilon;  // [m]
   // auto: add a fine level fitted to the coarse level's residual near creases, if validation
   // says it helps (docs/method.md, "Multi-scale field"); sigma, C and epsilon above are the
   // coarse level's. paper: always one level.
   bool fine_levels = true;
-  std::optional<double> fine_sigma;        // [m] auto: the fine level's sigma (unset: searched)
+  std::optional<double> fine_sigma;  // [m] auto: the fine level's sigma (unset: searched)
   // auto: split the cloud by its normals into the face and the wall sides it saw, fit each
   // piece, join them by a max (docs/method.md, "Pieced field"), and keep that if held-out
   // validation prefers it to one piece. Off (--one-piece): one field for the whole cloud.
   // paper: always one piece.
   bool split_pieces = true;
-  std::vector<double> offsets;             // [m] empty: the preset's
+  std::vector<double> offsets;                       // [m] empty: the preset's
   std::optional<std::vector<double>> shell_heights;  // [m] unset: {0.03, 0.06, 0.10}
   // [s] auto: nominal time for search + final fit, converted into a deterministic work
   // budget (libsvm solver iterations x training samples) at kReferenceWorkPerSecond; the
   // clock never decides anything, so the same input and options give the same model.
   double time_budget_s = 10.0;
-  int max_points = 1500;                   // surface points trained on at most (voxel subsample)
+  int max_points = 1500;  // surface points trained on at most (voxel subsample)
   std::uint64_t seed = 1;
-  double min_gradient_norm = 0.05;         // [m/m] below: kWeakGradient
-  double solver_tolerance = 1e-3;          // libsvm's stopping tolerance (its -e)
+  double min_gradient_norm = 0.05;  // [m/m] below: kWeakGradient
+  double solver_tolerance = 1e-3;   // libsvm's stopping tolerance (its -e)
 
   /// Checks every option on its own, before any point is looked at; the messages name the
   /// `glide fit` options (--sigma, --C, --epsilon, --fine-sigma, --offset, --shell,

@@ -72,7 +72,8 @@ void AzimuthGroups(const std::vector<std::pair<double, Eigen::Index>>& azimuth,
   std::size_t start = 0;
   double largest = -1.0;
   for (std::size_t k = 0; k < azimuth.size(); ++k) {
-    const double gap = k == 0 ? azimuth[0].first + 360.0 - azimuth.back().first : azimuth[k].first - azimuth[k - 1].first;
+    const double gap =
+        k == 0 ? azimuth[0].first + 360.0 - azimuth.back().first : azimuth[k].first - azimuth[k - 1].first;
     if (gap > largest) {
       largest = gap;
       start = k;
@@ -140,7 +141,8 @@ NormalSplit SplitByNormals(const SurfaceCloud& surface) {
   up.normalize();
   const double cos_face = std::cos(kFaceConeDeg * std::numbers::pi / 180.0);
   std::vector<bool> is_face(static_cast<std::size_t>(n));
-  for (Eigen::Index i = 0; i < n; ++i) is_face[static_cast<std::size_t>(i)] = surface.normals.col(i).dot(up) >= cos_face;
+  for (Eigen::Index i = 0; i < n; ++i)
+    is_face[static_cast<std::size_t>(i)] = surface.normals.col(i).dot(up) >= cos_face;
   std::vector<bool> to_face = is_face;
   RelabelFacePoints(surface, is_face, to_face, split);
   const Eigen::Vector3d t1 = up.unitOrthogonal();
@@ -165,8 +167,9 @@ NormalSplit SplitByNormals(const SurfaceCloud& surface) {
 
 bool Splittable(const NormalSplit& split) {
   return static_cast<int>(split.face.size()) >= kMinFacePoints &&
-         std::any_of(split.sides.begin(), split.sides.end(),
-                     [](const std::vector<Eigen::Index>& side) { return static_cast<int>(side.size()) >= kMinSidePoints; });
+         std::any_of(split.sides.begin(), split.sides.end(), [](const std::vector<Eigen::Index>& side) {
+           return static_cast<int>(side.size()) >= kMinSidePoints;
+         });
 }
 
 PieceTraining TrainingPoints(const NormalSplit& split, const std::vector<Eigen::Index>& held_out,
@@ -202,7 +205,8 @@ SurfaceCloud Subcloud(const SurfaceCloud& surface, const Eigen::Matrix3Xd& norma
     const Eigen::Index i = indices[static_cast<std::size_t>(k)];
     c.points.col(k) = surface.points.col(i);
     c.normals.col(k) = normals.col(i);
-    if (!surface.reliable.empty()) c.reliable[static_cast<std::size_t>(k)] = surface.reliable[static_cast<std::size_t>(i)];
+    if (!surface.reliable.empty())
+      c.reliable[static_cast<std::size_t>(k)] = surface.reliable[static_cast<std::size_t>(i)];
   }
   c.width = static_cast<int>(m);
   c.height = 1;

@@ -4,9 +4,8 @@
 // against the face; the sides are told apart by the azimuth of their normals about the face
 // direction. Geometry only; svr_fit.cc fits the pieces.
 
-#include <vector>
-
 #include <Eigen/Core>
+#include <vector>
 
 #include "io/geometry.h"
 #include "surface/distance_field.h"
@@ -21,7 +20,7 @@ inline constexpr int kMinFacePoints = 100;
 struct NormalSplit {
   std::vector<Eigen::Index> face;                // columns of the surface, ascending
   std::vector<std::vector<Eigen::Index>> sides;  // each in azimuth order
-  Eigen::Matrix3Xd normals;  // 3 x N: the surface's, relabelled points given their face neighbours' normal
+  Eigen::Matrix3Xd normals;     // 3 x N: the surface's, relabelled points given their face neighbours' normal
   Eigen::Index relabelled = 0;  // steep-normal points given to the face
   Eigen::Index dropped = 0;     // points of sides too small to fit, in no piece
 };

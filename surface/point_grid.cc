@@ -2,11 +2,11 @@
 
 #include "surface/point_grid.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
-
-#include <fmt/format.h>
 
 namespace glide::internal {
 namespace {
@@ -58,7 +58,8 @@ std::vector<Eigen::Index> PointGrid::Candidates(const Eigen::Vector3d& p) const 
 
 std::vector<Eigen::Index> PointGrid::Within(const Eigen::Vector3d& p, double radius) const {
   if (!(radius <= reach_)) {
-    throw std::invalid_argument(fmt::format("PointGrid::Within: radius {} m beyond the grid's reach {} m", radius, reach_));
+    throw std::invalid_argument(
+        fmt::format("PointGrid::Within: radius {} m beyond the grid's reach {} m", radius, reach_));
   }
   std::vector<Eigen::Index> out = Candidates(p);
   const double r2 = radius * radius;

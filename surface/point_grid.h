@@ -3,12 +3,11 @@
 // of the fit in O(n k) instead of O(n^2), with the same neighbour sets as a loop over all
 // points (the exact distance test is the caller's, on the candidates the grid returns).
 
+#include <Eigen/Core>
 #include <array>
 #include <cstdint>
 #include <unordered_map>
 #include <vector>
-
-#include <Eigen/Core>
 
 namespace glide::internal {
 

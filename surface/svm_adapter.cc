@@ -2,14 +2,14 @@
 
 #include "surface/svm_adapter.h"
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <fmt/format.h>
 
 #include "io/error.h"
 #include "surface/svm_adapter_internal.h"
@@ -65,7 +65,8 @@ SparseRows ToSparseRows(const Eigen::Matrix3Xd& x) {
   s.nodes.resize(4 * n);
   s.rows.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
-    for (int c = 0; c < 3; ++c) s.nodes[4 * i + static_cast<std::size_t>(c)] = {c + 1, x(c, static_cast<Eigen::Index>(i))};
+    for (int c = 0; c < 3; ++c)
+      s.nodes[4 * i + static_cast<std::size_t>(c)] = {c + 1, x(c, static_cast<Eigen::Index>(i))};
     s.nodes[4 * i + 3] = {-1, 0.0};
     s.rows[i] = &s.nodes[4 * i];
   }

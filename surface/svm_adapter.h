@@ -5,11 +5,10 @@
 // glide's (per-thread capture of the solver's iteration count) before it starts, so fits on
 // several threads at once each count their own iterations.
 
+#include <Eigen/Core>
 #include <chrono>
 #include <cstddef>
 #include <memory>
-
-#include <Eigen/Core>
 
 #include "surface/distance_field.h"
 #include "surface/training_set.h"

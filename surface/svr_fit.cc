@@ -2,15 +2,16 @@
 
 #include "surface/svr_fit.h"
 
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
 #include <chrono>
+#include <iterator>
 #include <limits>
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <fmt/format.h>
-#include <spdlog/spdlog.h>
 
 #include "surface/fine_level.h"
 #include "surface/piece_split.h"
@@ -107,8 +108,8 @@ FieldFit FitOnePiece(const SurfaceCloud& cloud, const FitOptions& options, const
     // The fine level gets what the search and the final fit left of the budget (unbudgeted
     // when nothing was searched, like the coarse fit): FineLevel starts a fit only while the
     // work left covers the costliest fine fit so far (a fine fit costs about 1 % of a coarse one).
-    const double left = search ? budget.total - coarse.spent - fit.stats.final_work
-                               : std::numeric_limits<double>::infinity();
+    const double left =
+        search ? budget.total - coarse.spent - fit.stats.final_work : std::numeric_limits<double>::infinity();
     AddFineLevel(fit, set, scale, options, left);
   }
   fit.offsets = best.offsets;
@@ -186,7 +187,8 @@ DistanceField JoinPieces(const PieceFits& fits, const SurfaceCloud& surface, con
   std::vector<FieldPiece> gated;
   for (std::size_t k = 0; k < fits.sides.size(); ++k) {
     const SurfaceCloud side = internal::Subcloud(surface, split.normals, split.sides[training.side_of[k]]);
-    gated.push_back({fits.sides[k].field.levels(), internal::Enclosing(fits.sides[k].field.trusted_region(), side.points)});
+    gated.push_back(
+        {fits.sides[k].field.levels(), internal::Enclosing(fits.sides[k].field.trusted_region(), side.points)});
   }
   return DistanceField(fits.face.field.levels(), fits.face.field.trusted_region(), std::move(gated));
 }
@@ -260,8 +262,8 @@ FieldFit FitPieced(const SurfaceCloud& cloud, const FitOptions& options, const s
   PieceFits fits = FitPieces(surface, split, training, options, what, budget.total - Work(single));
   for (const PieceSummary& p : fits.summaries) single.pieces.push_back(p);
   for (std::size_t k = 0; k < fits.sides.size(); ++k) {
-    if (internal::MeetConcavely(fits.sides[k].field, fits.side_clouds[k].points, fits.face.field, fits.face_cloud.points,
-                                single.stats.scale.noise)) {
+    if (internal::MeetConcavely(fits.sides[k].field, fits.side_clouds[k].points, fits.face.field,
+                                fits.face_cloud.points, single.stats.scale.noise)) {
       spdlog::debug("split: side {} meets the face in a concave crease; one piece", k + 1);
       return one_piece(SplitOutcome::kConcaveCrease);
     }
@@ -269,11 +271,12 @@ FieldFit FitPieced(const SurfaceCloud& cloud, const FitOptions& options, const s
   DistanceField pieced = JoinPieces(fits, surface, split, training);
   const ValidationError pieced_validation = internal::ValidateOutside(pieced, judged);
   single.stats.pieced_validation = pieced_validation;
-  spdlog::debug("split: {} face points, {} sides; held-out one piece RMS {:.3f} mm, normal p95 {:.2f} deg; pieced "
-                "RMS {:.3f} mm, normal p95 {:.2f} deg",
-                training.face.size(), training.sides.size(), single.stats.one_piece_validation.rms_m * 1e3,
-                single.stats.one_piece_validation.normal_p95_deg, pieced_validation.rms_m * 1e3,
-                pieced_validation.normal_p95_deg);
+  spdlog::debug(
+      "split: {} face points, {} sides; held-out one piece RMS {:.3f} mm, normal p95 {:.2f} deg; pieced "
+      "RMS {:.3f} mm, normal p95 {:.2f} deg",
+      training.face.size(), training.sides.size(), single.stats.one_piece_validation.rms_m * 1e3,
+      single.stats.one_piece_validation.normal_p95_deg, pieced_validation.rms_m * 1e3,
+      pieced_validation.normal_p95_deg);
   if (!PiecesPreferred(single.stats.one_piece_validation, pieced_validation)) {
     return one_piece(SplitOutcome::kValidationPrefersOnePiece);
   }
@@ -285,20 +288,18 @@ FieldFit FitPieced(const SurfaceCloud& cloud, const FitOptions& options, const s
 }  // namespace
 
 const char* ToString(SplitOutcome outcome) {
-  switch (outcome) {
-    case SplitOutcome::kOff: return "off";
-    case SplitOutcome::kKept: return "kept";
-    case SplitOutcome::kNoWallSide: return "no wall side";
-    case SplitOutcome::kConcaveCrease: return "concave crease";
-    case SplitOutcome::kValidationPrefersOnePiece: return "validation prefers one piece";
-  }
-  return "?";
+  // In the order of the enumerators.
+  static constexpr const char* kWords[] = {"off", "kept", "no wall side", "concave crease",
+                                           "validation prefers one piece"};
+  const auto i = static_cast<std::size_t>(outcome);
+  return i < std::size(kWords) ? kWords[i] : "?";
 }
 
 FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, const std::string& what) {
   options.Validate();
-  FieldFit fit = options.preset == FieldPreset::kAuto && options.split_pieces ? FitPieced(cloud, options, what)
-                                                                              : FitOnePiece(cloud, options, what, nullptr);
+  FieldFit fit = options.preset == FieldPreset::kAuto && options.split_pieces
+                     ? FitPieced(cloud, options, what)
+                     : FitOnePiece(cloud, options, what, nullptr);
   fit.options = ToJson(options, {fit.params, fit.fine_params, fit.offsets, fit.shell_heights});
   return fit;
 }

@@ -9,12 +9,11 @@
 //   piece_split.h       auto's split into the face and its wall sides
 // This header's FitDistanceField runs them in that order.
 
+#include <Eigen/Core>
 #include <cstddef>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <nlohmann/json.hpp>
 
 #include "io/geometry.h"
 #include "surface/distance_field.h"
@@ -40,47 +39,47 @@ const char* ToString(SplitOutcome outcome);
 
 /// One piece of a split fit (auto, docs/method.md "Pieced field").
 struct PieceSummary {
-  std::string name;                 // "one piece", "face", "side 1", ...
-  Eigen::Index input_points = 0;    // cloud points given to the piece's fit
-  SvrParameters params;             // its coarse level's
+  std::string name;               // "one piece", "face", "side 1", ...
+  Eigen::Index input_points = 0;  // cloud points given to the piece's fit
+  SvrParameters params;           // its coarse level's
   std::size_t levels = 0;
   Eigen::Index support_vectors = 0;
   double total_time_s = 0.0;
-  double work = 0.0;                // its search, final and fine work
-  ValidationError validation;       // on its own held-out points
+  double work = 0.0;           // its search, final and fine work
+  ValidationError validation;  // on its own held-out points
 };
 
 struct FitStatistics {
-  double fit_time_s = 0.0;     // final libsvm fit
-  double total_time_s = 0.0;   // including the auto search
-  double work_budget = 0.0;    // auto: time_budget_s x kReferenceWorkPerSecond
-  double search_work = 0.0;    // work of the search fits
-  double final_work = 0.0;     // work of the final (coarse) fit
-  double fine_work = 0.0;      // work of the fine-level fits
+  double fit_time_s = 0.0;    // final libsvm fit
+  double total_time_s = 0.0;  // including the auto search
+  double work_budget = 0.0;   // auto: time_budget_s x kReferenceWorkPerSecond
+  double search_work = 0.0;   // work of the search fits
+  double final_work = 0.0;    // work of the final (coarse) fit
+  double fine_work = 0.0;     // work of the fine-level fits
   long long final_iterations = 0;
   Eigen::Index input_points = 0;
   Eigen::Index surface_points = 0;
   Eigen::Index shell_points = 0;
   Eigen::Index training_samples = 0;
-  Eigen::Index support_vectors = 0;  // all levels
-  Eigen::Index relabelled = 0;       // offset samples relabelled near creases (auto)
-  Eigen::Index crease_points = 0;    // surface points the chosen fine level was fitted on
-  CloudScale scale;            // noise, spacing, extent of the input
-  ValidationError validation;  // of the final field
-  std::vector<FitCandidate> candidates;  // auto: every candidate tried, in order (a split fit: the face's)
+  Eigen::Index support_vectors = 0;                 // all levels
+  Eigen::Index relabelled = 0;                      // offset samples relabelled near creases (auto)
+  Eigen::Index crease_points = 0;                   // surface points the chosen fine level was fitted on
+  CloudScale scale;                                 // noise, spacing, extent of the input
+  ValidationError validation;                       // of the final field
+  std::vector<FitCandidate> candidates;             // auto: every candidate tried, in order (a split fit: the face's)
   SplitOutcome split_outcome = SplitOutcome::kOff;  // auto with split_pieces: what the split did
-  ValidationError one_piece_validation;  // both on the one-piece fit's held-out points
+  ValidationError one_piece_validation;             // both on the one-piece fit's held-out points
   ValidationError pieced_validation;
-  Eigen::Index split_relabelled = 0;     // steep-normal points given to the face
-  Eigen::Index split_dropped = 0;        // points of sides too small to fit (not in any piece)
+  Eigen::Index split_relabelled = 0;  // steep-normal points given to the face
+  Eigen::Index split_dropped = 0;     // points of sides too small to fit (not in any piece)
 };
 
 struct FieldFit {
   DistanceField field;
-  SvrParameters params;                  // the coarse (first) level's
+  SvrParameters params;                    // the coarse (first) level's
   std::vector<SvrParameters> fine_params;  // the fine levels' (auto), in field.levels() order after the first
-  std::vector<double> offsets;        // [m]
-  std::vector<double> shell_heights;  // [m]
+  std::vector<double> offsets;             // [m]
+  std::vector<double> shell_heights;       // [m]
   FitStatistics stats;
   nlohmann::json options;  // the resolved options, for the model file: ToJson(FitOptions, ResolvedFitValues)
   // auto with split_pieces: every fit made (the one-piece fit first, then the face and the

@@ -1,11 +1,12 @@
 // auto's hyper-parameter search: the grid, the parameters it resolves, and the work budget.
 
-#include <cmath>
-#include <vector>
+#include "surface/field_search.h"
 
 #include <gtest/gtest.h>
 
-#include "surface/field_search.h"
+#include <cmath>
+#include <vector>
+
 #include "tests/surface/field_test_shapes.h"
 
 namespace glide::internal {

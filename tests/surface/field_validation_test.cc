@@ -1,8 +1,9 @@
 // Held-out validation: the probes it counts and the score's closed form.
 
+#include "surface/field_validation.h"
+
 #include <gtest/gtest.h>
 
-#include "surface/field_validation.h"
 #include "surface/svm_adapter.h"
 #include "tests/surface/field_test_shapes.h"
 

@@ -1,13 +1,14 @@
 // The fine level: crease distances against a loop over all pairs, the sigmas it tries, and
 // its work budget.
 
+#include "surface/fine_level.h"
+
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <limits>
 #include <vector>
 
-#include <gtest/gtest.h>
-
-#include "surface/fine_level.h"
 #include "tests/surface/field_test_shapes.h"
 
 namespace glide::internal {
@@ -41,8 +42,9 @@ std::vector<double> BruteForceCreaseDistances(const TrainingSet& set) {
   for (Eigen::Index j = 0; j < m; ++j) {
     for (Eigen::Index i = 0; i < m; ++i) {
       if (set.surface_normals.col(i).dot(set.surface_normals.col(j)) >= 0.7071067811865476 /* cos 45 deg */) continue;
-      d[static_cast<std::size_t>(j)] = std::min(
-          d[static_cast<std::size_t>(j)], (position[static_cast<std::size_t>(i)] - position[static_cast<std::size_t>(j)]).norm());
+      d[static_cast<std::size_t>(j)] =
+          std::min(d[static_cast<std::size_t>(j)],
+                   (position[static_cast<std::size_t>(i)] - position[static_cast<std::size_t>(j)]).norm());
     }
   }
   return d;

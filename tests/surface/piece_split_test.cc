@@ -1,12 +1,13 @@
 // The split into the face and its wall sides, on a hand-made block: a 9.6 x 9.6 cm top face
 // (normal +z) and four 3 cm walls (normals +/-x, +/-y).
 
-#include <algorithm>
-#include <vector>
+#include "surface/piece_split.h"
 
 #include <gtest/gtest.h>
 
-#include "surface/piece_split.h"
+#include <algorithm>
+#include <vector>
+
 #include "surface/svr_fit.h"
 
 namespace glide::internal {

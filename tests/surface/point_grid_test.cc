@@ -1,13 +1,13 @@
 // PointGrid: the fixed-radius neighbour sets equal those of a loop over all points.
 
+#include "surface/point_grid.h"
+
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <random>
 #include <stdexcept>
 #include <vector>
-
-#include <gtest/gtest.h>
-
-#include "surface/point_grid.h"
 
 namespace glide::internal {
 namespace {

@@ -1,12 +1,13 @@
 // The libsvm adapter: argument checks, the floating-point mode a fit holds, and libsvm's
 // predictor owned through a movable handle.
 
-#include <utility>
+#include "surface/svm_adapter.h"
 
 #include <gtest/gtest.h>
 
+#include <utility>
+
 #include "io/error.h"
-#include "surface/svm_adapter.h"
 #include "tests/surface/field_test_shapes.h"
 
 #if defined(__SSE2__)
