@@ -54,8 +54,8 @@ class SphereSurface final : public ContactSurface {
 /// The true surface as a triangle mesh, through the Embree scene's closest-point query.
 /// The sign comes from the closest feature's pseudo-normal (outward by winding),
 /// the contact normal is the direction from the closest point to the tool point. Points
-/// farther than `search_radius` from the mesh are free space. The thread that queries
-/// should call glide::EnableFlushToZero() once (the constructor does it for its own).
+/// farther than `search_radius` from the mesh are free space (MeshScene runs each query
+/// under its own floating-point guard).
 class MeshContactSurface final : public ContactSurface {
  public:
   /// Builds its own scene. @throws InputError on a bad mesh or search_radius <= 0.

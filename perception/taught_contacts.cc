@@ -11,7 +11,7 @@
 
 #include "io/error.h"
 #include "perception/perception.h"
-#include "perception/stage_log.h"
+#include "perception/stage_log_internal.h"
 
 namespace glide {
 

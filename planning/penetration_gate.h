@@ -54,8 +54,8 @@ struct GateReport {
 /// Checks GateOptions. @throws InputError naming the first bad field.
 void ValidateGateOptions(const GateOptions& options);
 
-/// Runs the gate over `samples` (their positions x; in order). Single-threaded; calls
-/// EnableFlushToZero() on the calling thread. @throws InputError on bad options, an empty
+/// Runs the gate over `samples` (their positions x; in order). Single-threaded.
+/// @throws InputError on bad options, an empty
 /// trajectory or a non-finite position.
 GateReport CheckPenetration(const MeshScene& scene, const std::vector<TrajectorySample>& samples,
                             const GateOptions& options = {});

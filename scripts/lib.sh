@@ -9,7 +9,7 @@ export CCACHE_NOHASHDIR=true
 
 # Debian 12 packages glide builds and tests with (docs/install.md explains each).
 GLIDE_PACKAGES=(
-  build-essential cmake ninja-build ccache pkg-config git
+  build-essential cmake ninja-build ccache pkg-config git python3
   libeigen3-dev libpcl-dev libcgal-dev libtbb-dev libembree-dev libsvm-dev libhwy-dev
   libopencv-dev
   libcli11-dev nlohmann-json3-dev libyaml-cpp-dev libspdlog-dev libfmt-dev

@@ -41,7 +41,7 @@ FieldLevel TrainLevel(const Eigen::Matrix3Xd& x, const Eigen::VectorXd& y, const
 
 /// The floating-point mode of a fit, held for the object's lifetime. The Gaussian kernel of
 /// far-apart samples underflows into denormals, and whether those are flushed to zero (MXCSR
-/// FTZ/DAZ, per thread; Embree callers switch it on, see EnableFlushToZero) changes libsvm's
+/// FTZ/DAZ, per thread; Embree queries run with it on, see io/floating_point.h) changes libsvm's
 /// iterations and so the model. Every fit and its validation run with flushing on, whatever
 /// the caller's thread had; the caller's mode is restored on destruction.
 class FixedFloatingPointMode {
