@@ -198,7 +198,7 @@ struct PointQueryState {
 };
 
 // Embree point-query callback: exact distance to one candidate triangle; shrinks the query
-// radius when the triangle is closer, so the BVH traversal prunes (DESIGN.md quirks).
+// radius when the triangle is closer, so the BVH traversal prunes (Embree calls it for every candidate in the radius).
 bool ClosestTriangleCallback(RTCPointQueryFunctionArguments* args) {
   auto* state = static_cast<PointQueryState*>(args->userPtr);
   const int f = static_cast<int>(args->primID);

@@ -256,8 +256,8 @@ nlohmann::json NoiseToJson(const NoiseOptions& n) {
 }  // namespace
 
 CameraIntrinsics KinectV2Intrinsics(bool with_distortion) {
-  // iai_kinect2 calibration of device 196605135147 (calib_ir.yaml), see
-  // ../shared/datasets/real/SOURCES.md.
+  // iai_kinect2 calibration of device 196605135147 (its calib_ir.yaml, published with the
+  // iai_kinect2 driver).
   CameraIntrinsics camera;
   camera.width = 512;
   camera.height = 424;

@@ -17,7 +17,7 @@
 
 namespace glide::synth {
 
-/// The paper's start and target (METHOD.md section 4), base frame [m].
+/// The start and target of the paper's experiment (its Section 4), base frame [m].
 inline const Eigen::Vector3d kPaperStart{0.356, -0.100, 0.37};
 inline const Eigen::Vector3d kPaperTarget{0.356, 0.040, 0.315};
 

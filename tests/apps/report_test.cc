@@ -234,7 +234,7 @@ TEST(Report, CliWritesTheReportAndMapsBadInputToExit2) {
   EXPECT_EQ(missing.exit_code, 2) << missing.err;
 }
 
-// Issue 5's check of the reconstruction: a `glide synth` capture (the mirror scene), through
+// The reconstruction checked end to end: a `glide synth` capture (the mirror scene), through
 // perception, reconstructed within 2 mm (mean) of truth.ply with no flipped faces.
 TEST(Report, ReconstructionOfASynthCaptureMatchesTruth) {
   synth::SynthOptions options;

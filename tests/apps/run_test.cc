@@ -67,7 +67,7 @@ TEST(SlowEndToEnd, GlideRunOnTheBundledMirrorDoesThePapersExperiment) {
   EXPECT_NE(result.out.find(out.string()), std::string::npos) << result.out;
   const auto run = ReadJson(out / "run.json");
   ExpectSuccessfulRun(run);
-  EXPECT_LT(run["control"]["contact_overshoot_N"].get<double>(), 2.0);  // issue 7: under 20 % on the mirror
+  EXPECT_LT(run["control"]["contact_overshoot_N"].get<double>(), 2.0);  // under 20 % of F_d on the mirror
   // The default 2 s hold at the target: the after-transient statistics are over at least
   // its ticks (T = 8 ms).
   EXPECT_DOUBLE_EQ(run["control"]["hold_s"].get<double>(), 2.0);

@@ -1,5 +1,5 @@
 #pragma once
-// Opening a glide report in headless Chromium (flags as DESIGN.md lists them) and checking
+// Opening a glide report in headless Chromium (headless, no sandbox, no GPU) and checking
 // that every plot rendered.
 
 #include <filesystem>

@@ -1,5 +1,4 @@
-// Accuracy of the fitted distance field against analytic ground truth (issue 4's "must
-// show"): RMS of Gamma minus the true signed distance within 1 cm of the surface, the
+// Accuracy of the fitted distance field against analytic ground truth: RMS of Gamma minus the true signed distance within 1 cm of the surface, the
 // trusted fraction and the 95th-percentile normal error, for --preset auto and paper.
 
 #include <algorithm>

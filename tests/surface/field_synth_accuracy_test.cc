@@ -1,5 +1,5 @@
 // Accuracy of the fitted distance field on `glide synth` captures the fit was never tuned
-// on (issue 4): the field is fitted with --preset auto (and paper, reported beside) to
+// on: the field is fitted with --preset auto (and paper, reported beside) to
 // (a) the depth frame through perception and (b) the taught contacts, and compared with
 // the truth mesh's signed distance over points within 1 cm of the part of the truth the
 // data saw. Seeds were picked before the tests first ran and never changed.
@@ -277,7 +277,7 @@ CaseResult RunCase(const SynthFieldCase& tc) {
 
 class FieldSynthAccuracySlow : public ::testing::TestWithParam<SynthFieldCase> {};
 
-// Issue 4's targets over the surface the data saw: RMS <= 1 mm, >= 99 % trusted, normal p95
+// The field's targets over the surface the data saw: RMS <= 1 mm, >= 99 % trusted, normal p95
 // <= 5 deg, from the depth frame (through perception, walls the camera saw included) and from
 // the taught contacts. From the depth frames auto's field is pieced (the face and each seen
 // wall side, docs/method.md "Pieced field"); the face at least 3 cm from the walls is held to
