@@ -104,7 +104,7 @@ void ExpectVsKeys(const nlohmann::json& vs) {
   }
 }
 
-TEST(Report, MetricsJsonHasTheIssueKeysAndTheRightNumbers) {
+TEST(Report, MetricsJsonHasTheDocumentedKeysAndTheRightNumbers) {
   const Fixture& f = Shared();
   test::TempDir dir;
   const auto result = report::WriteFieldReport(dir.path() / "out", f.field, f.Inputs());

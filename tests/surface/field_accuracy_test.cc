@@ -50,7 +50,7 @@ test::AnalyticShape ShapeFor(int i) {
   }
 }
 
-TEST_P(FieldAccuracy, AutoPresetMeetsIssueTargetsPaperPresetReportedBeside) {
+TEST_P(FieldAccuracy, AutoPresetMeetsTheAccuracyTargetsPaperPresetReportedBeside) {
   const test::AnalyticShape shape = ShapeFor(GetParam());
   const SurfaceCloud cloud = test::SampleShape(shape, 0.004, 0.0015, 7u + static_cast<unsigned>(GetParam()));
   const test::Probes probes = test::ProbeShape(shape, 2000, 99u);

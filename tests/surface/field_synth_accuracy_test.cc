@@ -284,7 +284,7 @@ class FieldSynthAccuracySlow : public ::testing::TestWithParam<SynthFieldCase> {
 // the same 5 deg on its own.
 // One smooth piece cannot meet the whole-surface normal target from the depth frames: it
 // rounds the creases (docs/method.md, "Pieced field", for the figures).
-TEST_P(FieldSynthAccuracySlow, AutoPresetMeetsIssueTargetsPaperPresetReportedBeside) {
+TEST_P(FieldSynthAccuracySlow, AutoPresetMeetsTheAccuracyTargetsPaperPresetReportedBeside) {
   const SynthFieldCase& tc = GetParam();
   const CaseResult r = RunCase(tc);
   EXPECT_LE(r.seen.rms_m, 0.001) << CaseName(tc);
