@@ -79,12 +79,22 @@ std::string_view StatusName(ControlStatus status) noexcept {
 
 AdmittanceGains DefaultGains() { return AdmittanceGains{}; }
 
+namespace {
+
+// The damping on tool z: scheduled for `stiffness` with the contact transition on, the
+// fixed b otherwise.
+double ZDamping(const ControllerOptions& options, double stiffness) {
+  if (options.protection.enabled && options.contact.enabled) {
+    return ScheduledDamping(options.gains.m(2), options.gains.k(2), options.contact.damping_ratio, stiffness);
+  }
+  return options.gains.b(2);
+}
+
+}  // namespace
+
 double ApproachSpeed(const ControllerOptions& options, double desired_force) {
-  const bool scheduled = options.protection.enabled && options.contact.enabled;
-  const double b = scheduled ? ScheduledDamping(options.gains.m(2), options.gains.k(2), options.contact.damping_ratio,
-                                                options.plant.stiffness_max)
-                             : options.gains.b(2);
-  return std::min(options.protection.approach_speed, std::abs(desired_force) / b);
+  return std::min(options.protection.approach_speed,
+                  std::abs(desired_force) / ZDamping(options, options.plant.stiffness_max));
 }
 
 namespace internal {
@@ -237,6 +247,7 @@ void ForceController::Reset() noexcept {
   tare_sum_.setZero();
   tare_count_ = 0;
   tare_.setZero();
+  touching_ = false;
   touching_run_ = 0;
   contact_confirmed_ = false;
   contact_height_ = std::numeric_limits<double>::quiet_NaN();
@@ -248,12 +259,7 @@ void ForceController::Reset() noexcept {
 }
 
 double ForceController::damping(int axis) const noexcept {
-  const auto i = static_cast<std::size_t>(axis);
-  if (ContactActive() && axis == 2 && options_.force_axes[i]) {
-    return ScheduledDamping(options_.gains.m(axis), options_.gains.k(axis), options_.contact.damping_ratio,
-                            stiffness_estimate_);
-  }
-  return options_.gains.b(axis);
+  return axis == 2 ? ZDamping(options_, stiffness_estimate_) : options_.gains.b(axis);
 }
 
 void ForceController::UpdateTare(double now, const ForceReading& reading) noexcept {
@@ -314,6 +320,7 @@ ControlStatus ForceController::CheckReading(double now, const ForceReading& read
     touching = touching || std::abs(force) >= p.contact_threshold;
     if (std::abs(desired_wrench(i) - force) > p.force_band) out_of_band = true;
   }
+  touching_ = touching;
   // With the contact transition, contact is made once confirmed (one noisy reading is not).
   if (ContactActive() ? contact_confirmed_ : touching) contact_made_ = true;
   // Out of the band counts only once contact was made (the approach is not a fault).
@@ -378,17 +385,11 @@ ControlStatus ForceController::Step(double now, const ForceReading& raw, const V
   bool in_contact = false;
   bool soft_limited = false;
   bool velocity_limited = false;
-  bool touching_any = false;
-  for (int i = 0; i < 6; ++i) {
-    if (options_.force_axes[static_cast<std::size_t>(i)] && std::abs(reading.wrench(i)) >= p.contact_threshold) {
-      touching_any = true;
-    }
-  }
   if (transition) {
     // First contact: confirm_ticks touching readings in a row. From then on the reference
     // is held at its height of that moment (the lift), so the force loop alone sets how far
     // the tool goes in; the stiffness is estimated over the rise that follows.
-    touching_run_ = touching_any ? touching_run_ + 1 : 0;
+    touching_run_ = touching_ ? touching_run_ + 1 : 0;
     if (!contact_confirmed_ && touching_run_ >= options_.contact.confirm_ticks) {
       contact_confirmed_ = true;
       contact_height_ = reference.height;

@@ -255,6 +255,7 @@ class ForceController {
   Vector6d tare_sum_ = Vector6d::Zero();
   int tare_count_ = 0;
   Vector6d tare_ = Vector6d::Zero();
+  bool touching_ = false;  // this tick's reading is at or above the contact threshold on a force axis (CheckReading)
   int touching_run_ = 0;
   bool contact_confirmed_ = false;
   double contact_height_ = std::numeric_limits<double>::quiet_NaN();

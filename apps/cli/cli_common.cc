@@ -104,7 +104,8 @@ void AddCommonOptions(CLI::App* command) {
   command->add_flag_callback("-q,--quiet", [] { spdlog::set_level(spdlog::level::warn); }, "Log warnings and errors only");
 }
 
-Eigen::Vector3d ParseVector3(const std::string& text, const std::string& what) {
+std::vector<double> ParseNumbers(const std::string& text, const std::string& what, std::size_t count,
+                                 const std::string& form, const std::string& count_words) {
   std::vector<double> values;
   std::stringstream stream(text);
   std::string token;
@@ -115,16 +116,21 @@ Eigen::Vector3d ParseVector3(const std::string& text, const std::string& what) {
       if (used != token.size() && token.find_first_not_of(" \t", used) != std::string::npos) throw std::invalid_argument("");
       values.push_back(value);
     } catch (const std::exception&) {
-      throw InputError(fmt::format("{}: '{}' is not a number (expected x,y,z in metres)", what, token));
+      throw InputError(fmt::format("{}: '{}' is not a number (expected {})", what, token, form));
     }
   }
-  if (values.size() != 3) {
-    throw InputError(fmt::format("{}: expected three numbers x,y,z, got '{}'", what, text));
+  if (values.size() != count) {
+    throw InputError(fmt::format("{}: expected {}, got '{}'", what, count_words, text));
   }
   for (double v : values) {
     if (!std::isfinite(v)) throw InputError(fmt::format("{}: '{}' has a non-finite number", what, text));
   }
-  return {values[0], values[1], values[2]};
+  return values;
+}
+
+Eigen::Vector3d ParseVector3(const std::string& text, const std::string& what) {
+  const std::vector<double> v = ParseNumbers(text, what, 3, "x,y,z in metres", "three numbers x,y,z");
+  return {v[0], v[1], v[2]};
 }
 
 const CLI::Validator& Vector3Validator() {

@@ -41,6 +41,10 @@ std::vector<std::string> ExpandConfigFile(std::vector<std::string> args, const C
 /// config file set.
 std::string NameConfigFile(const std::string& message, const ConfigOrigin& origin);
 
+/// Parses exactly `count` comma-separated finite numbers; `form` ("x,y,z in metres") and
+/// `count_words` ("three numbers x,y,z") word the messages. @throws InputError naming `what`.
+std::vector<double> ParseNumbers(const std::string& text, const std::string& what, std::size_t count,
+                                 const std::string& form, const std::string& count_words);
 /// Parses "x,y,z" (metres). @throws InputError naming `what`.
 Eigen::Vector3d ParseVector3(const std::string& text, const std::string& what);
 

@@ -71,19 +71,9 @@ void Run(const ControlArgs& args) {
   simulation.sensor.seed = args.seed;
   controller.plant = PlantOf(simulation);
   if (!args.ke_range.empty()) {
-    const std::size_t comma = args.ke_range.find(',');
-    std::vector<double> range;
-    try {
-      if (comma != std::string::npos) {
-        std::size_t used_min = 0, used_max = 0;
-        const std::string min_text = args.ke_range.substr(0, comma), max_text = args.ke_range.substr(comma + 1);
-        range = {std::stod(min_text, &used_min), std::stod(max_text, &used_max)};
-        if (used_min != min_text.size() || used_max != max_text.size()) range.clear();
-      }
-    } catch (const std::exception&) {
-      range.clear();
-    }
-    if (range.size() != 2 || !(range[0] > 0.0 && range[0] <= range[1]) || !std::isfinite(range[1])) {
+    const std::vector<double> range =
+        ParseNumbers(args.ke_range, "--ke-range", 2, "MIN,MAX in N/m", "two numbers MIN,MAX [N/m]");
+    if (!(range[0] > 0.0 && range[0] <= range[1])) {
       throw InputError(fmt::format("--ke-range {}: expected MIN,MAX [N/m] with 0 < MIN <= MAX", args.ke_range));
     }
     controller.plant.stiffness_min = range[0];
