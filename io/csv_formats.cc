@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <string>
@@ -19,6 +20,8 @@ using internal::FormatNumber;
 const std::vector<std::string> kContactColumns = {"t", "x", "y", "z", "fx", "fy", "fz"};
 const std::vector<std::string> kPointColumns = {"x", "y", "z"};
 const std::vector<std::string> kTrajectoryColumns = {"t", "x", "y", "z", "vx", "vy", "vz", "nx", "ny", "nz", "gamma"};
+// Written always, read when present (files from before they existed, or other tools, lack them).
+const std::vector<std::string> kTrajectoryPoseColumns = {"qw", "qx", "qy", "qz", "phase"};
 
 std::string Header(const std::vector<std::string>& columns) {
   std::string out;
@@ -47,6 +50,16 @@ void WriteRow(std::ostream& out, std::initializer_list<double> values, const std
 }
 
 }  // namespace
+
+const char* ToString(TrajectoryPhase phase) {
+  switch (phase) {
+    case TrajectoryPhase::kApproach: return "approach";
+    case TrajectoryPhase::kContact: return "contact";
+    case TrajectoryPhase::kTurn: return "turn";
+    case TrajectoryPhase::kRetract: return "retract";
+  }
+  return "unknown";
+}
 
 std::vector<ContactSample> ReadContactsCsv(const std::filesystem::path& path) {
   const internal::CsvTable table = internal::ReadNumericCsv(path, kContactColumns, /*exact=*/true);
@@ -113,15 +126,37 @@ std::vector<TrajectorySample> ReadTrajectoryCsv(const std::filesystem::path& pat
     s.n = {table.at(r, c[7]), table.at(r, c[8]), table.at(r, c[9])};
     s.gamma = table.at(r, c[10]);
   }
+  std::vector<int> pose;
+  for (const auto& name : kTrajectoryPoseColumns) pose.push_back(table.Find(name));
+  if (std::find(pose.begin(), pose.end(), -1) != pose.end()) return trajectory;
+  for (std::size_t r = 0; r < table.rows; ++r) {
+    auto& s = trajectory[r];
+    const Eigen::Quaterniond q(table.at(r, pose[0]), table.at(r, pose[1]), table.at(r, pose[2]), table.at(r, pose[3]));
+    if (std::abs(q.norm() - 1.0) > 1e-6) {
+      throw InputError(fmt::format("{}: row {}: the orientation qw,qx,qy,qz has norm {:.6g}; expected a unit quaternion",
+                                   path.string(), r + 1, q.norm()));
+    }
+    const double phase = table.at(r, pose[4]);
+    if (!(phase == 0.0 || phase == 1.0 || phase == 2.0 || phase == 3.0)) {
+      throw InputError(fmt::format("{}: row {}: phase {} is not one of 0 (approach), 1 (contact), 2 (turn), 3 (retract)",
+                                   path.string(), r + 1, phase));
+    }
+    s.q = q;
+    s.phase = static_cast<TrajectoryPhase>(static_cast<int>(phase));
+  }
   return trajectory;
 }
 
 void WriteTrajectoryCsv(const std::filesystem::path& path, const std::vector<TrajectorySample>& trajectory) {
   WriteFileAtomically(path, [&](std::ostream& out) {
-    out << Header(kTrajectoryColumns);
+    std::vector<std::string> columns = kTrajectoryColumns;
+    columns.insert(columns.end(), kTrajectoryPoseColumns.begin(), kTrajectoryPoseColumns.end());
+    out << Header(columns);
     std::size_t row = 1;
     for (const auto& s : trajectory) {
-      WriteRow(out, {s.t, s.x.x(), s.x.y(), s.x.z(), s.v.x(), s.v.y(), s.v.z(), s.n.x(), s.n.y(), s.n.z(), s.gamma},
+      WriteRow(out,
+               {s.t, s.x.x(), s.x.y(), s.x.z(), s.v.x(), s.v.y(), s.v.z(), s.n.x(), s.n.y(), s.n.z(), s.gamma, s.q.w(),
+                s.q.x(), s.q.y(), s.q.z(), static_cast<double>(s.phase)},
                path, row++);
     }
   });

@@ -34,7 +34,8 @@ void ValidateMesh(const TriangleMesh& mesh, const std::string& what);
 Eigen::Matrix3Xd ReadPointsCsv(const std::filesystem::path& path);
 void WritePointsCsv(const std::filesystem::path& path, const Eigen::Matrix3Xd& points);
 
-/// Trajectory CSV `t,x,y,z,vx,vy,vz,nx,ny,nz,gamma` (further columns are ignored on read).
+/// Trajectory CSV `t,x,y,z,vx,vy,vz,nx,ny,nz,gamma,qw,qx,qy,qz,phase`: the pose columns are read
+/// when all five are present (else identity and approach), further columns are ignored.
 std::vector<TrajectorySample> ReadTrajectoryCsv(const std::filesystem::path& path);
 void WriteTrajectoryCsv(const std::filesystem::path& path, const std::vector<TrajectorySample>& trajectory);
 

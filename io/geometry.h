@@ -44,13 +44,27 @@ struct ContactSample {
   Eigen::Vector3d f_surface;    // [N]
 };
 
-/// One trajectory sample (the CSV `t,x,y,z,vx,vy,vz,nx,ny,nz,gamma`).
+/// What the tool is doing at a trajectory sample (the CSV's `phase` column holds the number).
+enum class TrajectoryPhase : std::uint8_t {
+  kApproach = 0,  // from the start down to the surface (and, for a region, to its path's first point)
+  kContact = 1,   // on the surface, polishing: a stroke, or a pass of a region's coverage path
+  kTurn = 2,      // on the surface between two passes of a coverage path
+  kRetract = 3,   // lifting off at the end
+};
+
+/// "approach", "contact", "turn", "retract".
+const char* ToString(TrajectoryPhase phase);
+
+/// One trajectory sample (the CSV `t,x,y,z,vx,vy,vz,nx,ny,nz,gamma,qw,qx,qy,qz,phase`).
 struct TrajectorySample {
   double t = 0.0;                                    // [s]
   Eigen::Vector3d x = Eigen::Vector3d::Zero();       // position [m]
   Eigen::Vector3d v = Eigen::Vector3d::Zero();       // velocity [m/s]
   Eigen::Vector3d n = Eigen::Vector3d::UnitZ();      // outward normal (unit)
   double gamma = 0.0;                                // field value [m]
+  // Desired tool orientation R_base_tool: tool z along -n, tool x along the motion's heading.
+  Eigen::Quaterniond q = Eigen::Quaterniond::Identity();
+  TrajectoryPhase phase = TrajectoryPhase::kApproach;
 };
 
 }  // namespace glide

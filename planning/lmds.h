@@ -293,6 +293,11 @@ class Lmds {
     return s.status == LmdsStatus::kOk;
   }
 
+  /// Moves the attractor to x, which the caller guarantees lies on the level set Gamma =
+  /// tool_radius in trusted space (a point of a coverage path: planning/coverage.h). No
+  /// check, no projection: a moving attractor is updated every step.
+  void MoveTarget(const Eigen::Vector3d& x) noexcept { target_ = x; }
+
   [[nodiscard]] const Field& field() const { return *field_; }
   /// x* projected onto Gamma = tool_radius [m].
   [[nodiscard]] const Eigen::Vector3d& target() const { return target_; }

@@ -55,12 +55,67 @@ struct PlannedTrajectory {
   Eigen::Vector3d refused_step = Eigen::Vector3d::Constant(std::nan(""));
 };
 
+/// Sets `sample`'s orientation q from its normal and velocity (DesiredToolRotation: tool z
+/// along -n, tool x along the tangential heading). `heading` carries the last heading from
+/// sample to sample: where the tangential speed is below 0.1 mm/s (at rest, or moving along
+/// the normal) the previous heading is kept, so the orientation does not spin about n.
+inline void SetToolOrientation(TrajectorySample& sample, Eigen::Vector3d& heading) noexcept {
+  const Eigen::Vector3d tangential = sample.v - sample.n * sample.n.dot(sample.v);
+  if (tangential.norm() > 1e-4) heading = tangential;
+  sample.q = Eigen::Quaterniond(DesiredToolRotation(sample.n, heading));
+  sample.q.normalize();
+}
+
 /// Checks IntegrationOptions. @throws InputError naming the first bad field.
 void ValidateIntegrationOptions(const IntegrationOptions& options);
 
+namespace internal {
+
+/// One fixed step of x' = g(x) from x (where g's evaluation is `state`) to `next` and its
+/// evaluation `next_state`; false if any evaluation met untrusted field.
+template <DistanceFieldLike Field>
+bool IntegrationStep(const Lmds<Field>& lmds, const Eigen::Vector3d& x, const LmdsState& state, double h,
+                     Integrator integrator, Eigen::Vector3d& next, LmdsState& next_state) noexcept {
+  bool trusted = true;
+  if (integrator == Integrator::kEuler) {
+    next = x + h * state.velocity;
+  } else {
+    Eigen::Vector3d k2 = Eigen::Vector3d::Zero(), k3 = Eigen::Vector3d::Zero(), k4 = Eigen::Vector3d::Zero();
+    const Eigen::Vector3d& k1 = state.velocity;
+    trusted = lmds.Velocity(x + 0.5 * h * k1, k2) && lmds.Velocity(x + 0.5 * h * k2, k3) &&
+              lmds.Velocity(x + h * k3, k4);
+    next = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+  }
+  if (!trusted) return false;
+  next_state = lmds.Evaluate(next);
+  return next_state.status == LmdsStatus::kOk;
+}
+
+/// The checks of a start x0 for `lmds`. @throws as IntegrateTrajectory documents.
+template <DistanceFieldLike Field>
+LmdsState CheckStart(const Lmds<Field>& lmds, const Eigen::Vector3d& x0, const IntegrationOptions& options) {
+  if (!x0.allFinite()) throw InputError("start has a non-finite coordinate");
+  const LmdsState start = lmds.Evaluate(x0);
+  if (start.field.status == FieldStatus::kOutsideTrustedRegion) RefuseUnknownSpace("start", x0);
+  if (start.status != LmdsStatus::kOk) {
+    throw InputError(fmt::format("start {}: the field has no reliable normal there (gradient too weak)",
+                                 FormatPoint(x0)));
+  }
+  const double start_offset = start.field.gamma - lmds.options().tool_radius;
+  if (start_offset < -options.max_start_penetration) {
+    throw InputError(fmt::format("start {} is below the surface (Gamma - tool_radius = {:.4f} m, allowed down to "
+                                 "-{:.4f} m): start above the workpiece",
+                                 FormatPoint(x0), start_offset, options.max_start_penetration));
+  }
+  return start;
+}
+
+}  // namespace internal
+
 /// Integrates x' = g(x) from x0 with a fixed step until convergence, the step limit, or
 /// the field stops being usable (unknown space or a weak gradient; refused_step says where).
-/// Each sample records t, x, g(x), n(x), Gamma(x).
+/// Each sample records t, x, g(x), n(x), Gamma(x), the tool orientation (SetToolOrientation)
+/// and its phase: approach up to the first sample in contact, contact from there on.
 /// @throws SafetyError if x0 lies in unknown space (FieldSpace::kUnknown); InputError if x0
 /// is non-finite, where the field's gradient is too weak, or more than
 /// max_start_penetration below the level set.
@@ -68,24 +123,13 @@ template <DistanceFieldLike Field>
 PlannedTrajectory IntegrateTrajectory(const Lmds<Field>& lmds, const Eigen::Vector3d& x0,
                                       const IntegrationOptions& options = {}) {
   ValidateIntegrationOptions(options);
-  if (!x0.allFinite()) throw InputError("start has a non-finite coordinate");
-  const LmdsState start = lmds.Evaluate(x0);
-  if (start.field.status == FieldStatus::kOutsideTrustedRegion) internal::RefuseUnknownSpace("start", x0);
-  if (start.status != LmdsStatus::kOk) {
-    throw InputError(fmt::format("start {}: the field has no reliable normal there (gradient too weak)",
-                                 internal::FormatPoint(x0)));
-  }
+  const LmdsState start = internal::CheckStart(lmds, x0, options);
   const double r_tool = lmds.options().tool_radius;
-  const double start_offset = start.field.gamma - r_tool;
-  if (start_offset < -options.max_start_penetration) {
-    throw InputError(fmt::format("start {} is below the surface (Gamma - tool_radius = {:.4f} m, allowed down to "
-                                 "-{:.4f} m): start above the workpiece",
-                                 internal::FormatPoint(x0), start_offset, options.max_start_penetration));
-  }
 
   PlannedTrajectory out;
   out.target = lmds.target();
   const double h = options.time_step;
+  Eigen::Vector3d heading = lmds.target() - x0;
   const auto record = [&](double t, const Eigen::Vector3d& x, const LmdsState& s) {
     TrajectorySample sample;
     sample.t = t;
@@ -93,9 +137,11 @@ PlannedTrajectory IntegrateTrajectory(const Lmds<Field>& lmds, const Eigen::Vect
     sample.v = s.velocity;
     sample.n = s.field.normal;
     sample.gamma = s.field.gamma;
+    SetToolOrientation(sample, heading);
     if (out.first_contact < 0 && std::abs(s.field.gamma - r_tool) <= options.contact_distance) {
       out.first_contact = static_cast<int>(out.samples.size());
     }
+    sample.phase = out.first_contact >= 0 ? TrajectoryPhase::kContact : TrajectoryPhase::kApproach;
     out.samples.push_back(sample);
   };
   out.samples.reserve(static_cast<std::size_t>(std::min(options.max_steps, 20000)) + 1);
@@ -110,18 +156,8 @@ PlannedTrajectory IntegrateTrajectory(const Lmds<Field>& lmds, const Eigen::Vect
     }
     if (step >= options.max_steps) break;
     Eigen::Vector3d next;
-    bool trusted = true;
-    if (options.integrator == Integrator::kEuler) {
-      next = x + h * state.velocity;
-    } else {
-      Eigen::Vector3d k2 = Eigen::Vector3d::Zero(), k3 = Eigen::Vector3d::Zero(), k4 = Eigen::Vector3d::Zero();
-      const Eigen::Vector3d& k1 = state.velocity;
-      trusted = lmds.Velocity(x + 0.5 * h * k1, k2) && lmds.Velocity(x + 0.5 * h * k2, k3) &&
-                lmds.Velocity(x + h * k3, k4);
-      next = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
-    }
-    const LmdsState next_state = trusted ? lmds.Evaluate(next) : LmdsState{};
-    if (!trusted || next_state.status != LmdsStatus::kOk) {
+    LmdsState next_state;
+    if (!internal::IntegrationStep(lmds, x, state, h, options.integrator, next, next_state)) {
       out.stop = StopReason::kLeftTrustedRegion;
       out.refused_step = x + h * state.velocity;
       break;

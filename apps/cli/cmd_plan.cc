@@ -18,6 +18,7 @@
 #include <spdlog/spdlog.h>
 
 #include "apps/cli/cli_common.h"
+#include "apps/pipeline/region_setup.h"
 #include "apps/report/field_report.h"
 #include "control/controller.h"
 #include "io/atomic_file.h"
@@ -26,7 +27,10 @@
 #include "io/version.h"
 #include "planning/lmds.h"
 #include "planning/penetration_gate.h"
+#include "planning/coverage.h"
+#include "planning/coverage_metrics.h"
 #include "planning/plan_summary.h"
+#include "planning/program.h"
 #include "planning/trajectory.h"
 #include "surface/field_model.h"
 #include "surface/mesh_scene.h"
@@ -36,6 +40,9 @@ namespace {
 
 struct PlanArgs {
   std::string model, from, to, mesh, out;
+  std::string region, pattern = "raster", raster_dir, capture;
+  CoverageOptions coverage;
+  ProgramOptions program;
   LmdsOptions lmds;
   double landing_band = std::numeric_limits<double>::quiet_NaN();  // unset: from the model's held-out RMS
   IntegrationOptions integration;
@@ -77,6 +84,27 @@ void Run(PlanArgs& args) {
                   ValidateIntegrationOptions(args.integration);
                   ValidateGateOptions(args.gate);
                 });
+  std::optional<RegionSpec> region;
+  if (!args.region.empty()) {
+    args.coverage.pattern = args.pattern == "spiral" ? CoveragePattern::kSpiral : CoveragePattern::kRaster;
+    if (!args.raster_dir.empty()) args.coverage.raster_dir = ParseVector3(args.raster_dir, "--raster-dir");
+    args.coverage.tool_radius = args.lmds.tool_radius;
+    args.program.feed = args.lmds.feed > 0.0 ? args.lmds.feed : args.program.feed;
+    NamingOptions({{"footprint_radius", "--footprint-radius"},
+                   {"stepover", "--stepover"},
+                   {"raster_dir", "--raster-dir"},
+                   {"feed", "--feed"},
+                   {"retract_height", "--retract-height"}},
+                  [&] {
+                    args.coverage.Validate();
+                    args.program.Validate();
+                  });
+    region = ResolveRegion(args.region, "--region",
+                           args.capture.empty() ? std::nullopt : std::optional<std::filesystem::path>(args.capture),
+                           args.lmds.tool_radius);
+  } else if (!args.raster_dir.empty() || !args.capture.empty()) {
+    throw InputError("--raster-dir and --capture shape a region: give --region too");
+  }
   const std::filesystem::path out(args.out);
   if (out.extension() != ".csv") throw InputError(fmt::format("--out {}: expected a .csv file name", args.out));
   if (out.has_parent_path() && !std::filesystem::is_directory(out.parent_path())) {
@@ -99,10 +127,20 @@ void Run(PlanArgs& args) {
     spdlog::warn("plan: no --mesh: the trajectory is not checked by the non-penetration gate");
   }
 
-  const Lmds<DistanceField> lmds(model.field, to, args.lmds);
-  spdlog::info("plan: target ({:.4f}, {:.4f}, {:.4f}) projected to ({:.4f}, {:.4f}, {:.4f})", to.x(), to.y(), to.z(),
-               lmds.target().x(), lmds.target().y(), lmds.target().z());
-  const PlannedTrajectory traj = IntegrateTrajectory(lmds, from, args.integration);
+  std::optional<RegionProgram> program;
+  std::unique_ptr<Lmds<DistanceField>> lmds;
+  PlannedTrajectory traj;
+  if (region) {
+    program = PlanRegion(model.field, to, *region, args.coverage);
+    lmds = std::make_unique<Lmds<DistanceField>>(model.field, program->path.points.front(),
+                                                 ProgramLmdsOptions(args.lmds, args.program));
+    traj = IntegrateProgram(*lmds, from, program->path, args.program, args.integration);
+  } else {
+    lmds = std::make_unique<Lmds<DistanceField>>(model.field, to, args.lmds);
+    spdlog::info("plan: target ({:.4f}, {:.4f}, {:.4f}) projected to ({:.4f}, {:.4f}, {:.4f})", to.x(), to.y(), to.z(),
+                 lmds->target().x(), lmds->target().y(), lmds->target().z());
+    traj = IntegrateTrajectory(*lmds, from, args.integration);
+  }
   spdlog::info("plan: {} after {} steps ({:.3f} s), {:.2e} m from the target, path {:.4f} m", StopReasonName(traj.stop),
                traj.steps, traj.duration_s, traj.final_error_m, traj.path_length_m);
 
@@ -113,13 +151,41 @@ void Run(PlanArgs& args) {
   }
 
   nlohmann::json summary = PlanSummaryJson(traj, args.lmds.tool_radius, gate ? &*gate : nullptr);
+  if (program) {
+    summary["region"] = RegionJson(*program, args.coverage);
+    if (scene && traj.reached) {
+      // The planned contact samples' coverage of the region on the mesh.
+      std::vector<Eigen::Vector3d> contacts;
+      for (const auto& s : traj.samples) {
+        if (s.phase == TrajectoryPhase::kContact || s.phase == TrajectoryPhase::kTurn) contacts.push_back(s.x);
+      }
+      Eigen::Matrix3Xd c(3, static_cast<Eigen::Index>(contacts.size()));
+      for (std::size_t k = 0; k < contacts.size(); ++k) c.col(static_cast<Eigen::Index>(k)) = contacts[k];
+      CoverageMetricsOptions measure;
+      measure.footprint_radius = args.coverage.footprint_radius;
+      measure.tool_radius = args.lmds.tool_radius;
+      measure.seen = [&model](const Eigen::Vector3d& x) { return model.field.Space(x) == FieldSpace::kTrusted; };
+      const CoverageMetrics coverage =
+          MeasureCoverage(*scene, program->region, c, std::vector<double>(contacts.size(), args.integration.time_step),
+                          measure);
+      summary["coverage"] = CoverageJson(coverage);
+      spdlog::info("plan: covers {:.1f} % of the region on {} ({:.1f} % of the contact samples outside it)",
+                   100.0 * coverage.covered_fraction, args.mesh, 100.0 * coverage.outside_fraction);
+    }
+  }
   const nlohmann::json options = {{"model", args.model},
                                   {"mesh", args.mesh.empty() ? nlohmann::json(nullptr) : nlohmann::json(args.mesh)},
                                   {"from_m", {from.x(), from.y(), from.z()}},
                                   {"to_m", {to.x(), to.y(), to.z()}},
                                   {"lmds", ToJson(args.lmds)},
                                   {"integration", ToJson(args.integration)},
-                                  {"gate", ToJson(args.gate)}};
+                                  {"gate", ToJson(args.gate)},
+                                  {"region", args.region.empty() ? nlohmann::json(nullptr) : nlohmann::json(args.region)},
+                                  {"pattern", args.pattern},
+                                  {"footprint_radius_m", args.coverage.footprint_radius},
+                                  {"stepover_m", args.coverage.EffectiveStepover()},
+                                  {"feed_m_per_s", args.program.feed},
+                                  {"retract_height_m", args.program.retract_height}};
   summary["provenance"] = Provenance(options);
 
   const std::filesystem::path json_path = WithSuffix(out, ".json");
@@ -190,9 +256,29 @@ void RegisterPlan(CLI::App& app) {
                   "approach speed at 10 N)")
       ->check(NonNegativeNumber())
       ->capture_default_str();
-  sub->add_option("--feed", l.feed, "Tangential speed within the landing band [m/s] (0: off, the paper's kappa)")
+  sub->add_option("--feed", l.feed,
+                  "Tangential speed within the landing band [m/s] (0: off, the paper's kappa); with --region the "
+                  "attractor's speed along the coverage path")
       ->check(NonNegativeNumber())
       ->capture_default_str();
+  sub->add_option("--region", args->region,
+                  "Polish a region around --to instead of one stroke: disc:R (geodesic radius R [m]), face (the "
+                  "trusted face --to lies on), polygon:FILE (CSV u,v in the capture's depth pixels; needs --capture)");
+  sub->add_option("--pattern", args->pattern, "Coverage pattern: raster (boustrophedon passes) or spiral")
+      ->check(CLI::IsMember({"raster", "spiral"}))
+      ->capture_default_str();
+  sub->add_option("--footprint-radius", args->coverage.footprint_radius, "The pad's contact radius W [m]")
+      ->check(PositiveNumber())
+      ->capture_default_str();
+  sub->add_option("--stepover", args->coverage.stepover, "Distance between passes [m] (default: the footprint radius)")
+      ->check(NonNegativeNumber());
+  sub->add_option("--raster-dir", args->raster_dir, "Raster passes along x,y,z (default: the region's longest axis)")
+      ->check(Vector3Validator());
+  sub->add_option("--retract-height", args->program.retract_height, "Lift at the end of a region's program [m] (0: none)")
+      ->check(NonNegativeNumber())
+      ->capture_default_str();
+  sub->add_option("--capture", args->capture, "The capture folder a polygon region is drawn on (camera.json, "
+                                               "extrinsics.json)");
   sub->add_option("--landing-band", args->landing_band,
                   "Landing band around the surface [m] (default: the model's held-out RMS, within 0.5-5 mm)")
       ->check(NonNegativeNumber());

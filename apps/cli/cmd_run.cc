@@ -28,6 +28,8 @@ void RegisterRun(CLI::App& app) {
     std::string controller = "iaac";
     bool one_piece = false;
     bool strict = false;
+    std::string pattern = "raster";
+    std::string raster_dir;
     RunOptions options;
   };
   auto args = std::make_shared<Args>();
@@ -86,6 +88,23 @@ void RegisterRun(CLI::App& app) {
   sub->add_option("--sensor-seed", args->options.simulation.sensor.seed, "Seed of the sensor noise")
       ->check(SeedNumber())
       ->capture_default_str();
+  sub->add_option("--region", args->options.region,
+                  "Polish a region around x* instead of one stroke: disc:R (geodesic radius R [m]), face (the trusted "
+                  "face x* lies on), polygon:FILE (CSV u,v in the capture's depth pixels)");
+  sub->add_option("--pattern", args->pattern, "Coverage pattern: raster (boustrophedon passes) or spiral")
+      ->check(CLI::IsMember({"raster", "spiral"}))
+      ->capture_default_str();
+  sub->add_option("--footprint-radius", args->options.coverage.footprint_radius, "The pad's contact radius W [m]")
+      ->check(PositiveNumber())
+      ->capture_default_str();
+  sub->add_option("--stepover", args->options.coverage.stepover,
+                  "Distance between passes [m] (default: the footprint radius)")
+      ->check(NonNegativeNumber());
+  sub->add_option("--raster-dir", args->raster_dir, "Raster passes along x,y,z (default: the region's longest axis)")
+      ->check(Vector3Validator());
+  sub->add_option("--feed", args->options.program.feed, "A region's feed: the attractor's speed along the path [m/s]")
+      ->check(PositiveNumber())
+      ->capture_default_str();
   sub->callback([args] {
     // Every option is checked before the capture is read.
     control::ValidateHold(args->options.loop.hold_time, "--hold");
@@ -94,6 +113,11 @@ void RegisterRun(CLI::App& app) {
     if (!args->to.empty()) options.to = ParseVector3(args->to, "--to");
     options.fit.preset = ParseFieldPreset(args->preset);
     options.fit.split_pieces = !args->one_piece;
+    options.coverage.pattern = args->pattern == "spiral" ? CoveragePattern::kSpiral : CoveragePattern::kRaster;
+    if (!args->raster_dir.empty()) options.coverage.raster_dir = ParseVector3(args->raster_dir, "--raster-dir");
+    if (options.region.empty() && !args->raster_dir.empty()) {
+      throw InputError("--raster-dir shapes a region: give --region too");
+    }
     NamingOption("--controller", [&] { options.controller.kind = control::ParseControllerKind(args->controller); });
     options.controller.plant = control::PlantOf(options.simulation);
     ValidateRunOptions(options);

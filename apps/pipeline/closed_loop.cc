@@ -16,9 +16,12 @@ LmdsOptions WithLanding(LmdsOptions lmds, const control::ControllerOptions& cont
   return lmds;
 }
 
-ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d& target, const LmdsOptions& planner,
-                               control::ContactSimulation& simulation, const Eigen::Vector3d& start,
-                               const ClosedLoopOptions& options) {
+namespace {
+
+// The loop of both RunClosedLoop overloads; `attractor` null: a fixed target.
+ClosedLoopResult Loop(Lmds<DistanceField>& lmds, PathAttractor* attractor, double extra_duration,
+                      control::ContactSimulation& simulation, const Eigen::Vector3d& start,
+                      const ClosedLoopOptions& options) {
   if (!(options.desired_force > 0.0) || !std::isfinite(options.desired_force)) {
     throw InputError(fmt::format("closed loop: desired force {} N must be positive", options.desired_force));
   }
@@ -27,10 +30,10 @@ ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d
   }
   control::ValidateHold(options.hold_time, "closed loop: hold_time");
   if (!start.allFinite()) throw InputError("closed loop: start has a non-finite coordinate");
-  const Lmds<DistanceField> lmds(field, target, planner);
+  const LmdsOptions& planner = lmds.options();
 
   const double period = simulation.period();
-  const auto max_ticks = static_cast<std::size_t>(std::ceil(options.max_duration / period));
+  const auto max_ticks = static_cast<std::size_t>(std::ceil((options.max_duration + extra_duration) / period));
   ClosedLoopResult result;
   result.ticks.reserve(max_ticks + control::HoldTicks(options.hold_time, period));
   result.references.reserve(result.ticks.capacity());
@@ -57,6 +60,9 @@ ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d
     // Planner at the real tool, moved back to the reference's level along the normal.
     const Eigen::Vector3d offset = tool - reference;
     const Eigen::Vector3d at = reference + offset - normal * normal.dot(offset);
+    if (attractor != nullptr) {
+      lmds.MoveTarget(attractor->Advance(at, lmds.field().Evaluate(at).gamma - planner.tool_radius, period));
+    }
     const LmdsState plan = lmds.Evaluate(at);
     if (plan.status != LmdsStatus::kOk) break;  // untrusted field: hold nothing, stop here
     normal = plan.field.normal;
@@ -74,11 +80,12 @@ ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d
     const control::SimulationTick state = simulation.Step(ask);
     result.ticks.push_back(state);
     result.references.push_back(reference);
+    result.phases.push_back(attractor != nullptr ? attractor->phase() : TrajectoryPhase::kApproach);
     tool = state.position;
 
     if (retract_played_out(state, tick)) break;
     if (result.retracted) continue;
-    if ((reference - lmds.target()).norm() <= options.arrival_tolerance) {
+    if ((attractor == nullptr || attractor->at_end()) && (reference - lmds.target()).norm() <= options.arrival_tolerance) {
       result.reached = true;
       break;
     }
@@ -102,12 +109,30 @@ ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d
       control::HoldAtEnd(simulation, last, retract_until - result.ticks.back().t, result.ticks);
     }
     result.references.resize(result.ticks.size(), reference);
+    result.phases.resize(result.ticks.size(), result.phases.empty() ? TrajectoryPhase::kApproach : result.phases.back());
   }
   if (!result.ticks.empty()) {
     const Eigen::Vector3d error = result.ticks.back().position - lmds.target();
     result.final_error_m = (error - normal * normal.dot(error)).norm();
   }
   return result;
+}
+
+}  // namespace
+
+ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d& target, const LmdsOptions& planner,
+                               control::ContactSimulation& simulation, const Eigen::Vector3d& start,
+                               const ClosedLoopOptions& options) {
+  Lmds<DistanceField> lmds(field, target, planner);
+  return Loop(lmds, nullptr, 0.0, simulation, start, options);
+}
+
+ClosedLoopResult RunClosedLoop(const DistanceField& field, const CoveragePath& path, const LmdsOptions& planner,
+                               control::ContactSimulation& simulation, const Eigen::Vector3d& start,
+                               const ProgramOptions& program, const ClosedLoopOptions& options) {
+  PathAttractor attractor(path, program);
+  Lmds<DistanceField> lmds(field, path.points.front(), planner);
+  return Loop(lmds, &attractor, 3.0 * path.length() / program.feed, simulation, start, options);
 }
 
 }  // namespace glide

@@ -22,7 +22,9 @@
 #include <Eigen/Core>
 
 #include "control/contact_simulation.h"
+#include "planning/coverage.h"
 #include "planning/lmds.h"
+#include "planning/program.h"
 #include "surface/distance_field.h"
 
 namespace glide {
@@ -37,6 +39,7 @@ struct ClosedLoopOptions {
 struct ClosedLoopResult {
   std::vector<control::SimulationTick> ticks;  // one per control period
   std::vector<Eigen::Vector3d> references;     // X_d per tick [m]
+  std::vector<TrajectoryPhase> phases;         // per tick: approach, then (a region's program) contact and turn
   bool reached = false;                        // X_d came within arrival_tolerance of x*
   bool retracted = false;                      // the controller retracted (a fault) at some tick
   double final_error_m = 0.0;                  // |x_tool - x*| at the last tick, tangentially [m]
@@ -60,5 +63,16 @@ LmdsOptions WithLanding(LmdsOptions lmds, const control::ControllerOptions& cont
 ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d& target, const LmdsOptions& lmds,
                                control::ContactSimulation& simulation, const Eigen::Vector3d& start,
                                const ClosedLoopOptions& options = {});
+
+/// The same loop along a region's program (planning/program.h): the attractor moves along
+/// `path` at the program's feed, advanced each tick from where the planner is evaluated (the
+/// real tool at the reference's level), and the LMDS (`lmds`, with ProgramLmdsOptions'
+/// tangential cap) tracks it; arrival is the attractor at the path's end and the reference
+/// within arrival_tolerance of it, then the hold. max_duration is extended by three times the
+/// path's duration at the feed. The lift at the end is not simulated (the force is 0 there).
+/// @throws InputError on bad options.
+ClosedLoopResult RunClosedLoop(const DistanceField& field, const CoveragePath& path, const LmdsOptions& lmds,
+                               control::ContactSimulation& simulation, const Eigen::Vector3d& start,
+                               const ProgramOptions& program, const ClosedLoopOptions& options = {});
 
 }  // namespace glide

@@ -12,6 +12,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include "apps/pipeline/region_setup.h"
 #include "apps/pipeline/run_report.h"
 #include "apps/report/field_report.h"
 #include "apps/report/html_report.h"
@@ -92,6 +93,12 @@ std::vector<report::MetricRow> RunMetricRows(const json& run, const RunOptions& 
   add("control/contact_overshoot_N", "overshoot of the true force at contact [N]", 2.0, true);
   add("control/settle_time_s", "time from contact into the +/-1.5 N band [s]", std::nullopt, true);
   add("control/samples", "ticks after the transient the force statistics are over", std::nullopt, true);
+  if (!options.region.empty()) {
+    add("coverage/covered_fraction", "share of the region within the footprint of a contact [1]", 0.95, false);
+    add("coverage/outside_fraction", "share of the contact samples outside the region [1]", 0.05, true);
+    add("coverage/dwell_cv", "coefficient of variation of the dwell per unit area over the region", std::nullopt, true);
+    add("region/clipped_fraction", "share of the region outside the trusted surface, left out [1]", std::nullopt, true);
+  }
   return rows;
 }
 
@@ -129,6 +136,11 @@ void ValidateRunOptions(const RunOptions& options) {
     throw InputError(fmt::format("--desired-force {}: expected a force > 0 [N]", options.loop.desired_force));
   }
   control::ValidateHold(options.loop.hold_time, "--hold");
+  if (!options.region.empty()) {
+    (void)ParseRegion(options.region, "--region");
+    options.coverage.Validate();
+    options.program.Validate();
+  }
   const control::ForceController check(options.controller);  // the gains, the period, their stability
   (void)check;
 }
@@ -183,6 +195,9 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
   Eigen::AlignedBox3d box;
   Eigen::Vector3d from = Eigen::Vector3d::Zero(), to = Eigen::Vector3d::Zero();
   PlannedTrajectory plan;
+  std::optional<RegionProgram> region;
+  CoverageOptions coverage_options = options.coverage;
+  std::optional<CoverageMetrics> coverage;
   GateReport gate;
   ClosedLoopResult loop;
   // The verdict over every thresholded metric so far (a missing one fails).
@@ -345,8 +360,20 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
        }},
       {"plan",
        [&] {
-         lmds = std::make_unique<Lmds<DistanceField>>(fit->field, to, lmds_options);
-         plan = IntegrateTrajectory(*lmds, from, options.integration);
+         if (!options.region.empty()) {
+           const RegionSpec spec = ResolveRegion(options.region, "--region",
+                                                 contacts_input ? std::nullopt : std::optional<fs::path>(capture_dir),
+                                                 lmds_options.tool_radius);
+           coverage_options.tool_radius = lmds_options.tool_radius;
+           region = PlanRegion(fit->field, to, spec, coverage_options);
+           run["region"] = RegionJson(*region, coverage_options);
+           lmds_options = ProgramLmdsOptions(lmds_options, options.program);
+           lmds = std::make_unique<Lmds<DistanceField>>(fit->field, region->path.points.front(), lmds_options);
+           plan = IntegrateProgram(*lmds, from, region->path, options.program, options.integration);
+         } else {
+           lmds = std::make_unique<Lmds<DistanceField>>(fit->field, to, lmds_options);
+           plan = IntegrateTrajectory(*lmds, from, options.integration);
+         }
          run["plan"] = {{"reached", plan.reached},
                         {"stop", StopReasonName(plan.stop)},
                         {"final_error_m", plan.final_error_m},
@@ -410,7 +437,8 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          control::SimulationOptions simulation = options.simulation;
          simulation.environment.tool_radius = lmds_options.tool_radius;
          control::ContactSimulation sim(surface, options.controller, simulation);
-         loop = RunClosedLoop(fit->field, to, lmds_options, sim, from, options.loop);
+         loop = region ? RunClosedLoop(fit->field, region->path, lmds_options, sim, from, options.program, options.loop)
+                       : RunClosedLoop(fit->field, to, lmds_options, sim, from, options.loop);
          control::WriteForceLogCsv(out / "force.csv", loop.ticks);
          const control::ForceMetrics metrics = control::ComputeForceMetrics(loop.ticks);
          json control_json = control::MetricsJson(metrics);
@@ -425,6 +453,27 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          json file = control_json;
          file["provenance"] = Provenance(OptionsJson(options), seeds);
          WriteJson(out / "force.json", file);
+         if (region) {
+           // Coverage on the truth when there is one, else on the reference the run validated against.
+           std::vector<Eigen::Vector3d> touching;
+           for (const auto& tick : loop.ticks) {
+             if (tick.f_true > 0.0) touching.push_back(tick.position);
+           }
+           if (!touching.empty()) {
+             Eigen::Matrix3Xd c(3, static_cast<Eigen::Index>(touching.size()));
+             for (std::size_t k = 0; k < touching.size(); ++k) c.col(static_cast<Eigen::Index>(k)) = touching[k];
+             CoverageMetricsOptions measure;
+             measure.footprint_radius = coverage_options.footprint_radius;
+             measure.tool_radius = lmds_options.tool_radius;
+             measure.seen = [&](const Eigen::Vector3d& x) { return fit->field.Space(x) == FieldSpace::kTrusted; };
+             coverage = MeasureCoverage(surface_scene, region->region, c,
+                                        std::vector<double>(touching.size(), options.controller.period), measure);
+             run["coverage"] = CoverageJson(*coverage);
+             run["coverage"]["surface"] = control_json["surface"];
+           } else {
+             run["coverage"] = {{"covered_fraction", nullptr}, {"outside_fraction", nullptr}, {"contact_samples", 0}};
+           }
+         }
          if (loop.retracted) throw SafetyError("the force controller retracted during the closed loop (see force.csv)");
          if (!loop.reached) throw Error("the closed loop did not reach the target in time");
          // The run is the force experiment: without a steady state to measure it is not ok.
@@ -455,6 +504,7 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          if (truth != nullptr || reconstructed != nullptr) {
            page.plots.push_back(TrajectoryPlot(truth != nullptr ? *truth : *reconstructed, plan.samples, loop.ticks));
          }
+         if (coverage) page.plots.push_back(CoveragePlot(*coverage, loop.ticks));
          page.plots.push_back(ForcePlot(loop.ticks, 1.5));
          report::WriteHtmlReport(out / "report.html", page);
        }},

@@ -15,8 +15,10 @@
 #include "control/contact_simulation.h"
 #include "control/controller.h"
 #include "perception/perception.h"
+#include "planning/coverage.h"
 #include "planning/lmds.h"
 #include "planning/penetration_gate.h"
+#include "planning/program.h"
 #include "planning/run_points.h"
 #include "planning/trajectory.h"
 #include "surface/field_metrics.h"
@@ -65,6 +67,11 @@ struct RunOptions {
   control::ControllerOptions controller;
   control::SimulationOptions simulation;
   ClosedLoopOptions loop;
+  // A region to polish around x* (`disc:R`, `face`, `polygon:FILE`; planning/coverage.h)
+  // instead of the stroke from x0 to x*; empty: the stroke.
+  std::string region;
+  CoverageOptions coverage;  // tool_radius: the run's
+  ProgramOptions program;
 };
 
 struct RunResult {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 namespace glide {
@@ -154,6 +155,50 @@ report::PlotSpec TrajectoryPlot(const TriangleMesh& surface, const std::vector<T
   if (!done.empty()) p.data.push_back(line(done, "executed (simulated)", "#1f77b4"));
   p.layout = {{"scene", {{"aspectmode", "data"}, {"xaxis", Axis("x [m]")}, {"yaxis", Axis("y [m]")}, {"zaxis", Axis("z [m]")}}},
               {"margin", {{"l", 0}, {"r", 0}, {"t", 30}, {"b", 0}}}};
+  return p;
+}
+
+report::PlotSpec CoveragePlot(const CoverageMetrics& coverage, const std::vector<control::SimulationTick>& executed) {
+  report::PlotSpec p;
+  p.id = "coverage3d";
+  p.title = "Coverage of the region: dwell per unit area, and the force along the path";
+  p.is_3d = true;
+  // At most ~6000 region samples and ~3000 path points keep the page light.
+  json x = json::array(), y = json::array(), z = json::array(), c = json::array();
+  const auto n = static_cast<std::size_t>(coverage.region_points.cols());
+  const std::size_t stride = std::max<std::size_t>(1, n / 6000);
+  for (std::size_t i = 0; i < n; i += stride) {
+    const auto col = static_cast<Eigen::Index>(i);
+    x.push_back(Short(coverage.region_points(0, col)));
+    y.push_back(Short(coverage.region_points(1, col)));
+    z.push_back(Short(coverage.region_points(2, col)));
+    c.push_back(std::round(coverage.dwell[i] * 10.0) / 10.0);
+  }
+  p.data.push_back({{"type", "scatter3d"}, {"mode", "markers"}, {"x", x}, {"y", y}, {"z", z}, {"name", "region"},
+                    {"marker", {{"size", 2}, {"color", c}, {"colorscale", "Viridis"},
+                                {"colorbar", {{"title", {{"text", "dwell [s/m^2]"}}}, {"x", 1.0}}}}}});
+  json px = json::array(), py = json::array(), pz = json::array(), f = json::array();
+  std::vector<const control::SimulationTick*> touching;
+  for (const auto& tick : executed) {
+    if (tick.f_true > 0.0) touching.push_back(&tick);
+  }
+  const std::size_t path_stride = std::max<std::size_t>(1, touching.size() / 3000);
+  for (std::size_t i = 0; i < touching.size(); i += path_stride) {
+    px.push_back(Short(touching[i]->position.x()));
+    py.push_back(Short(touching[i]->position.y()));
+    pz.push_back(Short(touching[i]->position.z()));
+    f.push_back(std::round(touching[i]->f_true * 1e3) / 1e3);
+  }
+  p.data.push_back({{"type", "scatter3d"}, {"mode", "markers"}, {"x", px}, {"y", py}, {"z", pz},
+                    {"name", "in contact (force)"},
+                    {"marker", {{"size", 2}, {"color", f}, {"colorscale", "RdBu"}, {"reversescale", true},
+                                {"colorbar", {{"title", {{"text", "force [N]"}}}, {"x", 1.12}}}}}});
+  p.layout = {{"scene", {{"aspectmode", "data"}, {"xaxis", Axis("x [m]")}, {"yaxis", Axis("y [m]")}, {"zaxis", Axis("z [m]")}}},
+              {"margin", {{"l", 0}, {"r", 0}, {"t", 30}, {"b", 0}}}};
+  p.caption = fmt::format("{:.1f} % of the region covered (within the footprint of a contact), {:.1f} % of the contact "
+                          "samples outside it; dwell mean {:.0f} s/m^2, coefficient of variation {:.2f}.",
+                          100.0 * coverage.covered_fraction, 100.0 * coverage.outside_fraction, coverage.dwell_mean,
+                          coverage.dwell_cv);
   return p;
 }
 

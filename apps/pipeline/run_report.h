@@ -10,6 +10,7 @@
 #include "control/contact_simulation.h"
 #include "io/capture.h"
 #include "io/geometry.h"
+#include "planning/coverage_metrics.h"
 #include "planning/lmds.h"
 #include "surface/distance_field.h"
 
@@ -25,6 +26,10 @@ report::PlotSpec FieldSlicePlot(const Lmds<DistanceField>& lmds, const std::vect
 /// The planned and the executed tool path over the surface mesh.
 report::PlotSpec TrajectoryPlot(const TriangleMesh& surface, const std::vector<TrajectorySample>& plan,
                                 const std::vector<control::SimulationTick>& executed);
+
+/// A region's coverage: the dwell per unit area over the region's reference samples as a heat
+/// map, beside the executed path in contact coloured by its true force.
+report::PlotSpec CoveragePlot(const CoverageMetrics& coverage, const std::vector<control::SimulationTick>& executed);
 
 /// True, measured and desired force over time, with the band desired +/- band_N.
 report::PlotSpec ForcePlot(const std::vector<control::SimulationTick>& ticks, double band_N);

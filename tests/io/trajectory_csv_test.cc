@@ -17,10 +17,12 @@ TEST(TrajectoryCsv, RoundTripIsExact) {
     s.v = Eigen::Vector3d::Random();
     s.n = Eigen::Vector3d::Random().normalized();
     s.gamma = 0.055 / static_cast<double>(i + 1);
+    s.q = Eigen::Quaterniond(Eigen::AngleAxisd(0.1 * static_cast<double>(i), s.n));
+    s.phase = static_cast<TrajectoryPhase>(i % 4);
   }
   const auto path = dir / "trajectory.csv";
   WriteTrajectoryCsv(path, trajectory);
-  EXPECT_EQ(test::ReadText(path).substr(0, 34), "t,x,y,z,vx,vy,vz,nx,ny,nz,gamma\n0,");
+  EXPECT_EQ(test::ReadText(path).substr(0, 52), "t,x,y,z,vx,vy,vz,nx,ny,nz,gamma,qw,qx,qy,qz,phase\n0,");
   const auto back = ReadTrajectoryCsv(path);
   ASSERT_EQ(back.size(), trajectory.size());
   for (std::size_t i = 0; i < back.size(); ++i) {
@@ -29,7 +31,27 @@ TEST(TrajectoryCsv, RoundTripIsExact) {
     EXPECT_EQ(back[i].v, trajectory[i].v);
     EXPECT_EQ(back[i].n, trajectory[i].n);
     EXPECT_EQ(back[i].gamma, trajectory[i].gamma);
+    EXPECT_EQ(back[i].q.coeffs(), trajectory[i].q.coeffs());
+    EXPECT_EQ(back[i].phase, trajectory[i].phase);
   }
+}
+
+TEST(TrajectoryCsv, PoseColumnsAreChecked) {
+  test::TempDir dir;
+  const auto path = dir / "trajectory.csv";
+  const std::string header = "t,x,y,z,vx,vy,vz,nx,ny,nz,gamma,qw,qx,qy,qz,phase\n";
+  test::WriteText(path, header + "1,2,3,4,5,6,7,0,0,1,0.5,0,0,0,1,2\n");
+  const auto trajectory = ReadTrajectoryCsv(path);
+  ASSERT_EQ(trajectory.size(), 1u);
+  EXPECT_EQ(trajectory[0].phase, TrajectoryPhase::kTurn);
+  EXPECT_EQ(trajectory[0].q.z(), 1.0);
+  test::WriteText(path, header + "1,2,3,4,5,6,7,0,0,1,0.5,0.5,0,0,0.5,1\n");
+  test::ExpectInputError([&] { ReadTrajectoryCsv(path); }, path, "expected a unit quaternion");
+  test::WriteText(path, header + "1,2,3,4,5,6,7,0,0,1,0.5,1,0,0,0,4\n");
+  test::ExpectInputError([&] { ReadTrajectoryCsv(path); }, path, "phase 4 is not one of");
+  // Without all five, the defaults.
+  test::WriteText(path, "t,x,y,z,vx,vy,vz,nx,ny,nz,gamma,phase\n1,2,3,4,5,6,7,0,0,1,0.5,2\n");
+  EXPECT_EQ(ReadTrajectoryCsv(path)[0].phase, TrajectoryPhase::kApproach);
 }
 
 TEST(TrajectoryCsv, FurtherColumnsAreIgnored) {

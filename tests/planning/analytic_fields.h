@@ -82,4 +82,61 @@ struct WavyField {
   }
 };
 
+/// Gamma = dist(x, axis line) - radius: an infinite cylinder about the line through `point`
+/// along the unit `axis`.
+struct CylinderField {
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitX();  // unit
+  double radius = 0.05;
+  std::optional<Box> region;
+
+  [[nodiscard]] FieldSample Evaluate(const Eigen::Vector3d& x) const noexcept {
+    FieldSample s;
+    const Eigen::Vector3d d = x - point;
+    const Eigen::Vector3d radial = d - axis * axis.dot(d);
+    const double r = radial.norm();
+    s.gamma = r - radius;
+    if (r < 1e-12) {
+      s.gradient.setZero();
+      s.status = FieldStatus::kWeakGradient;
+      return s;
+    }
+    s.gradient = radial / r;
+    s.normal = s.gradient;
+    if (region && !region->Contains(x)) s.status = FieldStatus::kOutsideTrustedRegion;
+    return s;
+  }
+};
+
+/// Gamma = sqrt((rho - major)^2 + (z - z0)^2) - minor, rho = |(x, y) - (cx, cy)|: a torus
+/// about the vertical line through `center`.
+struct TorusField {
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
+  double major = 0.08;
+  double minor = 0.03;
+  std::optional<Box> region;
+
+  [[nodiscard]] FieldSample Evaluate(const Eigen::Vector3d& x) const noexcept {
+    FieldSample s;
+    const Eigen::Vector3d d = x - center;
+    const double rho = std::hypot(d.x(), d.y());
+    if (rho < 1e-12) {
+      s.status = FieldStatus::kWeakGradient;
+      return s;
+    }
+    const Eigen::Vector3d ring(center.x() + major * d.x() / rho, center.y() + major * d.y() / rho, center.z());
+    const Eigen::Vector3d q = x - ring;
+    const double r = q.norm();
+    s.gamma = r - minor;
+    if (r < 1e-12) {
+      s.status = FieldStatus::kWeakGradient;
+      return s;
+    }
+    s.gradient = q / r;
+    s.normal = s.gradient;
+    if (region && !region->Contains(x)) s.status = FieldStatus::kOutsideTrustedRegion;
+    return s;
+  }
+};
+
 }  // namespace glide::test
