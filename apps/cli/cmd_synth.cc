@@ -82,7 +82,7 @@ void RegisterSynth(CLI::App& app) {
                    {"contacts.tool_radius_m", "--tool-radius"},
                    {"camera.distance_m", "--camera-distance"},
                    {"camera.elevation_deg", "--camera-elevation"}},
-                  [&] { synth::ValidateOptions(options); });
+                  [&] { options.Validate(); });
     if (!args->mesh.empty() && !std::filesystem::is_regular_file(args->mesh)) {
       throw InputError(fmt::format("--mesh {}: no such file", args->mesh));
     }

@@ -213,21 +213,8 @@ Eigen::Matrix3d UpRotation(const std::string& up) {
 
 }  // namespace
 
-void ValidateMeshPlacement(const MeshPlacement& placement) {
-  static const char* const kUps[] = {"auto", "+x", "-x", "+y", "-y", "+z", "-z", "x", "y", "z"};
-  if (std::find(std::begin(kUps), std::end(kUps), placement.up) == std::end(kUps)) {
-    throw InputError(fmt::format("synth: mesh up axis '{}'; expected auto, +x, -x, +y, -y, +z or -z", placement.up));
-  }
-  if (!std::isfinite(placement.yaw_deg)) {
-    throw InputError(fmt::format("synth: mesh yaw {} deg; expected a finite angle", placement.yaw_deg));
-  }
-  if (!(std::isfinite(placement.scale) && placement.scale > 0.0)) {
-    throw InputError(fmt::format("synth: mesh scale {}; expected a finite value > 0", placement.scale));
-  }
-}
-
 SceneGeometry MeshFileScene(const std::filesystem::path& path, const MeshPlacement& placement) {
-  ValidateMeshPlacement(placement);
+  placement.Validate();
   TriangleMesh mesh = ReadMeshPly(path);
   const auto mean_normal = [&mesh] {
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();

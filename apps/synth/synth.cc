@@ -24,10 +24,6 @@ constexpr double kPi = std::numbers::pi;
 constexpr double kDeg = kPi / 180.0;
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
-void Require(bool ok, const std::string& name, double value, const std::string& expected) {
-  if (!ok) throw InputError(fmt::format("synth: option {} = {} (expected {})", name, value, expected));
-}
-
 TriangleMesh TableMesh(const Eigen::Vector3d& center, double half, double z) {
   TriangleMesh table;
   table.vertices.resize(3, 4);
@@ -237,22 +233,6 @@ void TeachContacts(const SynthOptions& options, SynthCapture& capture) {
   }
 }
 
-nlohmann::json NoiseToJson(const NoiseOptions& n) {
-  return {{"enabled", n.enabled},
-          {"sigma_ref_m", n.sigma_ref_m},
-          {"reference_depth_m", n.reference_depth_m},
-          {"incidence_gain", n.incidence_gain},
-          {"sigma_max_m", n.sigma_max_m},
-          {"dropout_rate", n.dropout_rate},
-          {"max_incidence_deg", n.max_incidence_deg},
-          {"flying_pixel_rate", n.flying_pixel_rate},
-          {"edge_jump_m", n.edge_jump_m},
-          {"min_depth_m", n.min_depth_m},
-          {"max_depth_m", n.max_depth_m},
-          {"model", "range sigma = min(sigma_max, sigma_ref (z/reference_depth)^2 (1 + incidence_gain tan^2 theta)); "
-                    "then 1 mm quantisation"}};
-}
-
 }  // namespace
 
 CameraIntrinsics KinectV2Intrinsics(bool with_distortion) {
@@ -286,59 +266,13 @@ Eigen::Isometry3d PlaceCamera(const CameraPlacement& placement, const Eigen::Vec
   return T_base_camera;
 }
 
-void ValidateOptions(const SynthOptions& o) {
-  const NoiseOptions& n = o.noise;
-  Require(n.sigma_ref_m >= 0.0 && n.sigma_ref_m < 0.05, "noise.sigma_ref_m", n.sigma_ref_m, "0 to 0.05 m");
-  Require(n.reference_depth_m > 0.0, "noise.reference_depth_m", n.reference_depth_m, "> 0 m");
-  Require(n.incidence_gain >= 0.0, "noise.incidence_gain", n.incidence_gain, ">= 0");
-  Require(n.sigma_max_m >= 0.0, "noise.sigma_max_m", n.sigma_max_m, ">= 0 m");
-  Require(n.dropout_rate >= 0.0 && n.dropout_rate <= 1.0, "noise.dropout_rate", n.dropout_rate, "0 to 1");
-  Require(n.max_incidence_deg > 0.0 && n.max_incidence_deg <= 90.0, "noise.max_incidence_deg", n.max_incidence_deg, "0 to 90 deg");
-  Require(n.flying_pixel_rate >= 0.0 && n.flying_pixel_rate <= 1.0, "noise.flying_pixel_rate", n.flying_pixel_rate, "0 to 1");
-  Require(n.edge_jump_m > 0.0, "noise.edge_jump_m", n.edge_jump_m, "> 0 m");
-  Require(n.min_depth_m >= 0.0 && n.max_depth_m > n.min_depth_m && n.max_depth_m <= 65.0, "noise.max_depth_m",
-          n.max_depth_m, "above min_depth_m and at most 65 m");
-  const CameraPlacement& c = o.camera;
-  Require(c.distance_m > 0.1 && c.distance_m < 5.0, "camera.distance_m", c.distance_m, "0.1 to 5 m");
-  Require(c.elevation_deg > 5.0 && c.elevation_deg < 89.0, "camera.elevation_deg", c.elevation_deg, "5 to 89 deg");
-  Require(std::isfinite(c.azimuth_deg), "camera.azimuth_deg", c.azimuth_deg, "a finite angle");
-  const ContactOptions& t = o.contacts;
-  Require(t.tool_radius_m >= 0.0 && t.tool_radius_m < 0.1, "contacts.tool_radius_m", t.tool_radius_m, "0 to 0.1 m");
-  Require(t.stroke_spacing_m > 0.0, "contacts.stroke_spacing_m", t.stroke_spacing_m, "> 0 m");
-  Require(t.sample_spacing_m > 1e-4, "contacts.sample_spacing_m", t.sample_spacing_m, "> 0.1 mm");
-  Require(t.speed_m_s > 0.0, "contacts.speed_m_s", t.speed_m_s, "> 0 m/s");
-  Require(t.force_min_N > 0.0 && t.force_max_N >= t.force_min_N, "contacts.force_max_N", t.force_max_N,
-          ">= force_min_N > 0 N");
-  Require(t.max_rows >= 0, "contacts.max_rows", t.max_rows, ">= 0");
-  Require(o.table_half_size_m > 0.05, "table_half_size_m", o.table_half_size_m, "> 0.05 m");
-  ValidateMeshPlacement(o.mesh);
-}
-
-nlohmann::json OptionsToJson(const SynthOptions& o) {
-  return {{"scene", o.scene},
-          {"mesh", o.mesh_path.string()},
-          {"mesh_placement", {{"up", o.mesh.up}, {"yaw_deg", o.mesh.yaw_deg}, {"scale", o.mesh.scale}}},
-          {"seed", o.seed},
-          {"distortion", o.distortion},
-          {"table_half_size_m", o.table_half_size_m},
-          {"noise", NoiseToJson(o.noise)},
-          {"camera", {{"distance_m", o.camera.distance_m}, {"elevation_deg", o.camera.elevation_deg},
-                      {"azimuth_deg", o.camera.azimuth_deg}}},
-          {"contacts", {{"tool_radius_m", o.contacts.tool_radius_m}, {"stroke_spacing_m", o.contacts.stroke_spacing_m},
-                        {"sample_spacing_m", o.contacts.sample_spacing_m}, {"speed_m_s", o.contacts.speed_m_s},
-                        {"force_min_N", o.contacts.force_min_N}, {"force_max_N", o.contacts.force_max_N},
-                        {"force_noise_N", o.contacts.force_noise_N},
-                        {"direction_noise_deg", o.contacts.direction_noise_deg}, {"lift_m", o.contacts.lift_m},
-                        {"max_slope_deg", o.contacts.max_slope_deg}, {"max_rows", o.contacts.max_rows}}}};
-}
-
 SynthCapture Synthesize(const SynthOptions& options) {
-  ValidateOptions(options);
+  options.Validate();
   return Synthesize(options, MakeScene(options));
 }
 
 SynthCapture Synthesize(const SynthOptions& options, SceneGeometry scene) {
-  ValidateOptions(options);
+  options.Validate();
   SynthCapture capture;
   capture.scene = std::move(scene);
   capture.camera = KinectV2Intrinsics(options.distortion);
@@ -353,8 +287,8 @@ SynthCapture Synthesize(const SynthOptions& options, SceneGeometry scene) {
   Render(options, world, static_cast<int>(capture.scene.workpiece.triangles.cols()), capture);
   TeachContacts(options, capture);
 
-  nlohmann::json options_json = OptionsToJson(options);
-  options_json["camera"]["distance_m"] = placement.distance_m;
+  nlohmann::json options_json = options.ToJson();
+  options_json["camera"] = placement.ToJson();  // as rendered: the distance raised for large meshes
   capture.scene_json = {
       {"scene", capture.scene.name},
       {"seed", options.seed},
@@ -362,7 +296,7 @@ SynthCapture Synthesize(const SynthOptions& options, SceneGeometry scene) {
                        {"convention", "normal . x + d = 0, base frame [m]"}}},
       {"table_z_m", capture.scene.table_z_m},
       {"tool_radius_m", options.contacts.tool_radius_m},
-      {"noise", NoiseToJson(options.noise)},
+      {"noise", options.noise.ToJson()},
       {"camera_placement", options_json["camera"]},
       {"workpiece", {{"vertices", capture.scene.workpiece.vertices.cols()},
                      {"triangles", capture.scene.workpiece.triangles.cols()},

@@ -36,6 +36,11 @@ struct NoiseOptions {
   double edge_jump_m = 0.015;       // [m] depth step between neighbours that makes an edge
   double min_depth_m = 0.5;         // [m] Kinect V2 working range
   double max_depth_m = 4.5;         // [m]
+
+  /// @throws InputError naming the bad field ("noise.<field>") and its range.
+  void Validate() const;
+  /// Every field under its own name, plus `model`: the noise formula in words.
+  [[nodiscard]] nlohmann::json ToJson() const;
 };
 
 /// Camera above the table looking down obliquely at the workpiece.
@@ -43,6 +48,11 @@ struct CameraPlacement {
   double distance_m = 0.75;     // [m] from the workpiece's centre (raised for large meshes)
   double elevation_deg = 58.0;  // [deg] above the table plane
   double azimuth_deg = 20.0;    // [deg] about +z, from +x
+
+  /// @throws InputError naming the bad field ("camera.<field>") and its range.
+  void Validate() const;
+  /// Every field under its own name.
+  [[nodiscard]] nlohmann::json ToJson() const;
 };
 
 /// Hand-guided raster strokes of a ball tool over the face (surface normal within
@@ -60,6 +70,11 @@ struct ContactOptions {
   double max_slope_deg = 50.0;       // [deg]
   double edge_margin_m = 0.004;      // [m] strokes keep this far inside the face
   int max_rows = 4000;
+
+  /// @throws InputError naming the bad field ("contacts.<field>") and its range.
+  void Validate() const;
+  /// Every field under its own name.
+  [[nodiscard]] nlohmann::json ToJson() const;
 };
 
 /// How a mesh file is placed on the table (scene "mesh"): rotated so `up` points along +z,
@@ -69,6 +84,11 @@ struct MeshPlacement {
   std::string up = "auto";  // auto (the area-weighted mean normal), +x, -x, +y, -y, +z or -z
   double yaw_deg = 0.0;     // [deg] about the vertical, after the up rotation
   double scale = 1.0;       // [-] e.g. 0.001 for a mesh in millimetres
+
+  /// @throws InputError naming the bad field and what it accepts.
+  void Validate() const;
+  /// Every field under its own name.
+  [[nodiscard]] nlohmann::json ToJson() const;
 };
 
 struct SynthOptions {
@@ -81,6 +101,14 @@ struct SynthOptions {
   ContactOptions contacts;
   bool distortion = true;            // write the iai_kinect2 distortion and render through it
   double table_half_size_m = 0.6;    // [m] the table is a square of this half size
+
+  /// Checks every field, the nested options' included, before any mesh is read.
+  /// @throws InputError naming the bad field and its range.
+  void Validate() const;
+  /// Every field for scene.json's provenance: `scene`, `mesh` (mesh_path), `mesh_placement`,
+  /// `seed`, `noise`, `camera`, `contacts`, `distortion`, `table_half_size_m`, the nested
+  /// options as their own ToJson() gives them.
+  [[nodiscard]] nlohmann::json ToJson() const;
 };
 
 /// The workpiece of a scene and where it stands.
@@ -131,17 +159,12 @@ SceneGeometry WaveScene();
 /// when its mean normal points down after the rotation. @throws InputError if the file
 /// cannot be read, `placement` is invalid or the placed mesh is not 1 mm to 3 m across.
 SceneGeometry MeshFileScene(const std::filesystem::path& path, const MeshPlacement& placement = {});
-/// @throws InputError naming the bad field of `placement`.
-void ValidateMeshPlacement(const MeshPlacement& placement);
 /// Dispatches on options.scene. @throws InputError on an unknown scene name.
 SceneGeometry MakeScene(const SynthOptions& options);
 
 /// Camera pose from the placement, looking at `look_at` from above (OpenCV camera axes:
 /// x right, y down, z forward).
 Eigen::Isometry3d PlaceCamera(const CameraPlacement& placement, const Eigen::Vector3d& look_at);
-
-/// Validates options. @throws InputError naming the bad option.
-void ValidateOptions(const SynthOptions& options);
 
 /// Renders the capture in memory. @throws InputError on bad options.
 SynthCapture Synthesize(const SynthOptions& options);
@@ -158,8 +181,5 @@ void WriteCapture(const std::filesystem::path& folder, const SynthCapture& captu
 /// neighbours `margin_px` away are workpiece too, back-projected from ideal_z into the base
 /// frame (walls included where the camera saw them).
 std::vector<Eigen::Vector3d> VisibleWorkpiecePoints(const SynthCapture& capture, int stride = 2, int margin_px = 4);
-
-/// The options as JSON (for scene.json's provenance).
-nlohmann::json OptionsToJson(const SynthOptions& options);
 
 }  // namespace glide::synth
