@@ -138,6 +138,14 @@ Face SeenFace(const SurfaceCloud& surface, const RunPointsOptions& options) {
 
 }  // namespace
 
+nlohmann::json RunPointsOptions::ToJson() const {
+  return {{"face_angle_deg", face_angle_deg},
+          {"min_inset_m", min_inset_m},
+          {"height_m", height_m},
+          {"max_lateral_m", max_lateral_m},
+          {"tool_radius_m", tool_radius_m}};
+}
+
 void RunPointsOptions::Validate() const {
   Check(face_angle_deg, "face_angle_deg", 0.0, true);
   if (face_angle_deg >= 90.0) {

@@ -6,6 +6,7 @@
 #include <string>
 
 #include <Eigen/Core>
+#include <nlohmann/json.hpp>
 
 #include "io/geometry.h"
 #include "surface/distance_field.h"
@@ -21,6 +22,8 @@ struct RunPointsOptions {
 
   /// @throws InputError naming the option on a non-finite or out-of-range value.
   void Validate() const;
+  /// Every field under its own name.
+  [[nodiscard]] nlohmann::json ToJson() const;
 };
 
 struct RunPoints {

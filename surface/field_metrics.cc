@@ -444,4 +444,16 @@ FieldMetrics ComputeFieldMetrics(const DistanceField& field, const MeshScene& re
   return m;
 }
 
+nlohmann::json FieldMetricsOptions::ToJson() const {
+  return {{"part", part == MeasuredPart::kSeen ? "seen" : "unseen"},
+          {"band_m", band_m},
+          {"surface_samples", surface_samples},
+          {"coverage_tolerance_m", coverage_tolerance_m},
+          {"grid_step_m", grid_step_m},
+          {"visibility_tolerance_m", visibility_tolerance_m},
+          {"smooth_radius_m", smooth_radius_m},
+          {"smooth_max_deg", smooth_max_deg},
+          {"seed", seed}};
+}
+
 }  // namespace glide

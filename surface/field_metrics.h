@@ -8,6 +8,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
 
 #include "io/geometry.h"
 #include "surface/distance_field.h"
@@ -50,6 +51,9 @@ struct FieldMetricsOptions {
   double smooth_radius_m = 0.004;     // [m]
   double smooth_max_deg = 15.0;       // [deg]
   std::uint64_t seed = 1;
+
+  /// Every field under its own name (`part`: "seen" or "unseen").
+  [[nodiscard]] nlohmann::json ToJson() const;
 };
 
 struct FieldMetrics {

@@ -51,6 +51,24 @@ void FitOptions::Validate() const {
 
 void ValidateFitOptions(const FitOptions& options) { options.Validate(); }
 
+nlohmann::json FitOptions::ToJson() const {
+  const auto optional = [](const auto& value) { return value ? nlohmann::json(*value) : nlohmann::json(nullptr); };
+  return {{"preset", ToString(preset)},
+          {"sigma_m", optional(sigma)},
+          {"C", optional(C)},
+          {"epsilon_m", optional(epsilon)},
+          {"fine_levels", fine_levels},
+          {"fine_sigma_m", optional(fine_sigma)},
+          {"split_pieces", split_pieces},
+          {"offsets_m", offsets},
+          {"shell_heights_m", optional(shell_heights)},
+          {"time_budget_s", time_budget_s},
+          {"max_points", max_points},
+          {"seed", seed},
+          {"min_gradient_norm", min_gradient_norm},
+          {"solver_tolerance", solver_tolerance}};
+}
+
 nlohmann::json ToJson(const FitOptions& options, const ResolvedFitValues& resolved) {
   const bool automatic = options.preset == FieldPreset::kAuto;
   const auto level = [](const SvrParameters& p) {
@@ -60,27 +78,20 @@ nlohmann::json ToJson(const FitOptions& options, const ResolvedFitValues& resolv
   levels.push_back(level(resolved.coarse));
   for (const SvrParameters& p : resolved.fine) levels.push_back(level(p));
   // (An nlohmann::json object sorts its keys: the model file lists them alphabetically.)
-  const nlohmann::json fine_sigma = options.fine_sigma ? nlohmann::json(*options.fine_sigma) : nlohmann::json(nullptr);
-  return {// What the fit resolved.
-          {"sigma_m", resolved.coarse.sigma},
-          {"C", resolved.coarse.C},
-          {"epsilon_m", resolved.coarse.epsilon},
-          {"levels", std::move(levels)},
-          {"offsets_m", resolved.offsets},
-          {"shell_heights_m", resolved.shell_heights},
-          // The switches as they took effect.
-          {"preset", ToString(options.preset)},
-          {"consistent_offset_labels", automatic},
-          {"fine_levels", automatic && options.fine_levels},
-          {"split_pieces", automatic && options.split_pieces},
-          // The rest as given.
-          {"fine_sigma_m", fine_sigma},
-          {"max_points", options.max_points},
-          {"seed", options.seed},
-          {"min_gradient_norm", options.min_gradient_norm},
-          {"solver_tolerance", options.solver_tolerance},
-          {"time_budget_s", options.time_budget_s},
-          {"work_budget", options.time_budget_s * kReferenceWorkPerSecond}};
+  nlohmann::json j = options.ToJson();  // the rest as given
+  // What the fit resolved.
+  j["sigma_m"] = resolved.coarse.sigma;
+  j["C"] = resolved.coarse.C;
+  j["epsilon_m"] = resolved.coarse.epsilon;
+  j["levels"] = std::move(levels);
+  j["offsets_m"] = resolved.offsets;
+  j["shell_heights_m"] = resolved.shell_heights;
+  // The switches as they took effect.
+  j["consistent_offset_labels"] = automatic;
+  j["fine_levels"] = automatic && options.fine_levels;
+  j["split_pieces"] = automatic && options.split_pieces;
+  j["work_budget"] = options.time_budget_s * kReferenceWorkPerSecond;
+  return j;
 }
 
 }  // namespace glide

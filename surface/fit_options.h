@@ -56,6 +56,12 @@ struct FitOptions {
   /// `glide fit` options (--sigma, --C, --epsilon, --fine-sigma, --offset, --shell,
   /// --time-budget, --max-points, --min-gradient-norm). @throws InputError.
   void Validate() const;
+  /// Every field as given, under the model file's names: `preset`, `sigma_m`, `C`,
+  /// `epsilon_m`, `fine_levels`, `fine_sigma_m`, `split_pieces`, `offsets_m`,
+  /// `shell_heights_m`, `time_budget_s`, `max_points`, `seed`, `min_gradient_norm`,
+  /// `solver_tolerance` (an unset optional is null). The record of a run's options; a model
+  /// file records them as the fit resolved them (ToJson below).
+  [[nodiscard]] nlohmann::json ToJson() const;
 };
 
 /// options.Validate(). @throws InputError.
@@ -69,10 +75,10 @@ struct ResolvedFitValues {
   std::vector<double> shell_heights;  // [m]
 };
 
-/// The options as the model file records them (its "training" object): every field of
-/// FitOptions, sigma, C, epsilon, offsets and shell heights as `resolved` chose them, the
-/// preset-dependent switches as they took effect, the work budget, and each level's sigma,
-/// C and epsilon ("levels").
+/// The options as the model file records them (its "training" object): options.ToJson()
+/// with sigma, C, epsilon, offsets and shell heights as `resolved` chose them and the
+/// preset-dependent switches as they took effect, plus the work budget, whether offset
+/// samples were relabelled consistently, and each level's sigma, C and epsilon ("levels").
 nlohmann::json ToJson(const FitOptions& options, const ResolvedFitValues& resolved);
 
 }  // namespace glide

@@ -302,4 +302,15 @@ Reconstruction ReconstructSurface(const SurfaceCloud& cloud, const Reconstructio
   return result;
 }
 
+nlohmann::json ReconstructionOptions::ToJson() const {
+  return {{"smoothing_neighbors", smoothing_neighbors ? nlohmann::json(*smoothing_neighbors) : nlohmann::json(nullptr)},
+          {"smooth", smooth},
+          {"max_smoothing_radius_m", max_smoothing_radius_m},
+          {"target_residual_noise_m", target_residual_noise_m},
+          {"spacing_neighbors", spacing_neighbors},
+          {"max_perimeter_spacings", max_perimeter_spacings},
+          {"radius_ratio_bound", radius_ratio_bound},
+          {"beta_rad", beta}};
+}
+
 }  // namespace glide

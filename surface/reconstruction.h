@@ -6,6 +6,8 @@
 
 #include <optional>
 
+#include <nlohmann/json.hpp>
+
 #include "io/geometry.h"
 
 namespace glide {
@@ -24,6 +26,9 @@ struct ReconstructionOptions {
   double max_perimeter_spacings = 12.0;
   double radius_ratio_bound = 5.0;  // CGAL AFSR default
   double beta = 0.52;               // CGAL AFSR default [rad]
+
+  /// Every field under its own name (`beta_rad`; smoothing_neighbors null when unset).
+  [[nodiscard]] nlohmann::json ToJson() const;
 };
 
 /// What the reconstruction did, with the mesh.

@@ -110,4 +110,11 @@ ClosedLoopResult RunClosedLoop(const DistanceField& field, const Eigen::Vector3d
   return result;
 }
 
+nlohmann::json ClosedLoopOptions::ToJson() const {
+  return {{"desired_force_N", desired_force},
+          {"max_duration_s", max_duration},
+          {"arrival_tolerance_m", arrival_tolerance},
+          {"hold_s", hold_time}};
+}
+
 }  // namespace glide

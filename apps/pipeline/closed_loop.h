@@ -20,6 +20,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <nlohmann/json.hpp>
 
 #include "control/contact_simulation.h"
 #include "planning/lmds.h"
@@ -32,6 +33,9 @@ struct ClosedLoopOptions {
   double max_duration = 30.0;       // [s] the approach stops here even if the target is not reached
   double arrival_tolerance = 1e-3;  // [m] |X_d - x*| at which the target counts as reached
   double hold_time = control::kDefaultHoldS;  // [s] kept pressing at the arrival reference (HoldAtEnd), >= 0
+
+  /// `desired_force_N`, `max_duration_s`, `arrival_tolerance_m`, `hold_s`.
+  [[nodiscard]] nlohmann::json ToJson() const;
 };
 
 struct ClosedLoopResult {

@@ -39,23 +39,7 @@ void WriteJson(const fs::path& path, const json& document) {
   WriteFileAtomically(path, [&](std::ostream& s) { s << document.dump(2) << "\n"; });
 }
 
-json OptionsJson(const RunOptions& o) {
-  return {{"from", o.from ? Vec(*o.from) : json(nullptr)},
-          {"to", o.to ? Vec(*o.to) : json(nullptr)},
-          {"overwrite", o.overwrite},
-          {"perception", {{"voxel_size_m", o.perception.voxel_size}, {"plane_distance_m", o.perception.plane_distance}}},
-          {"fit", {{"preset", ToString(o.fit.preset)}, {"time_budget_s", o.fit.time_budget_s}, {"split_pieces", o.fit.split_pieces}, {"max_points", o.fit.max_points}, {"seed", o.fit.seed}}},
-          {"lmds", {{"kappa", o.lmds.kappa}, {"v", o.lmds.v}, {"taper_radius_m", o.lmds.taper_radius}, {"tool_radius_m", o.lmds.tool_radius}}},
-          {"integration", {{"time_step_s", o.integration.time_step}, {"max_steps", o.integration.max_steps}}},
-          {"gate", {{"tolerance_m", o.gate.tolerance}}},
-          {"controller", {{"kind", std::string(control::ControllerName(o.controller.kind))}, {"period_s", o.controller.period}}},
-          {"simulation", {{"stiffness_N_per_m", o.simulation.environment.stiffness},
-                          {"noise_N", o.simulation.sensor.noise_std},
-                          {"seed", o.simulation.sensor.seed}}},
-          {"loop", {{"desired_force_N", o.loop.desired_force},
-                    {"max_duration_s", o.loop.max_duration},
-                    {"hold_s", o.loop.hold_time}}}};
-}
+json OptionsJson(const RunOptions& o) { return o.ToJson(); }
 
 // Every metric of the run with its pass/fail threshold (docs/metrics.md).
 std::vector<report::MetricRow> RunMetricRows(const json& run, const RunOptions& options,

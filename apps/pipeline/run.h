@@ -65,6 +65,14 @@ struct RunOptions {
   control::ControllerOptions controller;
   control::SimulationOptions simulation;
   ClosedLoopOptions loop;
+
+  /// The options as the run's files record them (`provenance.options` of run.json,
+  /// metrics.json, trajectory.json, force.json): every field under its own name (`from`,
+  /// `to`, `tool_radius_m` and `truth` null when unset), each nested struct as its own
+  /// ToJson gives it. Beside those, the keys run.json held before the nested records were
+  /// whole stay for its readers: perception `voxel_size_m` and `plane_distance_m`, lmds
+  /// `kappa` and `v`, simulation `stiffness_N_per_m`, `noise_N` and `seed`.
+  [[nodiscard]] nlohmann::json ToJson() const;
 };
 
 struct RunResult {

@@ -9,6 +9,7 @@
 
 #include "io/error.h"
 #include "surface/svr_fit.h"
+#include "tests/support/json_leaves.h"
 #include "tests/surface/field_test_shapes.h"
 
 namespace glide {
@@ -110,6 +111,22 @@ TEST(FitOptionsJson, RecordsEveryOptionWithItsValue) {
   ASSERT_EQ(j.at("levels").size(), 2u);
   EXPECT_EQ(j.at("levels")[1].at("sigma_m"), 0.0144);
   EXPECT_EQ(j.size(), 17u) << j.dump();
+}
+
+TEST(FitOptionsJson, RecordsEveryOptionAsGiven) {
+  const FitOptions o = DistinctiveOptions();
+  const nlohmann::json j = o.ToJson();
+  const nlohmann::json expected = {
+      {"preset", "auto"}, {"sigma_m", 0.0711}, {"C", 7.22}, {"epsilon_m", 0.000733}, {"fine_levels", true},
+      {"fine_sigma_m", 0.0144}, {"split_pieces", false}, {"offsets_m", nlohmann::json::array({0.0155})},
+      {"shell_heights_m", nlohmann::json::array({0.0366})}, {"time_budget_s", 0.777}, {"max_points", 288},
+      {"seed", 99}, {"min_gradient_norm", 0.0611}, {"solver_tolerance", 0.00122}};
+  EXPECT_EQ(j, expected) << j.dump();
+  EXPECT_EQ(test::CountLeaves(j), 14u);
+  // Unset optionals are null; the model file's record (below) gives what the fit chose.
+  const nlohmann::json defaults = FitOptions{}.ToJson();
+  EXPECT_TRUE(defaults.at("sigma_m").is_null());
+  EXPECT_TRUE(defaults.at("shell_heights_m").is_null());
 }
 
 TEST(FitOptionsJson, ThePaperPresetRecordsTheSwitchesAsTheyTookEffect) {
