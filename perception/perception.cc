@@ -6,6 +6,7 @@
 //   -> workpiece selection -> fill isolated dropouts (normals only)
 //   -> plane-fit normals over pixel windows, one-sided at folds (organized_normals.h), on
 //      the workpiece's pixels (the rest NaN, grid kept)
+//   -> rim and crease pixels left out (rim_px of the silhouette; no normal at a crease)
 //   -> voxel grid that splits voxels across folds (averages positions, normals, reliability
 //      per face)
 //   -> StatisticalOutlierRemoval on the voxels -> base frame.

@@ -107,10 +107,11 @@ struct PerceptionResult {
 };
 
 /// Depth frame to surface points in the base frame (T_base_camera; identity with a warning
-/// when the capture has none). Stages: back-projection (io's BackProjectDepth, with
-/// depth_scale, depth_offset_m and undistortion), edge removal, ROI, dropout filling,
-/// plane-fit normals over pixel windows (one-sided at folds), table RANSAC, organized connected components, workpiece
-/// selection, voxel grid, statistical outliers.
+/// when the capture has none). Stages, in order (docs/perception.md): back-projection (io's
+/// BackProjectDepth, with depth_scale, depth_offset_m and undistortion), edge removal, ROI,
+/// table RANSAC, organized connected components and workpiece selection, dropout filling
+/// and plane-fit normals over pixel windows of the workpiece (one-sided at folds), rim and
+/// crease pixels left out, voxel grid, statistical outliers, the base frame.
 /// @throws InputError (no valid depth, no plane, no cluster, bad options).
 PerceptionResult PerceiveCapture(const Capture& capture, const PerceptionOptions& options);
 

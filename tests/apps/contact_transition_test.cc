@@ -143,7 +143,7 @@ Outcome RunCase(const Prepared& p, const Case& c) {
   return out;
 }
 
-// What the issue of contact without impact asks of every shape.
+// Contact without impact, as every shape must make it.
 void ExpectContactWithoutImpact(const Prepared& p) {
   // The nominal run: T = 8 ms, 10 N, 0.3 N noise, k_e = 5000 N/m, 2 s hold.
   const Outcome nominal = RunCase(p, {});

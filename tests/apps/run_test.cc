@@ -38,7 +38,9 @@ Eigen::Vector3d SurfacePointBelow(const MeshScene& mesh, double x, double y) {
   return hit ? hit->point : Eigen::Vector3d(x, y, 0.0);
 }
 
-// The paper's band and the issue's figures: reach, gate, force within 10 +/- 1.5 N.
+// A successful run: the plan reaches x* and passes the gate, the closed loop reaches it
+// without a retract, the force stays within 10 +/- 1.5 N (the paper's band) at an rms error
+// of at most 0.5 N, and every stage is timed and every thresholded metric judged.
 void ExpectSuccessfulRun(const nlohmann::json& run) {
   ASSERT_TRUE(run["ok"].get<bool>()) << run.dump(2);
   EXPECT_TRUE(run["failed_stage"].is_null());
@@ -201,7 +203,7 @@ TEST(SlowEndToEnd, GlideRunOnAnotherSceneNeedsNoOptionChanges) {
   // The tilted plate. (The wave scene passes the gate since the auto field follows its
   // crests, but the planned path runs within ~0.1 mm of the surface there, and on some seeds
   // the tool touches a crest 0.5-1.4 mm deep and the controller retracts at the 30 N hard
-  // limit; see the issue notes.)
+  // limit.)
   WriteSynthetic(dir / "plane", "plane", 31);
   const Capture capture = ReadCapture(dir / "plane");
   ASSERT_TRUE(capture.truth);
