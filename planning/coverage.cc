@@ -204,6 +204,17 @@ void CoverageOptions::Validate() const {
   if (max_samples < 1) throw InputError(fmt::format("coverage: max_samples = {}; expected >= 1", max_samples));
 }
 
+nlohmann::json CoverageOptions::ToJson() const {
+  return {{"footprint_radius_m", footprint_radius},
+          {"stepover_m", stepover},
+          {"pattern", glide::ToString(pattern)},
+          {"raster_dir", {raster_dir.x(), raster_dir.y(), raster_dir.z()}},
+          {"tool_radius_m", tool_radius},
+          {"sample_spacing_m", sample_spacing},
+          {"trace_step_m", trace_step},
+          {"max_samples", max_samples}};
+}
+
 // ---------------------------------------------------------------------------------------------
 // The sampled region.
 

@@ -45,6 +45,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <nlohmann/json.hpp>
 
 #include "io/geometry.h"
 #include "planning/lmds.h"
@@ -97,6 +98,8 @@ struct CoverageOptions {
   [[nodiscard]] double EffectiveStepover() const { return stepover > 0.0 ? stepover : footprint_radius; }
   /// @throws InputError naming the bad field.
   void Validate() const;
+  /// Every field, SI units in the key names.
+  [[nodiscard]] nlohmann::json ToJson() const;
 };
 
 /// A region of the learned surface, sampled (see the file comment). Movable, not copyable.

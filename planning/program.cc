@@ -25,6 +25,15 @@ void ProgramOptions::Validate() const {
   }
 }
 
+nlohmann::json ProgramOptions::ToJson() const {
+  return {{"feed_m_per_s", feed},
+          {"lead_m", lead},
+          {"start_height_m", start_height},
+          {"feed_headroom", feed_headroom},
+          {"retract_height_m", retract_height},
+          {"retract_speed_m_per_s", retract_speed}};
+}
+
 PathAttractor::PathAttractor(const CoveragePath& path, const ProgramOptions& options)
     : path_(&path), options_(options) {
   options_.Validate();

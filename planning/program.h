@@ -19,6 +19,7 @@
 
 #include <Eigen/Core>
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include "io/error.h"
 #include "io/geometry.h"
@@ -38,6 +39,8 @@ struct ProgramOptions {
 
   /// @throws InputError naming the bad field.
   void Validate() const;
+  /// Every field, SI units in the key names.
+  [[nodiscard]] nlohmann::json ToJson() const;
 };
 
 /// The moving attractor (see the file comment). Allocation-free after construction.

@@ -181,11 +181,9 @@ void Run(PlanArgs& args) {
                                   {"integration", ToJson(args.integration)},
                                   {"gate", ToJson(args.gate)},
                                   {"region", args.region.empty() ? nlohmann::json(nullptr) : nlohmann::json(args.region)},
-                                  {"pattern", args.pattern},
-                                  {"footprint_radius_m", args.coverage.footprint_radius},
-                                  {"stepover_m", args.coverage.EffectiveStepover()},
-                                  {"feed_m_per_s", args.program.feed},
-                                  {"retract_height_m", args.program.retract_height}};
+                                  {"coverage", args.coverage.ToJson()},
+                                  {"program", args.program.ToJson()},
+                                  {"capture", args.capture.empty() ? nlohmann::json(nullptr) : nlohmann::json(args.capture)}};
   summary["provenance"] = Provenance(options);
 
   const std::filesystem::path json_path = WithSuffix(out, ".json");

@@ -135,4 +135,11 @@ ClosedLoopResult RunClosedLoop(const DistanceField& field, const CoveragePath& p
   return Loop(lmds, &attractor, 3.0 * path.length() / program.feed, simulation, start, options);
 }
 
+nlohmann::json ClosedLoopOptions::ToJson() const {
+  return {{"desired_force_N", desired_force},
+          {"max_duration_s", max_duration},
+          {"arrival_tolerance_m", arrival_tolerance},
+          {"hold_s", hold_time}};
+}
+
 }  // namespace glide
