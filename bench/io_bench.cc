@@ -1,5 +1,5 @@
-// io hot paths: back-projecting a Kinect V2 depth frame (with the cached per-pixel rays and
-// with the rays recomputed, i.e. OpenCV undistortion of every pixel), and the PCD/PLY readers.
+// io hot paths: back-projecting a Kinect V2 depth frame (with the cached per-pixel rays),
+// undistorting every pixel (glide's inverse against OpenCV's), and the PCD/PLY readers.
 
 #include <benchmark/benchmark.h>
 
@@ -9,6 +9,7 @@
 #include "apps/synth/synth.h"
 #include "io/capture.h"
 #include "io/formats.h"
+#include "io/undistort_internal.h"
 
 namespace {
 
@@ -35,11 +36,22 @@ void BM_BackProjectCachedRays(benchmark::State& state) {
 }
 BENCHMARK(BM_BackProjectCachedRays)->Unit(benchmark::kMillisecond);
 
+// Every pixel's undistorted ray: glide's inverse (Newton in SIMD lanes, io/undistort.cc)
+// and, as the baseline in the same run, cv::undistortPoints iterated to convergence, which
+// PixelRays called before.
 void BM_PixelRaysUndistortWholeFrame(benchmark::State& state) {
   const auto camera = KinectV2();
   for (auto _ : state) benchmark::DoNotOptimize(glide::PixelRays(camera));
 }
 BENCHMARK(BM_PixelRaysUndistortWholeFrame)->Unit(benchmark::kMillisecond);
+
+void BM_PixelRaysUndistortWholeFrameOpenCv(benchmark::State& state) {
+  const auto camera = KinectV2();
+  Eigen::Matrix2Xd pixels(2, static_cast<Eigen::Index>(camera.width) * camera.height);
+  for (Eigen::Index i = 0; i < pixels.cols(); ++i) pixels.col(i) << static_cast<double>(i % camera.width), static_cast<double>(i / camera.width);
+  for (auto _ : state) benchmark::DoNotOptimize(glide::internal::UndistortOpenCv(camera, pixels));
+}
+BENCHMARK(BM_PixelRaysUndistortWholeFrameOpenCv)->Unit(benchmark::kMillisecond);
 
 void BM_WriteReadOrganizedPcd(benchmark::State& state) {
   const auto camera = KinectV2();

@@ -8,6 +8,6 @@ add_custom_target(glide_build_info
 
 glide_add_library(NAME io
   DEPS Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt spdlog::spdlog yaml-cpp
-  PRIVATE_DEPS opencv_core opencv_imgcodecs opencv_imgproc opencv_calib3d glide_pcl)
+  PRIVATE_DEPS opencv_core opencv_imgcodecs opencv_imgproc opencv_calib3d glide_pcl hwy::hwy)
 target_sources(glide_io PRIVATE ${GLIDE_BUILD_INFO_CC})
 add_dependencies(glide_io glide_build_info)

@@ -80,7 +80,9 @@ void ValidateCamera(const CameraIntrinsics& camera, const std::string& what) {
   check(camera.depth_scale, "depth_scale", true);
   check(camera.depth_offset_m, "depth_offset_m", false);
   if (camera.distortion) {
-    for (double k : *camera.distortion) check(k, "a distortion coefficient", false);
+    static constexpr const char* kNames[5] = {"distortion k1", "distortion k2", "distortion p1", "distortion p2",
+                                              "distortion k3"};
+    for (std::size_t i = 0; i < 5; ++i) check((*camera.distortion)[i], kNames[i], false);
   }
 }
 

@@ -2,15 +2,14 @@
 // back-projection and projection (docs/formats.md, camera.json).
 
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 
 #include <cmath>
 #include <limits>
-#include <opencv2/calib3d.hpp>
-#include <opencv2/core.hpp>
-#include <vector>
 
 #include "io/capture.h"
 #include "io/error.h"
+#include "io/undistort_internal.h"
 
 namespace glide {
 namespace {
@@ -23,26 +22,6 @@ bool HasDistortion(const CameraIntrinsics& camera) {
     if (k != 0.0) return true;
   }
   return false;
-}
-
-// Undistorts pixel coordinates (2 x N) into normalized image coordinates (x/z, y/z) with
-// cv::undistortPoints; its default stops after 5 iterations, too few for sub-micropixel
-// round trips near the image corners, so it iterates to convergence here.
-Eigen::Matrix2Xd Undistort(const CameraIntrinsics& camera, const Eigen::Matrix2Xd& pixels) {
-  const cv::Matx33d K(camera.fx, 0.0, camera.cx, 0.0, camera.fy, camera.cy, 0.0, 0.0, 1.0);
-  const auto& d = *camera.distortion;
-  const cv::Matx<double, 1, 5> D(d[0], d[1], d[2], d[3], d[4]);
-  std::vector<cv::Point2d> in(static_cast<std::size_t>(pixels.cols()));
-  for (Eigen::Index i = 0; i < pixels.cols(); ++i) in[static_cast<std::size_t>(i)] = {pixels(0, i), pixels(1, i)};
-  std::vector<cv::Point2d> out;
-  cv::undistortPoints(in, out, K, D, cv::noArray(), cv::noArray(),
-                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 100, 1e-12));
-  Eigen::Matrix2Xd normalized(2, pixels.cols());
-  for (Eigen::Index i = 0; i < pixels.cols(); ++i) {
-    normalized(0, i) = out[static_cast<std::size_t>(i)].x;
-    normalized(1, i) = out[static_cast<std::size_t>(i)].y;
-  }
-  return normalized;
 }
 
 bool SameCamera(const CameraIntrinsics& a, const CameraIntrinsics& b) {
@@ -65,21 +44,30 @@ void ValidateDepthAgainstCamera(const DepthImage& depth, const CameraIntrinsics&
 }
 
 Eigen::Vector3d PixelRay(const CameraIntrinsics& camera, double u, double v) {
+  ValidateCamera(camera, "PixelRay camera");
   if (!HasDistortion(camera)) return {(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, 1.0};
-  Eigen::Matrix2Xd pixel(2, 1);
-  pixel << u, v;
-  const Eigen::Matrix2Xd n = Undistort(camera, pixel);
+  // The same inverse as PixelRays, so a pixel's ray is the same either way.
+  const Eigen::Matrix2Xd n = internal::UndistortPixelGrid(camera, u, v, 1, 1);
   return {n(0, 0), n(1, 0), 1.0};
 }
 
 Eigen::Matrix2Xd PixelRays(const CameraIntrinsics& camera) {
   ValidateCamera(camera, "PixelRays camera");
+  if (HasDistortion(camera)) {
+    Eigen::Index unresolved = 0;
+    Eigen::Matrix2Xd rays = internal::UndistortPixelGrid(camera, 0.0, 0.0, camera.width, camera.height, &unresolved);
+    if (unresolved > 0) {
+      spdlog::warn("camera: {} of {} pixels have no undistorted ray (the distortion model folds back before them); "
+                   "they read as no depth",
+                   unresolved, rays.cols());
+    }
+    return rays;
+  }
   const Eigen::Index n = static_cast<Eigen::Index>(camera.width) * camera.height;
   Eigen::Matrix2Xd pixels(2, n);
   for (int v = 0; v < camera.height; ++v) {
     for (int u = 0; u < camera.width; ++u) pixels.col(static_cast<Eigen::Index>(v) * camera.width + u) << u, v;
   }
-  if (HasDistortion(camera)) return Undistort(camera, pixels);
   pixels.row(0) = (pixels.row(0).array() - camera.cx) / camera.fx;
   pixels.row(1) = (pixels.row(1).array() - camera.cy) / camera.fy;
   return pixels;
@@ -97,7 +85,8 @@ Eigen::Matrix3Xd BackProjectDepth(const DepthImage& depth, const CameraIntrinsic
   for (Eigen::Index i = 0; i < n; ++i) {
     const std::uint16_t d = depth.data[static_cast<std::size_t>(i)];
     const double z = d == 0 ? kNaN : d * camera.depth_scale + camera.depth_offset_m;
-    if (!(z > 0.0)) {
+    // A pixel without an undistorted ray (NaN, see PixelRays) reads as no depth.
+    if (!(z > 0.0) || std::isnan(rays(0, i))) {
       points.col(i).setConstant(kNaN);
       continue;
     }

@@ -74,15 +74,19 @@ void ValidateDepthAgainstCamera(const DepthImage& depth, const CameraIntrinsics&
                                 const std::filesystem::path& what);
 
 /// Camera-frame ray direction (z = 1) through pixel (u, v), undistorted when the camera
-/// has a distortion model.
+/// has a distortion model: reprojects onto (u, v) within 1e-9 px, or is NaN where the
+/// model has no inverse (it folds back before that pixel's radius).
+/// @throws InputError if the camera fails ValidateCamera.
 Eigen::Vector3d PixelRay(const CameraIntrinsics& camera, double u, double v);
 
-/// PixelRay for every pixel, row-major: 2 x (width*height) holding (x/z, y/z). Compute once
-/// per camera and pass to the BackProjectDepth overload below to skip the undistortion.
+/// PixelRay for every pixel, row-major: 2 x (width*height) holding (x/z, y/z); logs a
+/// warning when some pixels have no ray. Compute once per camera and pass to the
+/// BackProjectDepth overload below to skip the undistortion.
+/// @throws InputError if the camera fails ValidateCamera.
 Eigen::Matrix2Xd PixelRays(const CameraIntrinsics& camera);
 
 /// Back-projects every pixel to the camera frame: 3 x (width*height), row-major pixels,
-/// NaN where the depth is 0. Depth is z (along the optical axis) = d * depth_scale + depth_offset_m.
+/// NaN where the depth is 0 or the pixel has no ray. Depth is z (along the optical axis) = d * depth_scale + depth_offset_m.
 /// Keeps the rays of the last camera it saw (per thread), so repeated frames skip the undistortion.
 /// @throws InputError if depth and camera sizes differ.
 Eigen::Matrix3Xd BackProjectDepth(const DepthImage& depth, const CameraIntrinsics& camera);
