@@ -73,42 +73,73 @@ Eigen::Matrix2Xd PixelRays(const CameraIntrinsics& camera) {
   return pixels;
 }
 
-Eigen::Matrix3Xd BackProjectDepth(const DepthImage& depth, const CameraIntrinsics& camera,
-                                  const Eigen::Matrix2Xd& rays) {
+namespace {
+
+// Calls point(i, x, y, z) for every pixel i: z = d * depth_scale + depth_offset_m along the
+// optical axis and (x, y) = z * ray, or all NaN where there is no point. Returns the number
+// of points.
+template <class Point>
+long long BackProject(const DepthImage& depth, const CameraIntrinsics& camera, const Eigen::Matrix2Xd& rays,
+                      Point&& point) {
   ValidateDepthAgainstCamera(depth, camera, "BackProjectDepth");
   const Eigen::Index n = static_cast<Eigen::Index>(depth.data.size());
   if (rays.cols() != n) {
     throw InputError(
         fmt::format("BackProjectDepth: {} rays for {} pixels (rays must be PixelRays(camera))", rays.cols(), n));
   }
-  Eigen::Matrix3Xd points(3, n);
+  long long valid = 0;
   for (Eigen::Index i = 0; i < n; ++i) {
     const std::uint16_t d = depth.data[static_cast<std::size_t>(i)];
     const double z = d == 0 ? kNaN : d * camera.depth_scale + camera.depth_offset_m;
     // A pixel without an undistorted ray (NaN, see PixelRays) reads as no depth.
     if (!(z > 0.0) || std::isnan(rays(0, i))) {
-      points.col(i).setConstant(kNaN);
+      point(i, kNaN, kNaN, kNaN);
       continue;
     }
-    points.col(i) << rays(0, i) * z, rays(1, i) * z, z;
+    point(i, rays(0, i) * z, rays(1, i) * z, z);
+    ++valid;
   }
-  return points;
+  return valid;
 }
 
-Eigen::Matrix3Xd BackProjectDepth(const DepthImage& depth, const CameraIntrinsics& camera) {
-  // One cached ray table per thread: undistorting every pixel costs far more than the
-  // back-projection itself, and a stream of frames shares one camera.
+// One cached ray table per thread: undistorting every pixel costs far more than the
+// back-projection itself, and a stream of frames shares one camera.
+const Eigen::Matrix2Xd& CachedRays(const CameraIntrinsics& camera) {
   struct RayCache {
     CameraIntrinsics camera;
     Eigen::Matrix2Xd rays;
   };
   thread_local RayCache cache;
-  ValidateDepthAgainstCamera(depth, camera, "BackProjectDepth");
   if (cache.rays.cols() == 0 || !SameCamera(cache.camera, camera)) {
     cache.rays = PixelRays(camera);
     cache.camera = camera;
   }
-  return BackProjectDepth(depth, camera, cache.rays);
+  return cache.rays;
+}
+
+}  // namespace
+
+Eigen::Matrix3Xd BackProjectDepth(const DepthImage& depth, const CameraIntrinsics& camera,
+                                  const Eigen::Matrix2Xd& rays) {
+  Eigen::Matrix3Xd points(3, static_cast<Eigen::Index>(depth.data.size()));
+  BackProject(depth, camera, rays, [&](Eigen::Index i, double x, double y, double z) { points.col(i) << x, y, z; });
+  return points;
+}
+
+Eigen::Matrix3Xd BackProjectDepth(const DepthImage& depth, const CameraIntrinsics& camera) {
+  ValidateDepthAgainstCamera(depth, camera, "BackProjectDepth");
+  return BackProjectDepth(depth, camera, CachedRays(camera));
+}
+
+long long BackProjectDepthInto(const DepthImage& depth, const CameraIntrinsics& camera, float* xyz,
+                               std::size_t stride) {
+  ValidateDepthAgainstCamera(depth, camera, "BackProjectDepth");
+  return BackProject(depth, camera, CachedRays(camera), [&](Eigen::Index i, double x, double y, double z) {
+    float* p = xyz + static_cast<std::size_t>(i) * stride;
+    p[0] = static_cast<float>(x);
+    p[1] = static_cast<float>(y);
+    p[2] = static_cast<float>(z);
+  });
 }
 
 Eigen::Vector2d ProjectPoint(const CameraIntrinsics& camera, const Eigen::Vector3d& p_camera) {

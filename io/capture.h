@@ -93,6 +93,13 @@ Eigen::Matrix3Xd BackProjectDepth(const DepthImage& depth, const CameraIntrinsic
 /// As above with precomputed `rays` = PixelRays(camera).
 Eigen::Matrix3Xd BackProjectDepth(const DepthImage& depth, const CameraIntrinsics& camera,
                                   const Eigen::Matrix2Xd& rays);
+/// As BackProjectDepth(depth, camera) (the same cached rays), written as floats: pixel i's
+/// x, y, z at xyz[i * stride + 0, 1, 2] (stride >= 3 floats; 4 for a PCL point cloud's
+/// points), NaN where it has no point; returns the number of points. For callers that keep
+/// points as floats: no frame of doubles in between (5 MB a Kinect V2 frame).
+/// @throws InputError if depth and camera sizes differ.
+long long BackProjectDepthInto(const DepthImage& depth, const CameraIntrinsics& camera, float* xyz,
+                               std::size_t stride);
 
 /// Projects camera-frame points to pixel coordinates (with distortion when given); NaN for
 /// points with z <= 0.

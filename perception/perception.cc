@@ -1102,22 +1102,12 @@ PerceptionResult PerceiveCapture(const Capture& capture, const PerceptionOptions
   }
   PerceptionResult result;
   internal::StageRecorder rec(result.stages);
-  const Eigen::Matrix3Xd p_camera = BackProjectDepth(capture.depth, capture.camera);
   CloudXYZ cloud(static_cast<std::uint32_t>(capture.depth.width), static_cast<std::uint32_t>(capture.depth.height));
   cloud.is_dense = false;
-  long long valid = 0;
-  for (Eigen::Index i = 0; i < p_camera.cols(); ++i) {
-    const Eigen::Vector3d p = p_camera.col(i);
-    auto& q = cloud[static_cast<std::size_t>(i)];
-    if (p.allFinite() && p.z() > 0.0) {
-      q.x = static_cast<float>(p.x());
-      q.y = static_cast<float>(p.y());
-      q.z = static_cast<float>(p.z());
-      ++valid;
-    } else {
-      q.x = q.y = q.z = kNaN;
-    }
-  }
+  // Straight into the cloud's floats: a frame of doubles in between cost more (allocating
+  // and first touching 5 MB) than the back-projection.
+  static_assert(sizeof(pcl::PointXYZ) == 4 * sizeof(float));
+  const long long valid = BackProjectDepthInto(capture.depth, capture.camera, cloud[0].data, 4);
   rec("depth_valid", valid);
   if (valid == 0) throw InputError(fmt::format("{}: depth.png has no valid reading (every pixel is 0)", what));
   PerceiveOrganized(std::move(cloud), T_base_camera, options, what, result, rec);

@@ -132,6 +132,26 @@ TEST(CameraModel, CachedAndExplicitRaysAgree) {
   EXPECT_NEAR(other(0, 0) / other(2, 0), corner.x(), 1e-12);
 }
 
+TEST(CameraModel, FloatBackProjectionIsTheDoubleOneRounded) {
+  const CameraIntrinsics camera = KinectLike(true);
+  DepthImage depth = RenderPlane(camera, Eigen::Vector3d(0.1, 0.2, 1.0).normalized(), 1.0);
+  depth.data[5] = 0;
+  const Eigen::Matrix3Xd expected = BackProjectDepth(depth, camera);
+  std::vector<float> xyz(4 * depth.data.size(), -1.0f);  // stride 4, as a PCL cloud
+  EXPECT_EQ(BackProjectDepthInto(depth, camera, xyz.data(), 4), static_cast<long long>(depth.data.size()) - 1);
+  for (Eigen::Index i = 0; i < expected.cols(); ++i) {
+    for (int k = 0; k < 3; ++k) {
+      const float got = xyz[static_cast<std::size_t>(4 * i + k)];
+      if (i == 5) {
+        EXPECT_TRUE(std::isnan(got));
+      } else {
+        EXPECT_EQ(got, static_cast<float>(expected(k, i))) << i;
+      }
+    }
+    EXPECT_EQ(xyz[static_cast<std::size_t>(4 * i + 3)], -1.0f);  // the padding is left alone
+  }
+}
+
 TEST(CameraModel, RejectsMismatchedSizes) {
   const CameraIntrinsics camera = KinectLike(false);
   DepthImage depth;
