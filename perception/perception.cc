@@ -691,48 +691,6 @@ std::vector<Cluster> OrganizedClusters(const OrganizedFrame& frame, const std::o
 // (relative range spread): the edge filter's default.
 constexpr float kFillJumpRatioWithoutEdgeFilter = 0.02f;
 
-// The workpiece's pixels (NaN elsewhere) with isolated single-pixel dropouts filled: a
-// pixel whose four 4-neighbours are valid and within the edge ratio of each other gets
-// their mean, so the normal windows are not cut there. Filled pixels serve the normals
-// only; they are never output. (By hand: a 4-neighbour test on the grid, nothing PCL or
-// OpenCV offers directly.)
-CloudXYZ WorkpieceWithDropoutsFilled(const CloudXYZ& cloud, const std::vector<int>& chosen, const PerceptionOptions& o) {
-  const int w = static_cast<int>(cloud.width);
-  const int h = static_cast<int>(cloud.height);
-  CloudXYZ workpiece(cloud.width, cloud.height, pcl::PointXYZ(kNaN, kNaN, kNaN));
-  workpiece.is_dense = false;
-  for (int i : chosen) workpiece[static_cast<std::size_t>(i)] = cloud[static_cast<std::size_t>(i)];
-  CloudXYZ filled = workpiece;
-  long long filled_count = 0;
-  const float fill_ratio = o.edge_jump_ratio > 0.0 ? static_cast<float>(o.edge_jump_ratio) : kFillJumpRatioWithoutEdgeFilter;
-  for (int v = 1; v + 1 < h; ++v) {
-    for (int u = 1; u + 1 < w; ++u) {
-      const std::size_t i = static_cast<std::size_t>(v) * w + u;
-      if (Finite(workpiece[i])) continue;
-      const std::size_t nb[4] = {i - 1, i + 1, i - static_cast<std::size_t>(w), i + static_cast<std::size_t>(w)};
-      float lo = std::numeric_limits<float>::max();
-      float hi = 0.0f;
-      Eigen::Vector3f sum = Eigen::Vector3f::Zero();
-      bool ok = true;
-      for (std::size_t j : nb) {
-        if (!Finite(workpiece[j])) {
-          ok = false;
-          break;
-        }
-        const float r = workpiece[j].getVector3fMap().norm();
-        lo = std::min(lo, r);
-        hi = std::max(hi, r);
-        sum += workpiece[j].getVector3fMap();
-      }
-      if (!ok || hi - lo > fill_ratio * lo) continue;
-      filled[i].getVector3fMap() = sum / 4.0f;
-      ++filled_count;
-    }
-  }
-  spdlog::debug("perceive: filled {} isolated dropouts for the normals", filled_count);
-  return filled;
-}
-
 // A rectangle of pixels [u0, u1] x [v0, v1], inclusive.
 struct PixelBox {
   int u0, v0, u1, v1;
@@ -756,6 +714,54 @@ PixelBox BoundingBox(const std::vector<int>& pixels, int w, int h, int margin) {
   }
   return PixelBox{std::max(0, box.u0 - margin), std::max(0, box.v0 - margin), std::min(w - 1, box.u1 + margin),
                   std::min(h - 1, box.v1 + margin)};
+}
+
+// The workpiece's pixels inside `box` (NaN elsewhere), 3 x (box pixels), row-major, with
+// isolated single-pixel dropouts filled: a pixel whose four 4-neighbours are valid and
+// within the edge ratio of each other gets their mean, so the normal windows are not cut
+// there. Filled pixels serve the normals only; they are never output. (By hand: a
+// 4-neighbour test on the grid, nothing PCL or OpenCV offers directly.) Only the box, not
+// the frame: a pixel with four workpiece neighbours lies inside the workpiece's bounding
+// box, and two frames of floats cost more to allocate and first touch than the filling.
+Eigen::Matrix3Xf WorkpieceWindowWithDropoutsFilled(const CloudXYZ& cloud, const std::vector<int>& chosen,
+                                                   const PixelBox& box, const PerceptionOptions& o) {
+  const int w = static_cast<int>(cloud.width);
+  const int bw = box.width();
+  const int bh = box.height();
+  Eigen::Matrix3Xf workpiece = Eigen::Matrix3Xf::Constant(3, static_cast<Eigen::Index>(bw) * bh, kNaN);
+  for (int i : chosen) {
+    workpiece.col(static_cast<Eigen::Index>(i / w - box.v0) * bw + (i % w - box.u0)) =
+        cloud[static_cast<std::size_t>(i)].getVector3fMap();
+  }
+  Eigen::Matrix3Xf filled = workpiece;
+  long long filled_count = 0;
+  const float fill_ratio = o.edge_jump_ratio > 0.0 ? static_cast<float>(o.edge_jump_ratio) : kFillJumpRatioWithoutEdgeFilter;
+  for (int v = 1; v + 1 < bh; ++v) {
+    for (int u = 1; u + 1 < bw; ++u) {
+      const Eigen::Index k = static_cast<Eigen::Index>(v) * bw + u;
+      if (workpiece.col(k).allFinite()) continue;
+      const Eigen::Index nb[4] = {k - 1, k + 1, k - bw, k + bw};
+      float lo = std::numeric_limits<float>::max();
+      float hi = 0.0f;
+      Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+      bool ok = true;
+      for (Eigen::Index j : nb) {
+        if (!workpiece.col(j).allFinite()) {
+          ok = false;
+          break;
+        }
+        const float r = workpiece.col(j).norm();
+        lo = std::min(lo, r);
+        hi = std::max(hi, r);
+        sum += workpiece.col(j);
+      }
+      if (!ok || hi - lo > fill_ratio * lo) continue;
+      filled.col(k) = sum / 4.0f;
+      ++filled_count;
+    }
+  }
+  spdlog::debug("perceive: filled {} isolated dropouts for the normals", filled_count);
+  return filled;
 }
 
 // The finite pixels of a bw x bh window (`inside`: 1 where finite) eroded `steps` times in
@@ -782,7 +788,8 @@ struct FrameNormals {
   std::vector<std::uint8_t> not_output;  // pixels
 };
 
-// Normals on the organized cloud `filled` (the workpiece, NaN elsewhere), before anything
+// Normals on the workpiece's pixels of the organized `cloud` (NaN elsewhere, isolated
+// dropouts filled: WorkpieceWindowWithDropoutsFilled), before anything
 // breaks its organisation: windows at the workpiece's rim use its own pixels alone (the
 // summed-area tables count finite points only) instead of blending in the table; at its
 // folds (top to side wall) a one-sided window replaces the centred one
@@ -793,23 +800,17 @@ struct FrameNormals {
 // box's border included): their windows are half empty, so their normals are the least
 // certain, and a time-of-flight pixel there mixes the workpiece with what lies behind it.
 // They still count in their neighbours' windows. Stage "normals".
-FrameNormals EstimateWorkpieceNormals(const CloudXYZ& filled, const std::vector<int>& chosen,
+FrameNormals EstimateWorkpieceNormals(const CloudXYZ& cloud, const std::vector<int>& chosen,
                                       const PerceptionOptions& o) {
-  const int w = static_cast<int>(filled.width);
-  const int h = static_cast<int>(filled.height);
-  FrameNormals out{Eigen::Matrix3Xf::Constant(3, static_cast<Eigen::Index>(filled.size()), kNaN),
-                   Eigen::VectorXf::Constant(static_cast<Eigen::Index>(filled.size()), kNaN),
-                   std::vector<std::uint8_t>(filled.size(), 0)};
+  const int w = static_cast<int>(cloud.width);
+  const int h = static_cast<int>(cloud.height);
+  FrameNormals out{Eigen::Matrix3Xf::Constant(3, static_cast<Eigen::Index>(cloud.size()), kNaN),
+                   Eigen::VectorXf::Constant(static_cast<Eigen::Index>(cloud.size()), kNaN),
+                   std::vector<std::uint8_t>(cloud.size(), 0)};
   const PixelBox box = BoundingBox(chosen, w, h, static_cast<int>(std::ceil(o.normal_smoothing_px)) + kNormalBoxMarginPx);
   const int bw = box.width();
   const int bh = box.height();
-  Eigen::Matrix3Xf window(3, static_cast<Eigen::Index>(bw) * bh);
-  for (int v = 0; v < bh; ++v) {
-    for (int u = 0; u < bw; ++u) {
-      window.col(static_cast<Eigen::Index>(v) * bw + u) =
-          filled[static_cast<std::size_t>(v + box.v0) * w + (u + box.u0)].getVector3fMap();
-    }
-  }
+  const Eigen::Matrix3Xf window = WorkpieceWindowWithDropoutsFilled(cloud, chosen, box, o);
   internal::OrganizedNormalOptions normal_options;
   normal_options.half_window = std::max(1, static_cast<int>(o.normal_smoothing_px / 2.0));
   const internal::OrganizedNormals window_normals = internal::EstimateOrganizedNormals(window, bw, bh, normal_options);
@@ -902,7 +903,7 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
   spdlog::info("perceive: {} clusters, workpiece = cluster {}", clusters.size(), selected);
   rec("workpiece_cluster", static_cast<long long>(chosen.size()));
 
-  const FrameNormals normals = EstimateWorkpieceNormals(WorkpieceWithDropoutsFilled(frame.cloud, chosen, o), chosen, o);
+  const FrameNormals normals = EstimateWorkpieceNormals(frame.cloud, chosen, o);
   long long with_normal = 0;
   for (int i : chosen) with_normal += std::isfinite(normals.normals(0, i));
   rec("normals", with_normal);
