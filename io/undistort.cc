@@ -8,8 +8,8 @@
 //
 // and a pixel (u, v) sees xd = (u - cx) / fx, yd = (v - cy) / fy. The inverse has no closed
 // form. cv::undistortPoints iterates x <- (xd - tangential(x)) / R(x), a fixed point that
-// converges linearly (at the Kinect V2's corners about one digit per iteration), point by
-// point: 83 ms for a 512 x 424 frame. Here Newton's method solves f(x, y) = (xd, yd) with the
+// converges linearly (at the Kinect V2's corners by a factor of about 3.5 per iteration,
+// some 30 iterations to 1e-12 px), point by point: 72 ms for a 512 x 424 frame here. Here Newton's method solves f(x, y) = (xd, yd) with the
 // forward model's analytic Jacobian (symmetric: both off-diagonal terms are d xd / dy)
 //
 //   R' = dR/dr2 = k1 + 2 k2 r2 + 3 k3 r2^2
