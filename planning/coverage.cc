@@ -275,8 +275,55 @@ bool SurfaceRegion::ContainsWithin(const Eigen::Vector3d& x, double margin) cons
     if (d < best) best = d, nearest = j;
   }
   if (nearest < 0 || !impl_->inside[static_cast<std::size_t>(nearest)]) return false;
-  if (impl_->spec.kind == RegionKind::kDisc) return Geodesic(x) <= impl_->spec.radius - margin;
+  // A disc's rim is known exactly (its geodesic), its other borders (clipped parts) to a lattice step.
+  if (impl_->spec.kind == RegionKind::kDisc) {
+    return Geodesic(x) <= impl_->spec.radius - margin &&
+           impl_->inset[static_cast<std::size_t>(nearest)] >= margin - impl_->spacing;
+  }
   return impl_->inset[static_cast<std::size_t>(nearest)] >= margin;
+}
+
+std::vector<Eigen::Index> SurfaceRegion::Route(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                               double margin) const {
+  const auto nearest_inside = [&](const Eigen::Vector3d& x) {
+    Eigen::Index best = -1;
+    double best_d = std::numeric_limits<double>::infinity();
+    for (Eigen::Index j : impl_->grid->Within(x, kGraphReach * impl_->spacing)) {
+      const double d = (impl_->points.col(j) - x).squaredNorm();
+      if (impl_->inside[static_cast<std::size_t>(j)] && d < best_d) best_d = d, best = j;
+    }
+    return best;
+  };
+  const Eigen::Index from = nearest_inside(a), to = nearest_inside(b);
+  if (from < 0 || to < 0) return {};
+  const auto n = static_cast<std::size_t>(impl_->points.cols());
+  std::vector<double> d(n, std::numeric_limits<double>::infinity());
+  std::vector<Eigen::Index> previous(n, -1);
+  using Item = std::pair<double, Eigen::Index>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
+  d[static_cast<std::size_t>(from)] = 0.0;
+  queue.emplace(0.0, from);
+  while (!queue.empty()) {
+    const auto [di, i] = queue.top();
+    queue.pop();
+    if (i == to) break;
+    if (di > d[static_cast<std::size_t>(i)]) continue;
+    for (Eigen::Index j : impl_->grid->Within(impl_->points.col(i), kGraphReach * impl_->spacing)) {
+      if (!impl_->inside[static_cast<std::size_t>(j)]) continue;
+      if (j != to && impl_->inset[static_cast<std::size_t>(j)] < margin) continue;
+      const double dj = di + (impl_->points.col(j) - impl_->points.col(i)).norm();
+      if (dj < d[static_cast<std::size_t>(j)]) {
+        d[static_cast<std::size_t>(j)] = dj;
+        previous[static_cast<std::size_t>(j)] = i;
+        queue.emplace(dj, j);
+      }
+    }
+  }
+  if (!std::isfinite(d[static_cast<std::size_t>(to)])) return margin > 0.0 ? Route(a, b, 0.0) : std::vector<Eigen::Index>{};
+  std::vector<Eigen::Index> route;
+  for (Eigen::Index i = to; i >= 0; i = previous[static_cast<std::size_t>(i)]) route.push_back(i);
+  std::reverse(route.begin(), route.end());
+  return route;
 }
 
 namespace {
@@ -286,7 +333,9 @@ bool Wanted(const RegionSpec& spec, const Eigen::Vector3d& x, const Eigen::Vecto
             const Eigen::Vector3d& seed_normal) {
   switch (spec.kind) {
     case RegionKind::kDisc: return geodesic <= spec.radius;
-    case RegionKind::kFace: return n.dot(seed_normal) >= std::cos(spec.face_angle_deg * std::numbers::pi / 180.0);
+    case RegionKind::kFace:
+      return n.dot(seed_normal) >= std::cos(spec.face_angle_deg * std::numbers::pi / 180.0) &&
+             (!spec.contains || spec.contains(x, n));
     case RegionKind::kPolygon: return spec.contains(x, n);
   }
   return false;
@@ -366,7 +415,10 @@ SurfaceRegion SampleRegion(const FieldQuery& field, const Eigen::Vector3d& seed,
     if (d > d1[static_cast<std::size_t>(i)]) continue;
     const LatticeNode node = nodes[static_cast<std::size_t>(i)];
     if (d > flood_limit) continue;
-    if (spec.kind == RegionKind::kFace && !(node.trusted && node.n.dot(n0) >= cos_face)) continue;
+    if (spec.kind == RegionKind::kFace &&
+        !(node.trusted && node.n.dot(n0) >= cos_face && (!spec.contains || spec.contains(node.x, node.n)))) {
+      continue;
+    }
     if (spec.kind == RegionKind::kPolygon && !spec.contains(node.x, node.n)) continue;
     const Eigen::Vector3d t2 = node.n.cross(node.t1);
     for (int k = 0; k < kDirections; ++k) {
@@ -469,23 +521,49 @@ struct PathBuilder {
     ++path.passes;
   }
 
+  // A turn from a to b: stepped straight across in the tangent plane when that stays on
+  // trusted surface inside the region, else along the shortest path through the region's
+  // samples (around a hole, along a concave border).
   void Turn(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+    Polyline straight;
+    if (StraightTurn(a, b, straight)) {
+      for (const Eigen::Vector3d& x : straight) Append(x, TrajectoryPhase::kTurn);
+      return;
+    }
+    const std::vector<Eigen::Index> route = region.Route(a, b, end_margin);
+    if (route.empty()) {
+      throw InputError(fmt::format("region {}: no way from {} to {} over the region's trusted surface",
+                                   region.spec().text, internal::FormatPoint(a), internal::FormatPoint(b)));
+    }
+    Eigen::Vector3d from = a;
+    std::vector<Eigen::Vector3d> corners;
+    for (Eigen::Index j : route) corners.push_back(region.points().col(j));
+    corners.push_back(b);
+    for (const Eigen::Vector3d& to : corners) {
+      const int pieces = std::max(1, static_cast<int>(std::ceil((to - from).norm() / options.trace_step)));
+      for (int k = 1; k <= pieces; ++k) {
+        const Eigen::Vector3d y = from + (to - from) * (static_cast<double>(k) / pieces);
+        const Projected p = Project(field, y, options.tool_radius);
+        Append(p.ok && Trusted(p.sample) ? p.x : y, TrajectoryPhase::kTurn);
+      }
+      from = to;
+    }
+  }
+
+  bool StraightTurn(const Eigen::Vector3d& a, const Eigen::Vector3d& b, Polyline& out) const {
     const double step = options.trace_step;
     Eigen::Vector3d x = a;
     const int limit = static_cast<int>(10.0 * (b - a).norm() / step) + 10;
     for (int k = 0; k < limit && (b - x).norm() > step; ++k) {
       const FieldSample s = field(x);
-      Eigen::Vector3d dir = Tangential(b - x, s.normal);
-      if (dir.norm() < 1e-12) break;
+      const Eigen::Vector3d dir = Tangential(b - x, s.normal);
+      if (dir.norm() < 1e-12) return false;
       const Projected p = Project(field, x + step * dir.normalized(), options.tool_radius);
-      if (!p.ok || !Trusted(p.sample)) {
-        throw InputError(fmt::format("region {}: the turn from {} to {} leaves the field's trusted surface at {}",
-                                     region.spec().text, internal::FormatPoint(a), internal::FormatPoint(b),
-                                     internal::FormatPoint(x)));
-      }
+      if (!p.ok || !Trusted(p.sample) || !region.Contains(p.x)) return false;
       x = p.x;
-      Append(x, TrajectoryPhase::kTurn);
+      out.push_back(x);
     }
+    return (b - x).norm() <= step;
   }
 };
 
@@ -652,7 +730,8 @@ void PlanRaster(PathBuilder& b) {
 void PlanSpiral(PathBuilder& b) {
   const SurfaceRegion& region = b.region;
   const double step = b.options.trace_step, s = b.options.EffectiveStepover();
-  const double stop = std::max(0.0, region.max_geodesic() - 0.5 * std::min(b.options.footprint_radius, s));
+  // The rim turn runs half a lattice step inside the passes' limit R - margin, so it stays within it.
+  const double stop = std::max(0.0, region.max_geodesic() - b.end_margin - 0.5 * region.spacing());
   const Eigen::Vector3d c = region.seed();
   Eigen::Vector3d heading = LongestAxis(region);
   b.path.raster_dir = heading;
@@ -688,8 +767,7 @@ void PlanSpiral(PathBuilder& b) {
     }
     x = p.x;
     if (!rim && region.Geodesic(x) >= stop) rim = true;
-    // The rim turn runs at the margin itself: it only has to stay in the region.
-    if (Trusted(p.sample) && (rim ? region.Contains(x) : region.ContainsWithin(x, b.end_margin))) {
+    if (Trusted(p.sample) && region.ContainsWithin(x, b.end_margin)) {
       piece.push_back(x);
     } else if (!piece.empty()) {
       if (piece.size() >= 2) b.AddPass(piece);
@@ -703,7 +781,10 @@ void PlanSpiral(PathBuilder& b) {
 
 CoveragePath PlanCoveragePath(const FieldQuery& field, const SurfaceRegion& region, const CoverageOptions& options) {
   options.Validate();
-  PathBuilder b{field, region, options, 0.5 * std::min(options.footprint_radius, options.EffectiveStepover()), {}};
+  // Passes end half a footprint inside the border: the footprint reaches the border, the pad
+  // centre stays inside.
+  const double margin = 0.5 * std::min(options.footprint_radius, options.EffectiveStepover());
+  PathBuilder b{field, region, options, margin, {}};
   if (options.pattern == CoveragePattern::kRaster) {
     PlanRaster(b);
   } else {

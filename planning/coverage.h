@@ -13,7 +13,8 @@
 // Region kinds:
 //  - disc R:   the samples within geodesic distance R of the seed;
 //  - face:     the connected trusted samples whose normal lies within face_angle_deg of the
-//              seed's normal (the face the seed lies on; walls are another face);
+//              seed's normal (the face the seed lies on; walls are another face), and for
+//              which `contains` holds when it is set;
 //  - polygon:  the connected samples for which `contains` holds (the app layer back-projects
 //              them into the depth image and tests the user's polygon).
 //
@@ -32,11 +33,12 @@
 //  - spiral (disc regions): an Archimedean spiral rho = S phi / (2 pi) about the seed, stepped
 //    on the surface by the midpoint rule with heading c + (S / (2 pi rho)) r (r the unit radial
 //    direction, the tangential part of x - seed; c = n x r), until the geodesic distance reaches
-//    R - min(W, S)/2, then one more turn at that distance (heading c) so the rim is covered;
+//    R - min(W, S)/2 - h/2, then one more turn at that distance (heading c) so the rim is covered;
 //    stretches outside the region (or within min(W, S)/2 of its border) are left out and the
 //    pieces joined by turns.
 //  - a turn steps from one pass's end toward the next pass's start in the tangent plane,
-//    projecting onto the level set.
+//    projecting onto the level set, when that stays on trusted surface in the region; else it
+//    follows the shortest chain of region samples between them (around a hole or a clipped part).
 
 #include <cstdint>
 #include <functional>
@@ -71,9 +73,12 @@ const char* ToString(CoveragePattern pattern);
 struct RegionSpec {
   RegionKind kind = RegionKind::kDisc;
   double radius = 0.03;          // [m]   disc: geodesic radius
-  double face_angle_deg = 60.0;  // [deg] face: normal within this of the seed's normal
-  // polygon: whether a point of the surface (base frame) is inside the polygon. Required for
-  // kPolygon, ignored otherwise.
+  double face_angle_deg = 35.0;  // [deg] face: normal within this of the seed's normal (the seen
+                                 //       face of a default target, planning/run_points.h)
+  // polygon: whether a point of the tool's level set (base frame) with normal n is inside the
+  // polygon (required). face: optional, a further restriction to where the data saw the face
+  // (glide run: within 3 mm of a point of the cloud's seen face), so the face ends where the
+  // data's does and not where the field rounds the workpiece's edge off.
   std::function<bool(const Eigen::Vector3d& point, const Eigen::Vector3d& normal)> contains;
   std::string text;  // as the user wrote it ("disc:0.03", "face", "polygon:FILE"), for messages
 
@@ -131,8 +136,14 @@ class SurfaceRegion {
   /// region sample and, for a disc, min_j (geodesic_j + |x - x_j|) <= R over the samples near it.
   [[nodiscard]] bool Contains(const Eigen::Vector3d& x) const;
   /// Contains(x), and x at least `margin` inside the region's border (a disc: geodesic at most
-  /// R - margin; else the nearest sample's geodesic distance to the border).
+  /// R - margin and the nearest sample at least margin - h from a clipped border; else the
+  /// nearest sample's geodesic distance to the border at least margin).
   [[nodiscard]] bool ContainsWithin(const Eigen::Vector3d& x, double margin) const;
+  /// The shortest chain of region samples (Dijkstra over edges within 2.2 h) from the one
+  /// nearest a to the one nearest b, through samples at least `margin` inside the border (else,
+  /// if there is no such chain, through any region samples); empty if none connects them.
+  [[nodiscard]] std::vector<Eigen::Index> Route(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                                double margin = 0.0) const;
   /// min_j (geodesic_j + |x - x_j|) over the samples within 2.2 h of x; infinity if none.
   [[nodiscard]] double Geodesic(const Eigen::Vector3d& x) const;
 

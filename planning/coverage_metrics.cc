@@ -71,7 +71,7 @@ CoverageMetrics MeasureCoverage(const MeshScene& reference, const SurfaceRegion&
     throw InputError(fmt::format("coverage metrics: {} contact samples but {} durations", contacts.cols(), dt.size()));
   }
   if (contacts.cols() == 0) throw InputError("coverage metrics: no contact sample: the program never touched the surface");
-  if (!contacts.allFinite() || !std::all_of(dt.begin(), dt.end(), [](double v) { return std::isfinite(v) && v >= 0; })) {
+  if (!contacts.allFinite() || !options.planned.allFinite() || !std::all_of(dt.begin(), dt.end(), [](double v) { return std::isfinite(v) && v >= 0; })) {
     throw InputError("coverage metrics: a contact sample or duration is not finite");
   }
   const double w = options.footprint_radius, h = options.sample_spacing;
@@ -95,9 +95,10 @@ CoverageMetrics MeasureCoverage(const MeshScene& reference, const SurfaceRegion&
   const auto admits = [&](Eigen::Index i) {
     const Eigen::Vector3d x = ref.points.col(i), nrm = ref.normals.col(i);
     switch (spec.kind) {
-      case RegionKind::kDisc: return true;
+      case RegionKind::kDisc: return !options.seen || options.seen(x);
       case RegionKind::kFace: return nrm.dot(seed_normal) >= cos_face && (!options.seen || options.seen(x));
-      case RegionKind::kPolygon: return spec.contains(x + options.tool_radius * nrm, nrm);
+      case RegionKind::kPolygon:
+        return spec.contains(x + options.tool_radius * nrm, nrm) && (!options.seen || options.seen(x));
     }
     return false;
   };
@@ -128,13 +129,16 @@ CoverageMetrics MeasureCoverage(const MeshScene& reference, const SurfaceRegion&
   Eigen::Matrix3Xd projected(3, contacts.cols());
   std::vector<ClosestPoint> closest;
   reference.ClosestBatch(contacts, closest);
-  const Eigen::VectorXd signed_distance = reference.SignedDistanceBatch(contacts);
-  std::size_t outside = 0;
-  for (Eigen::Index k = 0; k < contacts.cols(); ++k) {
-    projected.col(k) = closest[static_cast<std::size_t>(k)].point;
+  const Eigen::VectorXd signed_distance =
+      reference.SignedDistanceBatch(options.planned.cols() > 0 ? options.planned : contacts);
+  for (Eigen::Index k = 0; k < signed_distance.size(); ++k) {
     const double sd = signed_distance[k] - options.tool_radius;
     out.max_abs_distance_m = std::max(out.max_abs_distance_m, std::abs(sd));
     out.max_penetration_m = std::max(out.max_penetration_m, -sd);
+  }
+  std::size_t outside = 0;
+  for (Eigen::Index k = 0; k < contacts.cols(); ++k) {
+    projected.col(k) = closest[static_cast<std::size_t>(k)].point;
     Eigen::Index nearest = -1;
     double best = std::numeric_limits<double>::infinity();
     for (Eigen::Index j : grid.Within(projected.col(k), kGraphReach * h)) {

@@ -157,6 +157,11 @@ void RunPointsOptions::Validate() const {
   Check(tool_radius_m, "tool_radius_m", 0.0, false);
 }
 
+Eigen::Matrix3Xd SeenFacePoints(const SurfaceCloud& surface, const RunPointsOptions& options) {
+  options.Validate();
+  return SeenFace(surface, options).points;
+}
+
 RunPoints ChooseTarget(const DistanceField& field, const SurfaceCloud& surface, const RunPointsOptions& options) {
   options.Validate();
   const Face face = SeenFace(surface, options);

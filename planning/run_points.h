@@ -33,6 +33,10 @@ struct RunPoints {
   double start_lateral_m = 0.0;  // [m] distance between the surface points below x0 and x*
 };
 
+/// The points of the seen face (below), 3 x F [m].
+/// @throws InputError when the surface has too few usable points or no face.
+Eigen::Matrix3Xd SeenFacePoints(const SurfaceCloud& surface, const RunPointsOptions& options);
+
 /// The seen face: the points of `surface` (base frame, outward normals; unreliable points
 /// left out) whose normal lies within face_angle_deg of their mean normal. Its border: face
 /// points with a non-face point or a gap (no neighbour over a quarter turn around the normal,

@@ -155,19 +155,14 @@ void Run(PlanArgs& args) {
     summary["region"] = RegionJson(*program, args.coverage);
     if (scene && traj.reached) {
       // The planned contact samples' coverage of the region on the mesh.
-      std::vector<Eigen::Vector3d> contacts;
-      for (const auto& s : traj.samples) {
-        if (s.phase == TrajectoryPhase::kContact || s.phase == TrajectoryPhase::kTurn) contacts.push_back(s.x);
-      }
-      Eigen::Matrix3Xd c(3, static_cast<Eigen::Index>(contacts.size()));
-      for (std::size_t k = 0; k < contacts.size(); ++k) c.col(static_cast<Eigen::Index>(k)) = contacts[k];
+      const Eigen::Matrix3Xd c = PlannedContacts(traj.samples);
       CoverageMetricsOptions measure;
       measure.footprint_radius = args.coverage.footprint_radius;
       measure.tool_radius = args.lmds.tool_radius;
       measure.seen = [&model](const Eigen::Vector3d& x) { return model.field.Space(x) == FieldSpace::kTrusted; };
       const CoverageMetrics coverage =
-          MeasureCoverage(*scene, program->region, c, std::vector<double>(contacts.size(), args.integration.time_step),
-                          measure);
+          MeasureCoverage(*scene, program->region, c,
+                          std::vector<double>(static_cast<std::size_t>(c.cols()), args.integration.time_step), measure);
       summary["coverage"] = CoverageJson(coverage);
       spdlog::info("plan: covers {:.1f} % of the region on {} ({:.1f} % of the contact samples outside it)",
                    100.0 * coverage.covered_fraction, args.mesh, 100.0 * coverage.outside_fraction);

@@ -6,6 +6,7 @@
 #include "io/capture.h"
 #include "io/csv_table.h"
 #include "io/error.h"
+#include "surface/point_grid.h"
 
 namespace glide {
 
@@ -61,6 +62,15 @@ RegionSpec ResolveRegion(const std::string& text, const std::string& what,
   return spec;
 }
 
+void RestrictToSeenFace(RegionSpec& spec, Eigen::Matrix3Xd face_points, double tool_radius) {
+  constexpr double kReach = 0.003;  // [m] a few of the cloud's point spacings
+  auto points = std::make_shared<const Eigen::Matrix3Xd>(std::move(face_points));
+  auto grid = std::make_shared<const internal::PointGrid>(*points, kReach);
+  spec.contains = [points, grid, tool_radius](const Eigen::Vector3d& x, const Eigen::Vector3d& n) {
+    return !grid->Within(x - tool_radius * n, kReach).empty();
+  };
+}
+
 RegionProgram PlanRegion(const DistanceField& field, const Eigen::Vector3d& seed, const RegionSpec& spec,
                          const CoverageOptions& coverage) {
   SurfaceRegion region = SampleRegion(FieldQueryOf(field), seed, spec, coverage);
@@ -73,6 +83,18 @@ RegionProgram PlanRegion(const DistanceField& field, const Eigen::Vector3d& seed
   spdlog::info("region {}: {} {} passes, {:.3f} m of path ({:.3f} m on passes)", spec.text, path.passes,
                ToString(coverage.pattern), path.length(), path.pass_length_m);
   return {std::move(region), std::move(path)};
+}
+
+Eigen::Matrix3Xd PlannedContacts(const std::vector<TrajectorySample>& samples) {
+  std::vector<Eigen::Index> keep;
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    if (samples[i].phase == TrajectoryPhase::kContact || samples[i].phase == TrajectoryPhase::kTurn) {
+      keep.push_back(static_cast<Eigen::Index>(i));
+    }
+  }
+  Eigen::Matrix3Xd out(3, static_cast<Eigen::Index>(keep.size()));
+  for (std::size_t k = 0; k < keep.size(); ++k) out.col(static_cast<Eigen::Index>(k)) = samples[static_cast<std::size_t>(keep[k])].x;
+  return out;
 }
 
 nlohmann::json RegionJson(const RegionProgram& program, const CoverageOptions& coverage) {

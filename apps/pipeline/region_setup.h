@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "planning/coverage.h"
+#include "io/geometry.h"
 #include "planning/coverage_metrics.h"
 #include "surface/distance_field.h"
 
@@ -32,6 +33,10 @@ bool PolygonContains(const std::vector<Eigen::Vector2d>& polygon, const Eigen::V
 RegionSpec ResolveRegion(const std::string& text, const std::string& what,
                          const std::optional<std::filesystem::path>& capture, double tool_radius);
 
+/// Restricts a face region to where the data saw the face: a point x of the level set (normal
+/// n) counts when a point of `face_points` lies within 3 mm of x - tool_radius n.
+void RestrictToSeenFace(RegionSpec& spec, Eigen::Matrix3Xd face_points, double tool_radius);
+
 /// A region sampled on the field and its coverage path.
 struct RegionProgram {
   SurfaceRegion region;
@@ -43,6 +48,9 @@ struct RegionProgram {
 /// SampleRegion and PlanCoveragePath do.
 RegionProgram PlanRegion(const DistanceField& field, const Eigen::Vector3d& seed, const RegionSpec& spec,
                          const CoverageOptions& coverage);
+
+/// The planned samples in contact (phases contact and turn), 3 x M.
+Eigen::Matrix3Xd PlannedContacts(const std::vector<TrajectorySample>& samples);
 
 /// The region and path as run.json / TRAJ.json record them.
 nlohmann::json RegionJson(const RegionProgram& program, const CoverageOptions& coverage);

@@ -345,9 +345,14 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
       {"plan",
        [&] {
          if (!options.region.empty()) {
-           const RegionSpec spec = ResolveRegion(options.region, "--region",
-                                                 contacts_input ? std::nullopt : std::optional<fs::path>(capture_dir),
-                                                 lmds_options.tool_radius);
+           RegionSpec spec = ResolveRegion(options.region, "--region",
+                                           contacts_input ? std::nullopt : std::optional<fs::path>(capture_dir),
+                                           lmds_options.tool_radius);
+           if (spec.kind == RegionKind::kFace) {
+             RunPointsOptions face = options.points;
+             face.tool_radius_m = lmds_options.tool_radius;
+             RestrictToSeenFace(spec, SeenFacePoints(perceived.cloud, face), lmds_options.tool_radius);
+           }
            coverage_options.tool_radius = lmds_options.tool_radius;
            region = PlanRegion(fit->field, to, spec, coverage_options);
            run["region"] = RegionJson(*region, coverage_options);
@@ -450,6 +455,7 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
              measure.footprint_radius = coverage_options.footprint_radius;
              measure.tool_radius = lmds_options.tool_radius;
              measure.seen = [&](const Eigen::Vector3d& x) { return fit->field.Space(x) == FieldSpace::kTrusted; };
+             measure.planned = PlannedContacts(plan.samples);
              coverage = MeasureCoverage(surface_scene, region->region, c,
                                         std::vector<double>(touching.size(), options.controller.period), measure);
              run["coverage"] = CoverageJson(*coverage);
