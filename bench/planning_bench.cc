@@ -1,8 +1,8 @@
 // Planner speed: one LMDS evaluation on a DistanceField with N support vectors
 // (LmdsEval/1000: goal under 1 us), the same with the field's observed space consulted on
 // every evaluation (LmdsEvalObserved), the observed-space lookup alone (SpaceLookup: goal
-// under 50 ns), a whole planned trajectory, a region's coverage program (goal under 0.5 s),
-// and the non-penetration gate over a 10,000-sample trajectory on a 100k-triangle mesh (goal
+// under 50 ns), a whole planned trajectory, a region's sampling and coverage path, and the
+// non-penetration gate over a 10,000-sample trajectory on a 100k-triangle mesh (goal
 // under 5 ms).
 
 #include <benchmark/benchmark.h>
@@ -18,7 +18,6 @@
 #include "planning/coverage.h"
 #include "planning/lmds.h"
 #include "planning/penetration_gate.h"
-#include "planning/program.h"
 #include "planning/trajectory.h"
 #include "surface/distance_field.h"
 #include "surface/mesh_scene.h"
@@ -121,48 +120,34 @@ void PlanTrajectory(benchmark::State& state) {
 }
 BENCHMARK(PlanTrajectory)->Arg(1000)->Unit(benchmark::kMillisecond);
 
-// A region's program on the same field: the disc of 3 cm around the target sampled on the
-// surface and its raster coverage path (PlanRegion), and that with the program integrated
-// from the same start (PlanDiscProgram: goal under 0.5 s; PlanTrajectory, one stroke, in the
-// same run is its baseline).
-void PlanRegion(benchmark::State& state) {
-  const Eigen::Vector3d target(0.02, 0.03, 0.3);
-  const DistanceField field = BenchField(static_cast<int>(state.range(0)), target);
+// A region on the same field: the disc of 3 cm around the target sampled on the surface and
+// its raster coverage path (PlanRegion; PlanTrajectory, one stroke, in the same run is its
+// baseline).
+RegionSpec BenchDisc() {
   RegionSpec spec;
   spec.radius = 0.03;
   spec.text = "disc:0.03";
+  return spec;
+}
+
+CoveragePath BenchCoveragePath(const DistanceField& field, const Eigen::Vector3d& target) {
   const CoverageOptions options;
+  const SurfaceRegion region = SampleRegion(FieldQueryOf(field), target, BenchDisc(), options);
+  return PlanCoveragePath(FieldQueryOf(field), region, options);
+}
+
+void PlanRegion(benchmark::State& state) {
+  const Eigen::Vector3d target(0.02, 0.03, 0.3);
+  const DistanceField field = BenchField(static_cast<int>(state.range(0)), target);
   double length = 0.0;
   for (auto _ : state) {
-    const SurfaceRegion region = SampleRegion(FieldQueryOf(field), target, spec, options);
-    const CoveragePath path = PlanCoveragePath(FieldQueryOf(field), region, options);
-    length = path.length();
+    length = BenchCoveragePath(field, target).length();
     benchmark::DoNotOptimize(length);
   }
   state.counters["path_m"] = length;
 }
 BENCHMARK(PlanRegion)->Arg(1000)->Unit(benchmark::kMillisecond);
 
-void PlanDiscProgram(benchmark::State& state) {
-  const Eigen::Vector3d target(0.02, 0.03, 0.3);
-  const DistanceField field = BenchField(static_cast<int>(state.range(0)), target);
-  RegionSpec spec;
-  spec.radius = 0.03;
-  spec.text = "disc:0.03";
-  const CoverageOptions options;
-  const ProgramOptions program;
-  int steps = 0;
-  for (auto _ : state) {
-    const SurfaceRegion region = SampleRegion(FieldQueryOf(field), target, spec, options);
-    const CoveragePath path = PlanCoveragePath(FieldQueryOf(field), region, options);
-    Lmds lmds(field, path.points.front(), ProgramLmdsOptions(LmdsOptions{}, program));
-    const PlannedTrajectory traj = IntegrateProgram(lmds, Eigen::Vector3d(-0.05, -0.06, 0.35), path, program);
-    steps = traj.steps;
-    benchmark::DoNotOptimize(traj.final_error_m);
-  }
-  state.counters["steps"] = steps;
-}
-BENCHMARK(PlanDiscProgram)->Arg(1000)->Unit(benchmark::kMillisecond);
 
 // 225 x 225 vertices: 100,352 triangles of a wavy sheet over 30 cm; the trajectory slides
 // on it 0.1-0.3 mm above, 0.2 mm between samples (0.2 m/s at 1 ms), the first 2,000

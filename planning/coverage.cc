@@ -256,16 +256,7 @@ double SurfaceRegion::Geodesic(const Eigen::Vector3d& x) const {
   return best;
 }
 
-bool SurfaceRegion::Contains(const Eigen::Vector3d& x) const {
-  Eigen::Index nearest = -1;
-  double best = std::numeric_limits<double>::infinity();
-  for (Eigen::Index j : impl_->grid->Within(x, 1.2 * impl_->spacing)) {
-    const double d = (impl_->points.col(j) - x).squaredNorm();
-    if (d < best) best = d, nearest = j;
-  }
-  if (nearest < 0 || !impl_->inside[static_cast<std::size_t>(nearest)]) return false;
-  return impl_->spec.kind != RegionKind::kDisc || Geodesic(x) <= impl_->spec.radius;
-}
+bool SurfaceRegion::Contains(const Eigen::Vector3d& x) const { return ContainsWithin(x, 0.0); }
 
 bool SurfaceRegion::ContainsWithin(const Eigen::Vector3d& x, double margin) const {
   Eigen::Index nearest = -1;

@@ -60,6 +60,13 @@ TrueRegion SphereCap(const Eigen::Vector3d& c, double r, double big_r) {
   return out;
 }
 
+RegionSpec Disc(double radius) {
+  RegionSpec spec;
+  spec.radius = radius;
+  spec.text = "disc";
+  return spec;
+}
+
 std::vector<Eigen::Vector3d> OnPhases(const PlannedTrajectory& traj) {
   std::vector<Eigen::Vector3d> out;
   for (const auto& s : traj.samples) {
@@ -70,9 +77,7 @@ std::vector<Eigen::Vector3d> OnPhases(const PlannedTrajectory& traj) {
 
 TEST(RegionSampling, DiscOnASphereIsTheGeodesicCap) {
   const SphereField sphere{{0.0, 0.0, 0.0}, 0.06, std::nullopt};
-  RegionSpec spec;
-  spec.radius = 0.03;
-  spec.text = "disc:0.03";
+  const RegionSpec spec = Disc(0.03);
   const CoverageOptions options;
   const SurfaceRegion region = SampleRegion(FieldQueryOf(sphere), {0.0, 0.0, 0.07}, spec, options);
   EXPECT_NEAR((region.seed() - Eigen::Vector3d(0, 0, 0.06)).norm(), 0.0, 1e-6);
@@ -107,9 +112,7 @@ TEST(RegionSampling, FaceStopsAtTheFaceAngle) {
 TEST(RegionSampling, ClippedFractionIsTheShareOutsideTheTrustedRegion) {
   // A plane trusted only for y <= 0.01: a disc of 3 cm around the origin loses the segment beyond the chord.
   const PlaneField plane{{0, 0, 0}, {0, 0, 1}, Box{{-1, -1, -1}, {1, 0.01, 1}}};
-  RegionSpec spec;
-  spec.radius = 0.03;
-  spec.text = "disc:0.03";
+  const RegionSpec spec = Disc(0.03);
   const SurfaceRegion region = SampleRegion(FieldQueryOf(plane), {0, 0, 0}, spec, CoverageOptions{});
   const double r = 0.03, d = 0.01;
   const double segment = r * r * std::acos(d / r) - d * std::sqrt(r * r - d * d);
@@ -146,9 +149,7 @@ TEST(RegionParsing, FormsAndErrors) {
 
 TEST(CoveragePath, RasterCoversASphereCap) {
   const SphereField sphere{{0.0, 0.0, 0.0}, 0.06, std::nullopt};
-  RegionSpec spec;
-  spec.radius = 0.03;
-  spec.text = "disc:0.03";
+  const RegionSpec spec = Disc(0.03);
   const CoverageOptions options;
   const SurfaceRegion region = SampleRegion(FieldQueryOf(sphere), {0.0, 0.0, 0.06}, spec, options);
   const CoveragePath path = PlanCoveragePath(FieldQueryOf(sphere), region, options);
@@ -166,9 +167,7 @@ TEST(CoveragePath, RasterCoversASphereCap) {
 
 TEST(CoveragePath, RasterAcrossACylinderFollowsItsCurvature) {
   const CylinderField cylinder{{0, 0, 0}, {1, 0, 0}, 0.05, std::nullopt};
-  RegionSpec spec;
-  spec.radius = 0.03;
-  spec.text = "disc:0.03";
+  const RegionSpec spec = Disc(0.03);
   CoverageOptions options;
   options.raster_dir = {0, 1, 0};  // across the axis: passes run around the cylinder
   const SurfaceRegion region = SampleRegion(FieldQueryOf(cylinder), {0, 0, 0.05}, spec, options);
@@ -201,9 +200,7 @@ TEST(CoveragePath, RasterAcrossACylinderFollowsItsCurvature) {
 
 TEST(CoveragePath, SpiralOnATorusCoversItsDiscWithoutCrossingTheHole) {
   const TorusField torus{{0, 0, 0}, 0.08, 0.03, std::nullopt};
-  RegionSpec spec;
-  spec.radius = 0.03;
-  spec.text = "disc:0.03";
+  const RegionSpec spec = Disc(0.03);
   CoverageOptions options;
   options.pattern = CoveragePattern::kSpiral;
   const Eigen::Vector3d top(0.08, 0.0, 0.03);  // the top of the tube
@@ -234,9 +231,7 @@ TEST(CoveragePath, SpiralOnATorusCoversItsDiscWithoutCrossingTheHole) {
 
 TEST(Program, TracksTheCoveragePathInContactAndLifts) {
   const SphereField sphere{{0.0, 0.0, 0.0}, 0.06, std::nullopt};
-  RegionSpec spec;
-  spec.radius = 0.02;
-  spec.text = "disc:0.02";
+  const RegionSpec spec = Disc(0.02);
   const CoverageOptions options;
   const SurfaceRegion region = SampleRegion(FieldQueryOf(sphere), {0.0, 0.0, 0.06}, spec, options);
   const CoveragePath path = PlanCoveragePath(FieldQueryOf(sphere), region, options);
@@ -278,9 +273,7 @@ namespace {
 
 TEST(CoveragePath, SpiralIsArchimedeanWithTheStepover) {
   const PlaneField plane{{0, 0, 0}, {0, 0, 1}, std::nullopt};
-  RegionSpec spec;
-  spec.radius = 0.03;
-  spec.text = "disc:0.03";
+  const RegionSpec spec = Disc(0.03);
   CoverageOptions options;
   options.pattern = CoveragePattern::kSpiral;
   const SurfaceRegion region = SampleRegion(FieldQueryOf(plane), {0, 0, 0}, spec, options);
