@@ -1,8 +1,8 @@
 // Planner speed: one LMDS evaluation on a DistanceField with N support vectors
 // (LmdsEval/1000: goal under 1 us), the same with the field's observed space consulted on
 // every evaluation (LmdsEvalObserved), the observed-space lookup alone (SpaceLookup: goal
-// under 50 ns), a whole planned trajectory, a region's sampling and coverage path, and the
-// non-penetration gate over a 10,000-sample trajectory on a 100k-triangle mesh (goal
+// under 50 ns), a whole planned trajectory, a region's coverage path and program (goal under
+// 0.5 s), and the non-penetration gate over a 10,000-sample trajectory on a 100k-triangle mesh (goal
 // under 5 ms).
 
 #include <benchmark/benchmark.h>
@@ -18,6 +18,7 @@
 #include "planning/coverage.h"
 #include "planning/lmds.h"
 #include "planning/penetration_gate.h"
+#include "planning/program.h"
 #include "planning/trajectory.h"
 #include "surface/distance_field.h"
 #include "surface/mesh_scene.h"
@@ -121,8 +122,8 @@ void PlanTrajectory(benchmark::State& state) {
 BENCHMARK(PlanTrajectory)->Arg(1000)->Unit(benchmark::kMillisecond);
 
 // A region on the same field: the disc of 3 cm around the target sampled on the surface and
-// its raster coverage path (PlanRegion; PlanTrajectory, one stroke, in the same run is its
-// baseline).
+// its raster coverage path (PlanRegion), and its whole program (PlanDiscProgram: goal under
+// 0.5 s); PlanTrajectory, one stroke, in the same run is their baseline.
 RegionSpec BenchDisc() {
   RegionSpec spec;
   spec.radius = 0.03;
@@ -147,6 +148,27 @@ void PlanRegion(benchmark::State& state) {
   state.counters["path_m"] = length;
 }
 BENCHMARK(PlanRegion)->Arg(1000)->Unit(benchmark::kMillisecond);
+
+// That region's whole program: PlanRegion, then the LMDS integrated along the path from 1 cm
+// above its first point (the bench field is a distance only near its plane), to the lift.
+void PlanDiscProgram(benchmark::State& state) {
+  const Eigen::Vector3d target(0.02, 0.03, 0.3);
+  const DistanceField field = BenchField(static_cast<int>(state.range(0)), target);
+  const ProgramOptions program;
+  int steps = 0, reached = 0;
+  for (auto _ : state) {
+    const CoveragePath path = BenchCoveragePath(field, target);
+    Lmds lmds(field, path.points.front(), ProgramLmdsOptions(LmdsOptions{}, program));
+    const Eigen::Vector3d start = path.points.front() + Eigen::Vector3d(0.0, 0.0, 0.01);
+    const PlannedTrajectory traj = IntegrateProgram(lmds, start, path, program);
+    steps = traj.steps;
+    reached = traj.reached ? 1 : 0;
+    benchmark::DoNotOptimize(traj.final_error_m);
+  }
+  state.counters["steps"] = steps;
+  state.counters["reached"] = reached;
+}
+BENCHMARK(PlanDiscProgram)->Arg(1000)->Unit(benchmark::kMillisecond);
 
 
 // 225 x 225 vertices: 100,352 triangles of a wavy sheet over 30 cm; the trajectory slides

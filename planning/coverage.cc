@@ -334,15 +334,18 @@ bool Wanted(const RegionSpec& spec, const Eigen::Vector3d& x, const Eigen::Vecto
 
 // Dijkstra from the `sources` over edges to every node within `reach` (only through nodes
 // `through` admits; empty: all).
+// `start` holds each source's starting distance (empty: 0).
 std::vector<double> GraphGeodesic(const Eigen::Matrix3Xd& points, const internal::PointGrid& grid, double reach,
                                   const std::vector<Eigen::Index>& sources,
-                                  const std::vector<std::uint8_t>& through = {}) {
+                                  const std::vector<std::uint8_t>& through = {},
+                                  const std::vector<double>& start = {}) {
   std::vector<double> d(static_cast<std::size_t>(points.cols()), std::numeric_limits<double>::infinity());
   using Item = std::pair<double, Eigen::Index>;
   std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
-  for (Eigen::Index s : sources) {
-    d[static_cast<std::size_t>(s)] = 0.0;
-    queue.emplace(0.0, s);
+  for (std::size_t k = 0; k < sources.size(); ++k) {
+    const double d0 = start.empty() ? 0.0 : start[k];
+    d[static_cast<std::size_t>(sources[k])] = d0;
+    queue.emplace(d0, sources[k]);
   }
   while (!queue.empty()) {
     const auto [di, i] = queue.top();
@@ -460,19 +463,25 @@ SurfaceRegion SampleRegion(const FieldQuery& field, const Eigen::Vector3d& seed,
     impl->max_geodesic = std::max(impl->max_geodesic, impl->geodesic[i]);
   }
   impl->clipped_fraction = wanted > 0 ? static_cast<double>(clipped) / static_cast<double>(wanted) : 0.0;
-  // The inset: geodesic distance from the border, the region samples with a sample outside the
-  // region within 1.5 h.
+  // The inset: geodesic distance from the border. The border samples are the region samples
+  // with a sample outside the region within 1.5 h; the border itself lies between the two, so
+  // each starts at half the distance to its nearest outside sample.
   std::vector<Eigen::Index> border;
+  std::vector<double> border_inset;
   for (Eigen::Index i = 0; i < count; ++i) {
     if (!impl->inside[static_cast<std::size_t>(i)]) continue;
+    double nearest_outside = std::numeric_limits<double>::infinity();
     for (Eigen::Index j : impl->grid->Within(impl->points.col(i), kMaxJump * h)) {
       if (!impl->inside[static_cast<std::size_t>(j)]) {
-        border.push_back(i);
-        break;
+        nearest_outside = std::min(nearest_outside, (impl->points.col(j) - impl->points.col(i)).norm());
       }
     }
+    if (std::isfinite(nearest_outside)) {
+      border.push_back(i);
+      border_inset.push_back(0.5 * nearest_outside);
+    }
   }
-  impl->inset = GraphGeodesic(impl->points, *impl->grid, kGraphReach * h, border, impl->inside);
+  impl->inset = GraphGeodesic(impl->points, *impl->grid, kGraphReach * h, border, impl->inside, border_inset);
   if (impl->inside_count < 2) {
     throw InputError(fmt::format("region {}: no trusted surface around the seed {}", spec.text,
                                  internal::FormatPoint(start.x)));
@@ -773,8 +782,12 @@ void PlanSpiral(PathBuilder& b) {
 CoveragePath PlanCoveragePath(const FieldQuery& field, const SurfaceRegion& region, const CoverageOptions& options) {
   options.Validate();
   // Passes end half a footprint inside the border: the footprint reaches the border, the pad
-  // centre stays inside.
-  const double margin = 0.5 * std::min(options.footprint_radius, options.EffectiveStepover());
+  // centre stays inside. A face's border is the workpiece's edge, known only to the data's
+  // spacing and rounded off by the field (its normal tilts toward the edge's other side within
+  // a few millimetres of it: a pad pressed along it there slides over the edge); a face's
+  // passes end half a lattice step further in.
+  const double margin = 0.5 * std::min(options.footprint_radius, options.EffectiveStepover()) +
+                        (region.spec().kind == RegionKind::kFace ? 0.5 * region.spacing() : 0.0);
   PathBuilder b{field, region, options, margin, {}};
   if (options.pattern == CoveragePattern::kRaster) {
     PlanRaster(b);

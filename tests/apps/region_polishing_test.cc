@@ -194,9 +194,8 @@ TEST(SlowRegionPolishing, PolygonOnTheBundledMirrorCoversItsBackProjection) {
   const json run = RunRegion(dir, mirror, options);
   ASSERT_TRUE(run.contains("coverage")) << run.dump(2);
   // The region on the truth is the polygon's back-projection: covered to the footprint, and
-  // the tool stays inside it. Measured 0.946 covered, 0.047 outside: the plan's region sits
-  // about a millimetre off the truth's (not yet explained), so the bar here is 0.94.
-  EXPECT_GE(run["coverage"]["covered_fraction"].get<double>(), 0.94);
+  // the tool stays inside it.
+  EXPECT_GE(run["coverage"]["covered_fraction"].get<double>(), kMinCovered);
   EXPECT_LE(run["coverage"]["outside_fraction"].get<double>(), kMaxOutside);
   EXPECT_GT(run["coverage"]["region_area_m2"].get<double>(), 5e-4);
 }
