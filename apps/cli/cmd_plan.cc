@@ -31,6 +31,7 @@
 #include "planning/coverage_metrics.h"
 #include "planning/plan_summary.h"
 #include "planning/program.h"
+#include "planning/run_points.h"
 #include "planning/trajectory.h"
 #include "surface/field_model.h"
 #include "surface/mesh_scene.h"
@@ -40,7 +41,7 @@ namespace {
 
 struct PlanArgs {
   std::string model, from, to, mesh, out;
-  std::string region, pattern = "raster", raster_dir, capture;
+  std::string region, pattern = "raster", raster_dir, capture, cloud;
   CoverageOptions coverage;
   ProgramOptions program;
   LmdsOptions lmds;
@@ -102,8 +103,11 @@ void Run(PlanArgs& args) {
     region = ResolveRegion(args.region, "--region",
                            args.capture.empty() ? std::nullopt : std::optional<std::filesystem::path>(args.capture),
                            args.lmds.tool_radius);
-  } else if (!args.raster_dir.empty() || !args.capture.empty()) {
-    throw InputError("--raster-dir and --capture shape a region: give --region too");
+    if (!args.cloud.empty() && region->kind != RegionKind::kFace) {
+      throw InputError("--cloud restricts a face region: it applies to --region face only");
+    }
+  } else if (!args.raster_dir.empty() || !args.capture.empty() || !args.cloud.empty()) {
+    throw InputError("--raster-dir, --capture and --cloud shape a region: give --region too");
   }
   const std::filesystem::path out(args.out);
   if (out.extension() != ".csv") throw InputError(fmt::format("--out {}: expected a .csv file name", args.out));
@@ -131,6 +135,14 @@ void Run(PlanArgs& args) {
   std::unique_ptr<Lmds<DistanceField>> lmds;
   PlannedTrajectory traj;
   if (region) {
+    if (region->kind == RegionKind::kFace) {
+      if (!args.cloud.empty()) {
+        RestrictToSeenFace(*region, SeenFacePoints(ReadCloud(args.cloud), RunPointsOptions{}), args.lmds.tool_radius);
+      } else {
+        spdlog::warn("plan: --region face without --cloud: the face follows the field up to the workpiece's edge, "
+                     "which the field rounds off (give the fitted cloud to end it where the data saw it)");
+      }
+    }
     program = PlanRegion(model.field, to, *region, args.coverage);
     lmds = std::make_unique<Lmds<DistanceField>>(model.field, program->path.points.front(),
                                                  ProgramLmdsOptions(args.lmds, args.program));
@@ -270,6 +282,8 @@ void RegisterPlan(CLI::App& app) {
   sub->add_option("--retract-height", args->program.retract_height, "Lift at the end of a region's program [m] (0: none)")
       ->check(NonNegativeNumber())
       ->capture_default_str();
+  sub->add_option("--cloud", args->cloud,
+                  "The fitted cloud (glide perceive's or glide run's cloud.ply): a face region ends where it saw the face");
   sub->add_option("--capture", args->capture, "The capture folder a polygon region is drawn on (camera.json, "
                                                "extrinsics.json)");
   sub->add_option("--landing-band", args->landing_band,

@@ -173,6 +173,25 @@ TEST(SlowRegionPolishing, FaceOfTheBundledMirrorIsCovered) {
   EXPECT_LE(run["coverage"]["outside_fraction"].get<double>(), kMaxOutside);
   EXPECT_LE(run["control"]["force_rms_error_N"].get<double>(), kMaxRms);
   EXPECT_LE(run["control"]["force_max_abs_error_N"].get<double>(), kMaxForceError);
+
+  // glide plan restricts the face the same way when given the fitted cloud: the program passes
+  // the gate against the truth and covers the face there too.
+  const fs::path mirror = test::SourceDir() / "datasets" / "mirror";
+  const test::CommandResult plan = test::RunGlide(
+      {"plan", "--model", (dir / "run" / "field.model").string(), "--cloud", (dir / "run" / "cloud.ply").string(),
+       "--from", "0.356,-0.1,0.37", "--to", "0.356,0.04,0.315", "--mesh", (mirror / "truth.ply").string(),
+       "--region", "face", "--out", (dir / "face.csv").string()});
+  ASSERT_EQ(plan.exit_code, 0) << plan.err;
+  const json summary = json::parse(test::ReadText(dir / "face.json"));
+  EXPECT_GE(summary["coverage"]["covered_fraction"].get<double>(), 0.95);
+  EXPECT_LE(summary["coverage"]["outside_fraction"].get<double>(), kMaxOutside);
+  // --cloud is for a face only.
+  const test::CommandResult wrong = test::RunGlide(
+      {"plan", "--model", (dir / "run" / "field.model").string(), "--cloud", (dir / "run" / "cloud.ply").string(),
+       "--from", "0.356,-0.1,0.37", "--to", "0.356,0.04,0.315", "--region", "disc:0.02", "--out",
+       (dir / "disc.csv").string()});
+  EXPECT_EQ(wrong.exit_code, 2);
+  EXPECT_NE(wrong.err.find("--cloud restricts a face region"), std::string::npos) << wrong.err;
 }
 
 TEST(SlowRegionPolishing, PolygonOnTheBundledMirrorCoversItsBackProjection) {
