@@ -234,9 +234,14 @@ class Lmds {
 
   /// g(x) and the quantities behind it. Allocation-free, noexcept. Where the field is
   /// untrusted the velocity is zero and status says why.
-  [[nodiscard]] LmdsState Evaluate(const Eigen::Vector3d& x) const noexcept {
+  [[nodiscard]] LmdsState Evaluate(const Eigen::Vector3d& x) const noexcept { return Evaluate(x, field_->Evaluate(x)); }
+
+  /// The same with the field's sample at x already at hand (`field` must be field().Evaluate(x)):
+  /// a caller that needed Gamma first, or whose target moved since the field was read, does not
+  /// evaluate the field twice.
+  [[nodiscard]] LmdsState Evaluate(const Eigen::Vector3d& x, const FieldSample& field) const noexcept {
     LmdsState out;
-    out.field = field_->Evaluate(x);
+    out.field = field;
     const Eigen::Vector3d& n = out.field.normal;
     out.tool_axis = -n;
     if (out.field.status != FieldStatus::kOk) {

@@ -97,18 +97,7 @@ PlannedTrajectory IntegrateProgram(Lmds<Field>& lmds, const Eigen::Vector3d& x0,
   const double r_tool = lmds.options().tool_radius;
   const auto record = [&](double t, const Eigen::Vector3d& x, const FieldSample& field, const Eigen::Vector3d& v,
                           TrajectoryPhase phase) {
-    TrajectorySample sample;
-    sample.t = t;
-    sample.x = x;
-    sample.v = v;
-    sample.n = field.normal;
-    sample.gamma = field.gamma;
-    sample.phase = phase;
-    SetToolOrientation(sample, heading);
-    if (out.first_contact < 0 && std::abs(field.gamma - r_tool) <= options.contact_distance) {
-      out.first_contact = static_cast<int>(out.samples.size());
-    }
-    out.samples.push_back(sample);
+    internal::AppendSample(out, t, x, field, v, heading, r_tool, options.contact_distance).phase = phase;
   };
   Eigen::Vector3d x = x0;
   record(0.0, x, state.field, state.velocity, TrajectoryPhase::kApproach);
@@ -121,17 +110,9 @@ PlannedTrajectory IntegrateProgram(Lmds<Field>& lmds, const Eigen::Vector3d& x0,
       break;
     }
     if (step >= limit) break;
-    state = lmds.Evaluate(x);  // the attractor moved
-    Eigen::Vector3d next;
+    state = lmds.Evaluate(x, state.field);  // the attractor moved; the field at x did not
     LmdsState next_state;
-    if (state.status != LmdsStatus::kOk ||
-        !internal::IntegrationStep(lmds, x, state, h, options.integrator, next, next_state)) {
-      out.stop = StopReason::kLeftTrustedRegion;
-      out.refused_step = x + h * state.velocity;
-      break;
-    }
-    out.path_length_m += (next - x).norm();
-    x = next;
+    if (!internal::StepOrStop(lmds, x, state, h, options.integrator, out, next_state)) break;
     state = next_state;
     record(static_cast<double>(step + 1) * h, x, next_state.field, next_state.velocity, attractor.phase());
   }

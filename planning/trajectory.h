@@ -91,6 +91,43 @@ bool IntegrationStep(const Lmds<Field>& lmds, const Eigen::Vector3d& x, const Lm
   return next_state.status == LmdsStatus::kOk;
 }
 
+/// One step from x (g's evaluation there `state`) into `out`: on success x becomes the next
+/// point, `next_state` its evaluation, and the step's length is added to the path; where any
+/// evaluation meets untrusted field, out.stop and out.refused_step say so and it returns false.
+template <DistanceFieldLike Field>
+bool StepOrStop(const Lmds<Field>& lmds, Eigen::Vector3d& x, const LmdsState& state, double h, Integrator integrator,
+                PlannedTrajectory& out, LmdsState& next_state) noexcept {
+  Eigen::Vector3d next;
+  if (state.status != LmdsStatus::kOk || !IntegrationStep(lmds, x, state, h, integrator, next, next_state)) {
+    out.stop = StopReason::kLeftTrustedRegion;
+    out.refused_step = x + h * state.velocity;
+    return false;
+  }
+  out.path_length_m += (next - x).norm();
+  x = next;
+  return true;
+}
+
+/// Appends the sample (t, x, v, the field's normal and Gamma, the tool orientation carried by
+/// `heading`) to `out`, marking out.first_contact at the first one within contact_distance of
+/// the level set Gamma = tool_radius; returns it for the caller to set its phase.
+inline TrajectorySample& AppendSample(PlannedTrajectory& out, double t, const Eigen::Vector3d& x,
+                                      const FieldSample& field, const Eigen::Vector3d& v, Eigen::Vector3d& heading,
+                                      double tool_radius, double contact_distance) {
+  TrajectorySample sample;
+  sample.t = t;
+  sample.x = x;
+  sample.v = v;
+  sample.n = field.normal;
+  sample.gamma = field.gamma;
+  SetToolOrientation(sample, heading);
+  if (out.first_contact < 0 && std::abs(field.gamma - tool_radius) <= contact_distance) {
+    out.first_contact = static_cast<int>(out.samples.size());
+  }
+  out.samples.push_back(sample);
+  return out.samples.back();
+}
+
 /// The checks of a start x0 for `lmds`. @throws as IntegrateTrajectory documents.
 template <DistanceFieldLike Field>
 LmdsState CheckStart(const Lmds<Field>& lmds, const Eigen::Vector3d& x0, const IntegrationOptions& options) {
@@ -131,18 +168,8 @@ PlannedTrajectory IntegrateTrajectory(const Lmds<Field>& lmds, const Eigen::Vect
   const double h = options.time_step;
   Eigen::Vector3d heading = lmds.target() - x0;
   const auto record = [&](double t, const Eigen::Vector3d& x, const LmdsState& s) {
-    TrajectorySample sample;
-    sample.t = t;
-    sample.x = x;
-    sample.v = s.velocity;
-    sample.n = s.field.normal;
-    sample.gamma = s.field.gamma;
-    SetToolOrientation(sample, heading);
-    if (out.first_contact < 0 && std::abs(s.field.gamma - r_tool) <= options.contact_distance) {
-      out.first_contact = static_cast<int>(out.samples.size());
-    }
-    sample.phase = out.first_contact >= 0 ? TrajectoryPhase::kContact : TrajectoryPhase::kApproach;
-    out.samples.push_back(sample);
+    internal::AppendSample(out, t, x, s.field, s.velocity, heading, r_tool, options.contact_distance).phase =
+        out.first_contact >= 0 ? TrajectoryPhase::kContact : TrajectoryPhase::kApproach;
   };
   out.samples.reserve(static_cast<std::size_t>(std::min(options.max_steps, 20000)) + 1);
   Eigen::Vector3d x = x0;
@@ -155,15 +182,8 @@ PlannedTrajectory IntegrateTrajectory(const Lmds<Field>& lmds, const Eigen::Vect
       break;
     }
     if (step >= options.max_steps) break;
-    Eigen::Vector3d next;
     LmdsState next_state;
-    if (!internal::IntegrationStep(lmds, x, state, h, options.integrator, next, next_state)) {
-      out.stop = StopReason::kLeftTrustedRegion;
-      out.refused_step = x + h * state.velocity;
-      break;
-    }
-    out.path_length_m += (next - x).norm();
-    x = next;
+    if (!internal::StepOrStop(lmds, x, state, h, options.integrator, out, next_state)) break;
     state = next_state;
     record(static_cast<double>(step + 1) * h, x, state);
   }

@@ -60,10 +60,9 @@ ClosedLoopResult Loop(Lmds<DistanceField>& lmds, PathAttractor* attractor, doubl
     // Planner at the real tool, moved back to the reference's level along the normal.
     const Eigen::Vector3d offset = tool - reference;
     const Eigen::Vector3d at = reference + offset - normal * normal.dot(offset);
-    if (attractor != nullptr) {
-      lmds.MoveTarget(attractor->Advance(at, lmds.field().Evaluate(at).gamma - planner.tool_radius, period));
-    }
-    const LmdsState plan = lmds.Evaluate(at);
+    const FieldSample here = lmds.field().Evaluate(at);
+    if (attractor != nullptr) lmds.MoveTarget(attractor->Advance(at, here.gamma - planner.tool_radius, period));
+    const LmdsState plan = lmds.Evaluate(at, here);
     if (plan.status != LmdsStatus::kOk) break;  // untrusted field: hold nothing, stop here
     normal = plan.field.normal;
     // The velocity found where the tool is advances the reference (the tool follows the
