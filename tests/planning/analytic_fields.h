@@ -20,6 +20,24 @@ struct Box {
   }
 };
 
+/// Gamma = |d| - radius, gradient d / |d|: the signed distance to the tube of `radius` around a
+/// core (a point, a line, a circle), d being x minus its nearest core point; kWeakGradient on
+/// the core, kOutsideTrustedRegion where not `trusted`.
+inline FieldSample DistanceFromCore(const Eigen::Vector3d& d, double radius, bool trusted) noexcept {
+  FieldSample s;
+  const double r = d.norm();
+  s.gamma = r - radius;
+  if (r < 1e-12) {
+    s.gradient.setZero();
+    s.status = FieldStatus::kWeakGradient;
+    return s;
+  }
+  s.gradient = d / r;
+  s.normal = s.gradient;
+  if (!trusted) s.status = FieldStatus::kOutsideTrustedRegion;
+  return s;
+}
+
 /// Gamma = |x - center| - radius: the exact signed distance to a sphere.
 struct SphereField {
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
@@ -27,19 +45,7 @@ struct SphereField {
   std::optional<Box> region;
 
   [[nodiscard]] FieldSample Evaluate(const Eigen::Vector3d& x) const noexcept {
-    FieldSample s;
-    const Eigen::Vector3d d = x - center;
-    const double r = d.norm();
-    s.gamma = r - radius;
-    if (r < 1e-12) {
-      s.gradient.setZero();
-      s.status = FieldStatus::kWeakGradient;
-      return s;
-    }
-    s.gradient = d / r;
-    s.normal = s.gradient;
-    if (region && !region->Contains(x)) s.status = FieldStatus::kOutsideTrustedRegion;
-    return s;
+    return DistanceFromCore(x - center, radius, !region || region->Contains(x));
   }
 };
 
@@ -91,20 +97,8 @@ struct CylinderField {
   std::optional<Box> region;
 
   [[nodiscard]] FieldSample Evaluate(const Eigen::Vector3d& x) const noexcept {
-    FieldSample s;
     const Eigen::Vector3d d = x - point;
-    const Eigen::Vector3d radial = d - axis * axis.dot(d);
-    const double r = radial.norm();
-    s.gamma = r - radius;
-    if (r < 1e-12) {
-      s.gradient.setZero();
-      s.status = FieldStatus::kWeakGradient;
-      return s;
-    }
-    s.gradient = radial / r;
-    s.normal = s.gradient;
-    if (region && !region->Contains(x)) s.status = FieldStatus::kOutsideTrustedRegion;
-    return s;
+    return DistanceFromCore(d - axis * axis.dot(d), radius, !region || region->Contains(x));
   }
 };
 
@@ -125,17 +119,7 @@ struct TorusField {
       return s;
     }
     const Eigen::Vector3d ring(center.x() + major * d.x() / rho, center.y() + major * d.y() / rho, center.z());
-    const Eigen::Vector3d q = x - ring;
-    const double r = q.norm();
-    s.gamma = r - minor;
-    if (r < 1e-12) {
-      s.status = FieldStatus::kWeakGradient;
-      return s;
-    }
-    s.gradient = q / r;
-    s.normal = s.gradient;
-    if (region && !region->Contains(x)) s.status = FieldStatus::kOutsideTrustedRegion;
-    return s;
+    return DistanceFromCore(x - ring, minor, !region || region->Contains(x));
   }
 };
 

@@ -118,7 +118,9 @@ TEST(RegionSampling, ClippedFractionIsTheShareOutsideTheTrustedRegion) {
   const double segment = r * r * std::acos(d / r) - d * std::sqrt(r * r - d * d);
   EXPECT_NEAR(region.clipped_fraction(), segment / (std::numbers::pi * r * r), 0.03);
   for (Eigen::Index i = 0; i < region.points().cols(); ++i) {
-    if (region.inside()[static_cast<std::size_t>(i)]) EXPECT_LE(region.points()(1, i), 0.01);
+    if (region.inside()[static_cast<std::size_t>(i)]) {
+      EXPECT_LE(region.points()(1, i), 0.01);
+    }
   }
 }
 
@@ -159,7 +161,9 @@ TEST(CoveragePath, RasterCoversASphereCap) {
     const Eigen::Vector3d& p = path.points[k];
     EXPECT_NEAR(p.norm(), 0.06, 2e-5);
     if (0.06 * std::acos(p.z() / p.norm()) > 0.03 + options.trace_step) ++outside;
-    if (k > 0) EXPECT_LE((p - path.points[k - 1]).norm(), 2.0 * options.trace_step + 1e-9);
+    if (k > 0) {
+      EXPECT_LE((p - path.points[k - 1]).norm(), 2.0 * options.trace_step + 1e-9);
+    }
   }
   EXPECT_LE(static_cast<double>(outside), 0.02 * static_cast<double>(path.points.size()));
   EXPECT_GE(CoveredFraction(SphereCap({0, 0, 0}, 0.06, 0.03), path.points, options.footprint_radius), 0.995);
@@ -177,7 +181,9 @@ TEST(CoveragePath, RasterAcrossACylinderFollowsItsCurvature) {
   std::size_t pass_start = 0;
   for (std::size_t k = 0; k <= path.points.size(); ++k) {
     const bool end = k == path.points.size() || path.phases[k] != TrajectoryPhase::kContact;
-    if (k < path.points.size()) EXPECT_NEAR(std::hypot(path.points[k].y(), path.points[k].z()), 0.05, 2e-5);
+    if (k < path.points.size()) {
+      EXPECT_NEAR(std::hypot(path.points[k].y(), path.points[k].z()), 0.05, 2e-5);
+    }
     if (!end) continue;
     double lo = 1e9, hi = -1e9;
     for (std::size_t j = pass_start; j < k; ++j) lo = std::min(lo, path.points[j].x()), hi = std::max(hi, path.points[j].x());
@@ -210,7 +216,9 @@ TEST(CoveragePath, SpiralOnATorusCoversItsDiscWithoutCrossingTheHole) {
   for (std::size_t k = 0; k < path.points.size(); ++k) {
     EXPECT_NEAR(torus.Evaluate(path.points[k]).gamma, 0.0, 2e-5);
     EXPECT_GT(std::hypot(path.points[k].x(), path.points[k].y()), 0.08 - 0.03 + 0.005);  // never over the hole
-    if (k > 0) EXPECT_LE((path.points[k] - path.points[k - 1]).norm(), 2.0 * options.trace_step + 1e-9);
+    if (k > 0) {
+      EXPECT_LE((path.points[k] - path.points[k - 1]).norm(), 2.0 * options.trace_step + 1e-9);
+    }
   }
   // The true region, on a fine (u, v) grid with the torus's area element: the points whose chord to the top
   // is within 0.9 R (a geodesic is at least its chord, so all lie inside the disc).
