@@ -52,6 +52,45 @@ void BM_GlideOrganizedChain(benchmark::State& state) {
 }
 BENCHMARK(BM_GlideOrganizedChain)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
+// 16 frames of the same box scene, each with its own noise (seeds 2024..2039): fused per pixel
+// and perceived. BM_FuseFrames is the fusion alone; BM_GlideOrganizedChain is one frame's chain.
+const glide::Capture& SixteenFrames() {
+  static const glide::Capture capture = [] {
+    glide::Capture c = Frame();
+    for (unsigned seed = 2025; seed < 2040; ++seed) {
+      c.frames.push_back(
+          glide::test::RenderBoxCapture(glide::test::BoxOnTable{}, glide::test::LookDown(0.8, 0.35), 0.001, seed)
+              .frames.front());
+    }
+    return c;
+  }();
+  return capture;
+}
+
+void BM_FuseFrames(benchmark::State& state) {
+  const glide::Capture& capture = SixteenFrames();
+  for (auto _ : state) {
+    const glide::FusedDepth fused = glide::FuseDepthFrames(capture.frames, capture.camera, {});
+    benchmark::DoNotOptimize(fused.depth.z.data());
+  }
+  state.counters["frames"] = static_cast<double>(capture.frames.size());
+}
+BENCHMARK(BM_FuseFrames)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+void BM_GlideFuseAndPerceive16(benchmark::State& state) {
+  spdlog::set_level(spdlog::level::warn);
+  const glide::Capture& capture = SixteenFrames();
+  const glide::PerceptionOptions options;
+  long long points = 0;
+  for (auto _ : state) {
+    const glide::PerceptionResult r = glide::PerceiveCapture(capture, options);
+    points = r.cloud.size();
+    benchmark::DoNotOptimize(r.cloud.points.data());
+  }
+  state.counters["points_out"] = static_cast<double>(points);
+}
+BENCHMARK(BM_GlideFuseAndPerceive16)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
 void BM_StockPclChain(benchmark::State& state) {
   const glide::Capture& capture = Frame();
   const glide::SurfaceCloud organized = glide::test::ToOrganizedCameraCloud(capture);

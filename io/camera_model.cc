@@ -75,22 +75,18 @@ Eigen::Matrix2Xd PixelRays(const CameraIntrinsics& camera) {
 
 namespace {
 
-// Calls point(i, x, y, z) for every pixel i: z = d * depth_scale + depth_offset_m along the
-// optical axis and (x, y) = z * ray, or all NaN where there is no point. Returns the number
-// of points.
-template <class Point>
-long long BackProject(const DepthImage& depth, const CameraIntrinsics& camera, const Eigen::Matrix2Xd& rays,
-                      Point&& point) {
-  ValidateDepthAgainstCamera(depth, camera, "BackProjectDepth");
-  const Eigen::Index n = static_cast<Eigen::Index>(depth.data.size());
+// Calls point(i, x, y, z) for every pixel i of n: z = z_of(i) along the optical axis and
+// (x, y) = z * ray, or all NaN where there is no point (z not > 0, or no ray). Returns the
+// number of points.
+template <class Depth, class Point>
+long long BackProject(Eigen::Index n, Depth&& z_of, const Eigen::Matrix2Xd& rays, Point&& point) {
   if (rays.cols() != n) {
     throw InputError(
         fmt::format("BackProjectDepth: {} rays for {} pixels (rays must be PixelRays(camera))", rays.cols(), n));
   }
   long long valid = 0;
   for (Eigen::Index i = 0; i < n; ++i) {
-    const std::uint16_t d = depth.data[static_cast<std::size_t>(i)];
-    const double z = d == 0 ? kNaN : d * camera.depth_scale + camera.depth_offset_m;
+    const double z = z_of(i);
     // A pixel without an undistorted ray (NaN, see PixelRays) reads as no depth.
     if (!(z > 0.0) || std::isnan(rays(0, i))) {
       point(i, kNaN, kNaN, kNaN);
@@ -100,6 +96,21 @@ long long BackProject(const DepthImage& depth, const CameraIntrinsics& camera, c
     ++valid;
   }
   return valid;
+}
+
+// z [m] of a depth image's pixel i: d * depth_scale + depth_offset_m, NaN where d = 0.
+auto DepthOf(const DepthImage& depth, const CameraIntrinsics& camera) {
+  return [&depth, scale = camera.depth_scale, offset = camera.depth_offset_m](Eigen::Index i) {
+    const std::uint16_t d = depth.data[static_cast<std::size_t>(i)];
+    return d == 0 ? kNaN : d * scale + offset;
+  };
+}
+
+template <class Point>
+long long BackProject(const DepthImage& depth, const CameraIntrinsics& camera, const Eigen::Matrix2Xd& rays,
+                      Point&& point) {
+  ValidateDepthAgainstCamera(depth, camera, "BackProjectDepth");
+  return BackProject(static_cast<Eigen::Index>(depth.data.size()), DepthOf(depth, camera), rays, point);
 }
 
 // One cached ray table per thread: undistorting every pixel costs far more than the
@@ -131,15 +142,46 @@ Eigen::Matrix3Xd BackProjectDepth(const DepthImage& depth, const CameraIntrinsic
   return BackProjectDepth(depth, camera, CachedRays(camera));
 }
 
-long long BackProjectDepthInto(const DepthImage& depth, const CameraIntrinsics& camera, float* xyz,
-                               std::size_t stride) {
-  ValidateDepthAgainstCamera(depth, camera, "BackProjectDepth");
-  return BackProject(depth, camera, CachedRays(camera), [&](Eigen::Index i, double x, double y, double z) {
+namespace {
+
+// Writes pixel i's point as floats at xyz[i * stride + 0, 1, 2].
+auto FloatWriter(float* xyz, std::size_t stride) {
+  return [xyz, stride](Eigen::Index i, double x, double y, double z) {
     float* p = xyz + static_cast<std::size_t>(i) * stride;
     p[0] = static_cast<float>(x);
     p[1] = static_cast<float>(y);
     p[2] = static_cast<float>(z);
-  });
+  };
+}
+
+}  // namespace
+
+long long BackProjectDepthInto(const DepthImage& depth, const CameraIntrinsics& camera, float* xyz,
+                               std::size_t stride) {
+  ValidateDepthAgainstCamera(depth, camera, "BackProjectDepth");
+  return BackProject(depth, camera, CachedRays(camera), FloatWriter(xyz, stride));
+}
+
+long long BackProjectDepthInto(const DepthMap& depth, const CameraIntrinsics& camera, float* xyz, std::size_t stride) {
+  const std::size_t n = static_cast<std::size_t>(camera.width) * static_cast<std::size_t>(camera.height);
+  if (depth.width != camera.width || depth.height != camera.height || depth.z.size() != n) {
+    throw InputError(fmt::format("BackProjectDepth: depth map is {}x{} ({} values) but the camera is {}x{}",
+                                 depth.width, depth.height, depth.z.size(), camera.width, camera.height));
+  }
+  return BackProject(
+      static_cast<Eigen::Index>(n), [&](Eigen::Index i) { return depth.z[static_cast<std::size_t>(i)]; },
+      CachedRays(camera), FloatWriter(xyz, stride));
+}
+
+DepthMap ToDepthMap(const DepthImage& depth, const CameraIntrinsics& camera) {
+  ValidateDepthAgainstCamera(depth, camera, "depth map");
+  DepthMap map;
+  map.width = depth.width;
+  map.height = depth.height;
+  map.z.resize(depth.data.size());
+  const auto z_of = DepthOf(depth, camera);
+  for (std::size_t i = 0; i < map.z.size(); ++i) map.z[i] = z_of(static_cast<Eigen::Index>(i));
+  return map;
 }
 
 Eigen::Vector2d ProjectPoint(const CameraIntrinsics& camera, const Eigen::Vector3d& p_camera) {

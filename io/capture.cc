@@ -4,6 +4,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -12,16 +13,67 @@
 
 namespace glide {
 
+std::filesystem::path CaptureDepthPath(const std::filesystem::path& folder) {
+  std::error_code error;
+  if (std::filesystem::is_directory(folder / "depth", error)) return folder / "depth";
+  return folder / "depth.png";
+}
+
+bool IsCaptureFolder(const std::filesystem::path& folder) {
+  std::error_code error;
+  return std::filesystem::is_regular_file(folder / "depth.png", error) ||
+         std::filesystem::is_directory(folder / "depth", error);
+}
+
+std::vector<DepthImage> ReadDepthFrames(const std::filesystem::path& folder, const CameraIntrinsics& camera) {
+  const auto single = folder / "depth.png";
+  const auto many = folder / "depth";
+  const bool has_many = std::filesystem::is_directory(many);
+  if (has_many && std::filesystem::exists(single)) {
+    throw InputError(fmt::format("{}: holds both depth.png and depth/ (expected one: a single frame, or a folder of "
+                                 "frames of the same view)",
+                                 folder.string()));
+  }
+  if (!has_many) {
+    std::vector<DepthImage> frames{ReadDepthPng(single)};
+    ValidateDepthAgainstCamera(frames.front(), camera, single);
+    return frames;
+  }
+  std::vector<std::filesystem::path> paths;
+  std::error_code error;
+  for (const auto& entry : std::filesystem::directory_iterator(many, error)) {
+    const std::string name = entry.path().filename().string();
+    if (name.starts_with('.')) continue;  // .DS_Store and the like
+    if (!entry.is_regular_file() || entry.path().extension() != ".png") {
+      throw InputError(fmt::format("{}: not a depth frame (depth/ holds only 16-bit PNG frames, *.png)",
+                                   entry.path().string()));
+    }
+    paths.push_back(entry.path());
+  }
+  if (error) throw InputError(fmt::format("{}: cannot list the folder ({})", many.string(), error.message()));
+  if (paths.empty()) {
+    throw InputError(fmt::format("{}: no depth frame (expected 16-bit PNGs such as 000000.png)", many.string()));
+  }
+  std::sort(paths.begin(), paths.end(),
+            [](const auto& a, const auto& b) { return a.filename().string() < b.filename().string(); });
+  std::vector<DepthImage> frames;
+  frames.reserve(paths.size());
+  for (const auto& path : paths) {
+    frames.push_back(ReadDepthPng(path));
+    ValidateDepthAgainstCamera(frames.back(), camera, path);
+  }
+  return frames;
+}
+
 Capture ReadCapture(const std::filesystem::path& folder) {
   if (!std::filesystem::is_directory(folder)) {
     throw InputError(
-        fmt::format("{}: capture folder not found (expected depth.png and camera.json in it)", folder.string()));
+        fmt::format("{}: capture folder not found (expected depth.png or depth/, and camera.json in it)", folder.string()));
   }
   Capture capture;
   capture.folder = folder;
   capture.camera = ReadCameraJson(folder / "camera.json");
-  capture.depth = ReadDepthPng(folder / "depth.png");
-  ValidateDepthAgainstCamera(capture.depth, capture.camera, folder / "depth.png");
+  capture.frames = ReadDepthFrames(folder, capture.camera);
   if (std::filesystem::exists(folder / "extrinsics.json")) {
     capture.T_base_camera = ReadExtrinsicsJson(folder / "extrinsics.json");
   }

@@ -1,6 +1,7 @@
 #pragma once
-// The capture folder (docs/formats.md): depth.png, camera.json, optional extrinsics.json,
-// optional contacts.csv; synthetic captures add truth.ply and scene.json.
+// The capture folder (docs/formats.md): depth.png (one frame) or depth/ (N >= 1 frames of
+// the same view), camera.json, optional extrinsics.json, optional contacts.csv; synthetic
+// captures add truth.ply and scene.json.
 
 #include <array>
 #include <cstdint>
@@ -35,10 +36,28 @@ struct DepthImage {
   [[nodiscard]] std::uint16_t at(int u, int v) const { return data[static_cast<std::size_t>(v) * width + u]; }
 };
 
+/// A depth frame in metres, as perception and the observed space read it: z along the
+/// optical axis per pixel (depth_scale and depth_offset_m applied), NaN where there is no
+/// reading. Fused from several frames (perception/depth_fusion.h) it carries each pixel's
+/// standard deviation.
+struct DepthMap {
+  int width = 0;
+  int height = 0;
+  std::vector<double> z;     // [m] width * height, row-major; NaN: no reading
+  std::vector<float> sigma;  // [m] standard deviation of z per pixel (NaN where no reading); empty: unknown
+  int frames = 1;            // how many frames z was fused from
+
+  [[nodiscard]] double at(int u, int v) const { return z[static_cast<std::size_t>(v) * width + u]; }
+};
+
+/// One frame's depth in metres: z = d * depth_scale + depth_offset_m where d > 0, NaN where
+/// d = 0; no sigma. @throws InputError if depth and camera sizes differ.
+DepthMap ToDepthMap(const DepthImage& depth, const CameraIntrinsics& camera);
+
 /// Everything a capture folder holds, loaded and validated.
 struct Capture {
   std::filesystem::path folder;
-  DepthImage depth;
+  std::vector<DepthImage> frames;  // >= 1 once read: depth.png, or depth/'s frames in lexical order of their names
   CameraIntrinsics camera;
   std::optional<Eigen::Isometry3d> T_base_camera;  // from extrinsics.json
   std::optional<std::vector<ContactSample>> contacts;
@@ -48,6 +67,19 @@ struct Capture {
 
 /// Reads and validates a whole capture folder. @throws InputError naming the file.
 Capture ReadCapture(const std::filesystem::path& folder);
+
+/// Where a capture folder's depth is: `folder`/depth when that is a folder (multi-frame),
+/// else `folder`/depth.png (which may not exist).
+std::filesystem::path CaptureDepthPath(const std::filesystem::path& folder);
+/// Whether `folder` holds a depth capture: a depth.png file or a depth/ folder.
+bool IsCaptureFolder(const std::filesystem::path& folder);
+
+/// A capture folder's depth frames: depth.png, or every `*.png` in depth/ in lexical order
+/// of their names (files whose names start with '.' are skipped), each checked against
+/// `camera`. @throws InputError naming the file or folder: both depth.png and depth/, an
+/// empty depth/, a file in it that is not a .png, a frame that fails ReadDepthPng or does
+/// not match the camera.
+std::vector<DepthImage> ReadDepthFrames(const std::filesystem::path& folder, const CameraIntrinsics& camera);
 
 /// 16-bit unsigned single-channel PNG. @throws InputError (missing, corrupt, not 16-bit, not 1 channel).
 DepthImage ReadDepthPng(const std::filesystem::path& path);
@@ -100,6 +132,10 @@ Eigen::Matrix3Xd BackProjectDepth(const DepthImage& depth, const CameraIntrinsic
 /// @throws InputError if depth and camera sizes differ.
 long long BackProjectDepthInto(const DepthImage& depth, const CameraIntrinsics& camera, float* xyz,
                                std::size_t stride);
+/// As above for a depth map (z in metres, NaN or z <= 0: no point): ToDepthMap(depth)
+/// back-projects to exactly the same floats as the depth image.
+/// @throws InputError if the map's and the camera's sizes differ.
+long long BackProjectDepthInto(const DepthMap& depth, const CameraIntrinsics& camera, float* xyz, std::size_t stride);
 
 /// Projects camera-frame points to pixel coordinates (with distortion when given); NaN for
 /// points with z <= 0.

@@ -1094,7 +1094,8 @@ PerceptionResult PerceiveUnorganized(const SurfaceCloud& input, const Perception
 PerceptionResult PerceiveCapture(const Capture& capture, const PerceptionOptions& options) {
   options.Validate();
   const std::string what = capture.folder.empty() ? std::string("capture") : "capture " + capture.folder.string();
-  ValidateDepthAgainstCamera(capture.depth, capture.camera, capture.folder);
+  if (capture.frames.empty()) throw InputError(fmt::format("{}: has no depth frame", what));
+  for (const DepthImage& frame : capture.frames) ValidateDepthAgainstCamera(frame, capture.camera, capture.folder);
   Eigen::Isometry3d T_base_camera = Eigen::Isometry3d::Identity();
   if (capture.T_base_camera) {
     T_base_camera = *capture.T_base_camera;
@@ -1104,14 +1105,32 @@ PerceptionResult PerceiveCapture(const Capture& capture, const PerceptionOptions
   }
   PerceptionResult result;
   internal::StageRecorder rec(result.stages);
-  CloudXYZ cloud(static_cast<std::uint32_t>(capture.depth.width), static_cast<std::uint32_t>(capture.depth.height));
+  const DepthImage& first = capture.frames.front();
+  CloudXYZ cloud(static_cast<std::uint32_t>(first.width), static_cast<std::uint32_t>(first.height));
   cloud.is_dense = false;
   // Straight into the cloud's floats: a frame of doubles in between cost more (allocating
   // and first touching 5 MB) than the back-projection.
   static_assert(sizeof(pcl::PointXYZ) == 4 * sizeof(float));
-  const long long valid = BackProjectDepthInto(capture.depth, capture.camera, cloud[0].data, 4);
+  long long valid = 0;
+  if (capture.frames.size() == 1) {
+    valid = BackProjectDepthInto(first, capture.camera, cloud[0].data, 4);
+  } else {
+    FusedDepth fused = FuseDepthFrames(capture.frames, capture.camera, options.fusion, what);
+    rec("depth_fused", fused.stats.pixels);
+    spdlog::info("perceive: fused {} frames ({} dropped as moved), {} pixels, median spread {:.2f} mm, median sigma "
+                 "{:.2f} mm; left out {} sparse and {} spread pixels, {} readings rejected",
+                 fused.stats.frames, fused.stats.rejected_frames.size(), fused.stats.pixels,
+                 fused.stats.median_spread_m * 1e3, fused.stats.median_sigma_m * 1e3, fused.stats.left_out_sparse,
+                 fused.stats.left_out_spread, fused.stats.readings_rejected);
+    valid = BackProjectDepthInto(fused.depth, capture.camera, cloud[0].data, 4);
+    result.depth = std::move(fused.depth);
+    result.fusion = std::move(fused.stats);
+  }
   rec("depth_valid", valid);
-  if (valid == 0) throw InputError(fmt::format("{}: depth.png has no valid reading (every pixel is 0)", what));
+  if (valid == 0) {
+    throw InputError(fmt::format("{}: {} has no valid reading (every pixel is 0)", what,
+                                 capture.frames.size() == 1 ? "depth.png" : "the fused depth/"));
+  }
   PerceiveOrganized(std::move(cloud), T_base_camera, options, what, result, rec);
   return result;
 }

@@ -11,6 +11,7 @@
 
 #include "io/capture.h"
 #include "io/geometry.h"
+#include "perception/depth_fusion.h"
 
 namespace glide {
 
@@ -19,6 +20,9 @@ struct PerceptionOptions {
   // --- region of interest (base frame for captures, the cloud's own frame for cloud files)
   std::optional<Eigen::Vector3d> roi_min;  // [m] lower corner of an axis-aligned box; both corners or neither
   std::optional<Eigen::Vector3d> roi_max;  // [m] upper corner
+
+  // --- multi-frame captures (depth/): per-pixel robust fusion, see perception/depth_fusion.h
+  DepthFusionOptions fusion;
 
   // --- flying pixels / depth edges (organized input only)
   // A pixel whose depth differs from any valid 8-neighbour by more than edge_jump_ratio * its
@@ -100,6 +104,8 @@ struct ClusterSummary {
 
 struct PerceptionResult {
   SurfaceCloud cloud;                    // unorganized, with normals and `reliable`, base frame
+  std::optional<DepthMap> depth;           // multi-frame captures: the fused depth map perceived
+  std::optional<DepthFusionStats> fusion;  // multi-frame captures: what the fusion did
   std::vector<StageCount> stages;        // in order
   std::optional<TablePlane> table;       // when a plane was searched and found
   std::vector<ClusterSummary> clusters;  // every cluster >= min_cluster_points, largest first
@@ -107,7 +113,8 @@ struct PerceptionResult {
 };
 
 /// Depth frame to surface points in the base frame (T_base_camera; identity with a warning
-/// when the capture has none). Stages, in order (docs/perception.md): back-projection (io's
+/// when the capture has none). Stages, in order (docs/perception.md): the frames' fusion
+/// when there are several (FuseDepthFrames with options.fusion), back-projection (io's
 /// BackProjectDepth, with depth_scale, depth_offset_m and undistortion), edge removal, ROI,
 /// table RANSAC, organized connected components and workpiece selection, dropout filling
 /// and plane-fit normals over pixel windows of the workpiece (one-sided at folds), rim and

@@ -41,6 +41,7 @@ void PerceptionOptions::Validate() const {
                                  o.roi_min->x(), o.roi_min->y(), o.roi_min->z(), o.roi_max->x(), o.roi_max->y(),
                                  o.roi_max->z()));
   }
+  o.fusion.Validate();
   RequireRange(o.edge_jump_ratio, 0.0, 1.0, "edge_jump_ratio", "0 (off) to 1, a relative depth jump");
   RequireRange(o.plane_distance, 1e-5, 1.0, "plane_distance", "1e-5 to 1 m");
   RequireRange(o.min_plane_fraction, 0.0, 1.0, "min_plane_fraction", "0 to 1");
@@ -70,6 +71,7 @@ nlohmann::json PerceptionOptions::ToJson() const {
   return {
       {"roi_min", PointJson(roi_min)},
       {"roi_max", PointJson(roi_max)},
+      {"fusion", fusion.ToJson()},
       {"edge_jump_ratio", edge_jump_ratio},
       {"remove_table", remove_table},
       {"plane_distance", plane_distance},

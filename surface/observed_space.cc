@@ -99,29 +99,28 @@ Eigen::AlignedBox3d DomainBounds(const DistanceField& field) {
 // return, beyond the silhouette) frees nothing.
 constexpr int kMinReadings = 5;
 
-// The depth frame's readings as z [m] (along the optical axis), each the minimum of the
+// The depth map's readings as z [m] (along the optical axis), each the minimum of the
 // readings in its 3 x 3 neighbourhood; NaN where fewer than kMinReadings of the nine have one.
-std::vector<double> NearestReadings(const DepthImage& depth, const CameraIntrinsics& camera) {
+std::vector<double> NearestReadings(const DepthMap& depth) {
   const int w = depth.width, h = depth.height;
   std::vector<double> out(static_cast<std::size_t>(w) * static_cast<std::size_t>(h),
                           std::numeric_limits<double>::quiet_NaN());
   for (int v = 0; v < h; ++v) {
     for (int u = 0; u < w; ++u) {
-      int nearest = std::numeric_limits<int>::max();
+      double nearest = std::numeric_limits<double>::infinity();
       int readings = 0;
       for (int dv = -1; dv <= 1; ++dv) {
         for (int du = -1; du <= 1; ++du) {
           const int uu = u + du, vv = v + dv;
           if (uu < 0 || vv < 0 || uu >= w || vv >= h) continue;
-          const int reading = depth.at(uu, vv);
-          if (reading == 0) continue;
+          const double reading = depth.at(uu, vv);
+          if (!(reading > 0.0)) continue;
           ++readings;
           nearest = std::min(nearest, reading);
         }
       }
       if (readings >= kMinReadings) {
-        out[static_cast<std::size_t>(v) * static_cast<std::size_t>(w) + static_cast<std::size_t>(u)] =
-            nearest * camera.depth_scale + camera.depth_offset_m;
+        out[static_cast<std::size_t>(v) * static_cast<std::size_t>(w) + static_cast<std::size_t>(u)] = nearest;
       }
     }
   }
@@ -130,11 +129,12 @@ std::vector<double> NearestReadings(const DepthImage& depth, const CameraIntrins
 
 void CarveAlongRays(Grid& grid, const DepthView& view, double margin) {
   const CameraIntrinsics& camera = view.camera.camera;
-  if (view.depth.width != camera.width || view.depth.height != camera.height) {
+  if (view.depth.width != camera.width || view.depth.height != camera.height ||
+      view.depth.z.size() != static_cast<std::size_t>(camera.width) * static_cast<std::size_t>(camera.height)) {
     throw InputError(fmt::format("observed space: depth frame {} x {} px but camera {} x {} px", view.depth.width,
                                  view.depth.height, camera.width, camera.height));
   }
-  const std::vector<double> readings = NearestReadings(view.depth, camera);
+  const std::vector<double> readings = NearestReadings(view.depth);
   const Eigen::Isometry3d T_camera_base = view.camera.T_base_camera.inverse();
   for (int z = 0; z < grid.dims.z(); ++z) {
     for (int y = 0; y < grid.dims.y(); ++y) {
@@ -298,13 +298,21 @@ ObservedSpace BuildObservedSpace(const SurfaceCloud& surface, const DistanceFiel
 }
 
 void AttachObservedSpace(DistanceField& field, const SurfaceCloud& surface, double noise_m,
-                         const Capture* depth_capture, ObservedSpaceOptions options) {
+                         const Capture* depth_capture, const DepthMap* fused, ObservedSpaceOptions options) {
   options.noise_m = noise_m;
+  std::optional<DepthMap> single;
   std::optional<DepthView> view;
   if (depth_capture != nullptr) {
-    view.emplace(DepthView{depth_capture->depth,
-                           ObservingCamera{depth_capture->camera,
-                                           depth_capture->T_base_camera.value_or(Eigen::Isometry3d::Identity())}});
+    if (fused == nullptr) {
+      if (depth_capture->frames.size() != 1) {
+        throw InputError(fmt::format("observed space: capture {} has {} depth frames but no fused depth map was given",
+                                     depth_capture->folder.string(), depth_capture->frames.size()));
+      }
+      single = ToDepthMap(depth_capture->frames.front(), depth_capture->camera);
+      fused = &*single;
+    }
+    view.emplace(DepthView{*fused, ObservingCamera{depth_capture->camera, depth_capture->T_base_camera.value_or(
+                                                                              Eigen::Isometry3d::Identity())}});
   }
   field.SetObservedSpace(
       std::make_shared<const ObservedSpace>(BuildObservedSpace(surface, field, options, view ? &*view : nullptr)));

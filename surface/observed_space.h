@@ -54,7 +54,7 @@ struct ObservingCamera {
 
 /// A depth frame and its camera: the rays whose free space BuildObservedSpace carves.
 struct DepthView {
-  const DepthImage& depth;
+  const DepthMap& depth;
   ObservingCamera camera;
 };
 
@@ -134,11 +134,15 @@ ObservedSpace BuildObservedSpace(const SurfaceCloud& surface, const DistanceFiel
                                  const ObservedSpaceOptions& options, const DepthView* view = nullptr);
 
 /// Builds the observed space of `field`, fitted to `surface`, and attaches it to the field.
-/// With `depth_capture` (the capture whose depth frame `surface` was perceived from) free
-/// space is carved along its rays (T_base_camera identity when it has none); without, it is
-/// the shell above the surface. `noise_m`: the fit's noise estimate (FitStatistics::scale).
+/// With `depth_capture` (the capture whose depth `surface` was perceived from) free space is
+/// carved along its rays (T_base_camera identity when it has none): through `fused`, the
+/// depth map perception fused from a multi-frame capture (PerceptionResult::depth), or the
+/// capture's one frame; without a capture, it is the shell above the surface. `noise_m`:
+/// the fit's noise estimate (FitStatistics::scale).
+/// @throws InputError for a multi-frame capture without its fused depth map.
 void AttachObservedSpace(DistanceField& field, const SurfaceCloud& surface, double noise_m,
-                         const Capture* depth_capture, ObservedSpaceOptions options = {});
+                         const Capture* depth_capture, const DepthMap* fused = nullptr,
+                         ObservedSpaceOptions options = {});
 
 /// Which of `points` (3 x M, base frame) the camera saw: each projects into its image, lies
 /// in front of it, and nothing of `mesh` is hit on the ray from the camera's centre toward it

@@ -42,6 +42,7 @@ struct FitArgs {
 struct LoadedSurface {
   SurfaceCloud cloud;
   std::optional<Capture> depth_capture;
+  std::optional<DepthMap> fused;  // a multi-frame capture's fused depth map
 };
 
 // Surface points with normals from whatever INPUT is, running perception where needed.
@@ -50,30 +51,30 @@ LoadedSurface LoadSurface(const FitArgs& args) {
   if (!std::filesystem::exists(input)) throw InputError(fmt::format("{}: no such file or folder", args.input));
   const PerceptionOptions perception;
   if (std::filesystem::is_directory(input)) {
-    const Capture capture = ReadCapture(input);
+    Capture capture = ReadCapture(input);
     if (args.from_contacts) {
       if (!capture.contacts) {
         throw InputError(fmt::format("{}: --from-contacts but the capture has no contacts.csv", args.input));
       }
       spdlog::info("fit: taught contacts of capture {}", args.input);
-      return {PerceiveContacts(*capture.contacts, perception).cloud, std::nullopt};
+      return {PerceiveContacts(*capture.contacts, perception).cloud, std::nullopt, std::nullopt};
     }
     spdlog::info("fit: depth frame of capture {}", args.input);
-    SurfaceCloud cloud = PerceiveCapture(capture, perception).cloud;
-    return {std::move(cloud), std::move(capture)};
+    PerceptionResult perceived = PerceiveCapture(capture, perception);
+    return {std::move(perceived.cloud), std::move(capture), std::move(perceived.depth)};
   }
   if (args.from_contacts) throw InputError("--from-contacts needs a capture folder as INPUT");
   if (LooksLikeContactsCsv(input)) {
     spdlog::info("fit: taught contacts {}", args.input);
-    return {PerceiveContacts(ReadContactsCsv(input), perception).cloud, std::nullopt};
+    return {PerceiveContacts(ReadContactsCsv(input), perception).cloud, std::nullopt, std::nullopt};
   }
   SurfaceCloud cloud = ReadCloud(input);
   if (cloud.has_normals() && !cloud.organized()) {
     spdlog::info("fit: cloud {} with its own normals", args.input);
-    return {std::move(cloud), std::nullopt};
+    return {std::move(cloud), std::nullopt, std::nullopt};
   }
   spdlog::info("fit: cloud {} (perception for normals)", args.input);
-  return {PerceiveCloud(cloud, perception).cloud, std::nullopt};
+  return {PerceiveCloud(cloud, perception).cloud, std::nullopt, std::nullopt};
 }
 
 void Run(FitArgs& args) {
@@ -95,7 +96,8 @@ void Run(FitArgs& args) {
   const LoadedSurface surface = LoadSurface(args);
   FieldFit fit = FitDistanceField(surface.cloud, o, args.input);
   AttachObservedSpace(fit.field, surface.cloud, fit.stats.scale.noise,
-                      surface.depth_capture ? &*surface.depth_capture : nullptr);
+                      surface.depth_capture ? &*surface.depth_capture : nullptr,
+                      surface.fused ? &*surface.fused : nullptr);
   WriteFieldModel(args.out, fit);
   const FitStatistics& s = fit.stats;
   fmt::print("fit: preset {}, sigma {:.4g} m, C {:.4g}, epsilon {:.4g} m, offsets {} m\n", args.preset,

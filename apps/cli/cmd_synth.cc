@@ -43,6 +43,10 @@ void RegisterSynth(CLI::App& app) {
   sub->add_option("--out", args->out, "Output folder (must be empty unless --overwrite)")->required();
   sub->add_flag("--overwrite", args->overwrite, "Replace the capture in a non-empty output folder");
   sub->add_option("--seed", args->options.seed, "Random seed (noise, dropouts, contacts)")->check(SeedNumber())->capture_default_str();
+  sub->add_option("--frames", args->options.frames,
+                  "Frames of the view, each with its own noise and dropouts (more than 1: written as depth/000000.png, ...)")
+      ->check(CLI::Range(1, 300))
+      ->capture_default_str();
   sub->add_flag("--no-noise", args->no_noise, "Ideal depth: no noise, dropouts or flying pixels (still 1 mm steps)");
   sub->add_option("--noise-sigma", args->options.noise.sigma_ref_m, "Range noise std at 0.8 m, normal incidence [m]")
       ->capture_default_str();

@@ -21,6 +21,7 @@
 #include <spdlog/spdlog.h>
 
 #include "io/atomic_file.h"
+#include "io/capture.h"
 #include "io/error.h"
 #include "io/formats.h"
 #include "io/version.h"
@@ -324,7 +325,7 @@ std::vector<BatchItem> DiscoverBatchItems(const fs::path& dataset) {
     const fs::path path = entry.path();
     const std::string name = path.filename().string();
     if (name.empty() || name.front() == '.') continue;
-    if (entry.is_directory() && fs::exists(path / "depth.png")) {
+    if (entry.is_directory() && IsCaptureFolder(path)) {
       items.push_back({name, 0, BatchItemKind::kCapture, path});
     } else if (entry.is_regular_file() && path.extension() == ".csv" && LooksLikeContactsCsv(path)) {
       items.push_back({path.stem().string(), 0, BatchItemKind::kContacts, path});
@@ -339,7 +340,7 @@ std::vector<BatchItem> DiscoverBatchItems(const fs::path& dataset) {
   }
   for (std::size_t i = 0; i < items.size(); ++i) items[i].index = i;
   if (items.empty()) {
-    throw InputError(fmt::format("{}: no item found (expected subfolders with a depth.png, or contacts CSVs with the "
+    throw InputError(fmt::format("{}: no item found (expected subfolders with a depth.png or depth/, or contacts CSVs with the "
                                  "header t,x,y,z,fx,fy,fz)",
                                  dataset.string()));
   }
@@ -350,10 +351,19 @@ nlohmann::json DatasetIdentity(const fs::path& dataset, const std::vector<BatchI
   std::vector<std::string> lines;
   lines.reserve(items.size());
   for (const auto& item : items) {
-    const fs::path input = item.kind == BatchItemKind::kCapture ? item.input / "depth.png" : item.input;
+    const fs::path input = item.kind == BatchItemKind::kCapture ? CaptureDepthPath(item.input) : item.input;
     std::error_code error;
-    const std::uintmax_t size = fs::file_size(input, error);
-    lines.push_back(fmt::format("{}\t{}\t{}", item.name, KindName(item.kind), error ? 0 : size));
+    std::uintmax_t size = 0;
+    if (fs::is_directory(input, error)) {  // a multi-frame capture: its frames' sizes
+      for (const auto& frame : fs::directory_iterator(input, error)) {
+        const std::uintmax_t bytes = fs::file_size(frame.path(), error);
+        if (!error) size += bytes;
+      }
+    } else {
+      size = fs::file_size(input, error);
+      if (error) size = 0;
+    }
+    lines.push_back(fmt::format("{}\t{}\t{}", item.name, KindName(item.kind), size));
   }
   std::error_code error;
   fs::path absolute = fs::absolute(dataset, error);

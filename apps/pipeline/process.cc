@@ -23,14 +23,15 @@ nlohmann::json ProcessItem(const BatchItem& item, const fs::path& item_out, cons
     capture = ReadCapture(item.input);
     perceived = PerceiveCapture(*capture, options.perception);
     truth = capture->truth;
-    what = (item.input / "depth.png").string();
+    what = CaptureDepthPath(item.input).string();
   } else {
     perceived = PerceiveContacts(ReadContactsCsv(item.input), options.perception);
     what = item.input.string();
   }
   WriteCloud(item_out / "cloud.ply", perceived.cloud);
   FieldFit fit = FitDistanceField(perceived.cloud, options.fit, what);
-  AttachObservedSpace(fit.field, perceived.cloud, fit.stats.scale.noise, capture ? &*capture : nullptr);
+  AttachObservedSpace(fit.field, perceived.cloud, fit.stats.scale.noise, capture ? &*capture : nullptr,
+                      perceived.depth ? &*perceived.depth : nullptr);
   WriteFieldModel(item_out / "field.model", fit);
 
   report::FieldReportInputs inputs;

@@ -120,38 +120,43 @@ void Render(const SynthOptions& options, const MeshScene& scene, int workpiece_t
     z = std::move(mixed);
   }
 
-  capture.depth.width = width;
-  capture.depth.height = height;
-  capture.depth.data.assign(n_pixels, 0);
-  for (std::size_t i = 0; i < n_pixels; ++i) {
-    if (z[i] <= 0.0) continue;
-    double depth = z[i];
-    if (noise.enabled) {
-      const double cosine = std::max(cos_incidence[i], 1e-6);
-      if (cosine < std::cos(noise.max_incidence_deg * kDeg)) {
-        capture.flags[i] |= kPixelGrazing;
+  // Frames: independent noise and dropouts over the same scene (and the same mixed pixels,
+  // which belong to the geometry); the generator runs on, so frame 0 is the one-frame capture.
+  capture.frames.assign(static_cast<std::size_t>(options.frames), DepthImage{width, height, {}});
+  for (std::size_t f = 0; f < capture.frames.size(); ++f) {
+    DepthImage& frame = capture.frames[f];
+    frame.data.assign(n_pixels, 0);
+    const bool first = f == 0;  // flags and sigma describe the first frame
+    for (std::size_t i = 0; i < n_pixels; ++i) {
+      if (z[i] <= 0.0) continue;
+      double depth = z[i];
+      if (noise.enabled) {
+        const double cosine = std::max(cos_incidence[i], 1e-6);
+        if (cosine < std::cos(noise.max_incidence_deg * kDeg)) {
+          if (first) capture.flags[i] |= kPixelGrazing;
+          continue;
+        }
+        if (uniform(rng) < noise.dropout_rate) {
+          if (first) capture.flags[i] |= kPixelDropout;
+          continue;
+        }
+        const double tan2 = (1.0 - cosine * cosine) / (cosine * cosine);
+        const double ratio = depth / noise.reference_depth_m;
+        const double sigma =
+            std::min(noise.sigma_max_m, noise.sigma_ref_m * ratio * ratio * (1.0 + noise.incidence_gain * tan2));
+        if (first) capture.sigma[i] = static_cast<float>(sigma);
+        // The range along the ray is what ToF measures: noise on the range, then back to z.
+        const double ray_scale = directions.col(static_cast<Eigen::Index>(i)).norm();
+        const double range = depth * ray_scale + sigma * gauss(rng);
+        depth = range / ray_scale;
+      }
+      if (depth < noise.min_depth_m || depth > noise.max_depth_m) {
+        if (first) capture.flags[i] |= kPixelOutOfRange;
         continue;
       }
-      if (uniform(rng) < noise.dropout_rate) {
-        capture.flags[i] |= kPixelDropout;
-        continue;
-      }
-      const double tan2 = (1.0 - cosine * cosine) / (cosine * cosine);
-      const double ratio = depth / noise.reference_depth_m;
-      const double sigma =
-          std::min(noise.sigma_max_m, noise.sigma_ref_m * ratio * ratio * (1.0 + noise.incidence_gain * tan2));
-      capture.sigma[i] = static_cast<float>(sigma);
-      // The range along the ray is what ToF measures: noise on the range, then back to z.
-      const double ray_scale = directions.col(static_cast<Eigen::Index>(i)).norm();
-      const double range = depth * ray_scale + sigma * gauss(rng);
-      depth = range / ray_scale;
+      const double units = std::round(depth / camera.depth_scale);
+      frame.data[i] = static_cast<std::uint16_t>(std::clamp(units, 1.0, 65535.0));
     }
-    if (depth < noise.min_depth_m || depth > noise.max_depth_m) {
-      capture.flags[i] |= kPixelOutOfRange;
-      continue;
-    }
-    const double units = std::round(depth / camera.depth_scale);
-    capture.depth.data[i] = static_cast<std::uint16_t>(std::clamp(units, 1.0, 65535.0));
   }
 }
 
@@ -321,7 +326,14 @@ void WriteCapture(const std::filesystem::path& folder, const SynthCapture& captu
   } else if (!std::filesystem::create_directories(folder, error) && error) {
     throw Error(fmt::format("{}: cannot create the folder ({})", folder.string(), error.message()));
   }
-  WriteDepthPng(folder / "depth.png", capture.depth);
+  if (capture.frames.size() == 1) {
+    WriteDepthPng(folder / "depth.png", capture.frames.front());
+  } else {
+    std::filesystem::create_directories(folder / "depth");
+    for (std::size_t f = 0; f < capture.frames.size(); ++f) {
+      WriteDepthPng(folder / "depth" / fmt::format("{:06d}.png", f), capture.frames[f]);
+    }
+  }
   WriteCameraJson(folder / "camera.json", capture.camera);
   WriteExtrinsicsJson(folder / "extrinsics.json", capture.T_base_camera);
   WriteMeshPly(folder / "truth.ply", capture.scene.workpiece);
@@ -331,8 +343,8 @@ void WriteCapture(const std::filesystem::path& folder, const SynthCapture& captu
 
 std::vector<Eigen::Vector3d> VisibleWorkpiecePoints(const SynthCapture& capture, int stride, int margin_px) {
   std::vector<Eigen::Vector3d> points;
-  const int w = capture.depth.width;
-  const int h = capture.depth.height;
+  const int w = capture.camera.width;
+  const int h = capture.camera.height;
   auto workpiece = [&](int u, int v) {
     return u >= 0 && v >= 0 && u < w && v < h && capture.label[static_cast<std::size_t>(v) * w + u] == kLabelWorkpiece;
   };

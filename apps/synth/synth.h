@@ -96,6 +96,7 @@ struct SynthOptions {
   std::filesystem::path mesh_path;   // PLY mesh for scene == "mesh"
   MeshPlacement mesh;                // how the mesh is placed
   std::uint64_t seed = 1;
+  int frames = 1;                    // frames of the view, each with its own noise and dropouts (> 1: depth/)
   NoiseOptions noise;
   CameraPlacement camera;
   ContactOptions contacts;
@@ -106,7 +107,7 @@ struct SynthOptions {
   /// @throws InputError naming the bad field and its range.
   void Validate() const;
   /// Every field for scene.json's provenance: `scene`, `mesh` (mesh_path), `mesh_placement`,
-  /// `seed`, `noise`, `camera`, `contacts`, `distortion`, `table_half_size_m`, the nested
+  /// `seed`, `frames`, `noise`, `camera`, `contacts`, `distortion`, `table_half_size_m`, the nested
   /// options as their own ToJson() gives them.
   [[nodiscard]] nlohmann::json ToJson() const;
 };
@@ -133,14 +134,14 @@ struct SynthCapture {
   SceneGeometry scene;
   CameraIntrinsics camera;
   Eigen::Isometry3d T_base_camera = Eigen::Isometry3d::Identity();
-  DepthImage depth;
+  std::vector<DepthImage> frames;        // SynthOptions::frames frames of the one view
   TriangleMesh table;
   std::vector<ContactSample> contacts;
   std::vector<std::uint8_t> in_contact;  // per contact row: 1 when the tool touches
   std::vector<float> ideal_z;            // [m] noiseless depth, NaN where no hit
   std::vector<float> sigma;              // [m] the noise std used at each pixel (range)
   std::vector<std::uint8_t> label;       // PixelLabel
-  std::vector<std::uint8_t> flags;       // PixelFlag bits
+  std::vector<std::uint8_t> flags;       // PixelFlag bits of the first frame
   nlohmann::json scene_json;             // what scene.json holds
 };
 
@@ -171,7 +172,7 @@ SynthCapture Synthesize(const SynthOptions& options);
 /// Same with an already built scene.
 SynthCapture Synthesize(const SynthOptions& options, SceneGeometry scene);
 
-/// Writes depth.png, camera.json, extrinsics.json, truth.ply, scene.json, contacts.csv into
+/// Writes depth.png (one frame; depth/000000.png, ... for several), camera.json, extrinsics.json, truth.ply, scene.json, contacts.csv into
 /// `folder` (created if missing). @throws InputError if the folder is not empty and
 /// !overwrite.
 void WriteCapture(const std::filesystem::path& folder, const SynthCapture& capture, bool overwrite);

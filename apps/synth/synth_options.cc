@@ -17,6 +17,9 @@ void Require(bool ok, const std::string& name, double value, const std::string& 
   if (!ok) throw InputError(fmt::format("synth: option {} = {} (expected {})", name, value, expected));
 }
 
+// 10 s of a Kinect V2 at 30 Hz: 127 MB of 512 x 424 frames in memory.
+constexpr int kMaxFrames = 300;
+
 }  // namespace
 
 void NoiseOptions::Validate() const {
@@ -103,6 +106,7 @@ void SynthOptions::Validate() const {
   camera.Validate();
   contacts.Validate();
   Require(table_half_size_m > 0.05, "table_half_size_m", table_half_size_m, "> 0.05 m");
+  Require(frames >= 1 && frames <= kMaxFrames, "frames", frames, fmt::format("1 to {} frames", kMaxFrames));
   mesh.Validate();
 }
 
@@ -111,6 +115,7 @@ nlohmann::json SynthOptions::ToJson() const {
           {"mesh", mesh_path.string()},
           {"mesh_placement", mesh.ToJson()},
           {"seed", seed},
+          {"frames", frames},
           {"distortion", distortion},
           {"table_half_size_m", table_half_size_m},
           {"noise", noise.ToJson()},

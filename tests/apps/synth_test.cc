@@ -9,6 +9,7 @@
 #include <tuple>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "io/capture.h"
 #include "io/error.h"
@@ -46,7 +47,7 @@ struct Distances {
 };
 
 Distances MeasureBackProjection(const synth::SynthCapture& capture, bool skip_flying) {
-  const Eigen::Matrix3Xd points = BaseFramePoints(capture.depth, capture.camera, capture.T_base_camera);
+  const Eigen::Matrix3Xd points = BaseFramePoints(capture.frames[0], capture.camera, capture.T_base_camera);
   const MeshScene truth(capture.scene.workpiece, "truth");
   Distances result;
   std::vector<Eigen::Index> workpiece_pixels;
@@ -72,8 +73,8 @@ TEST_P(SynthScenes, BackProjectedDepthLandsOnTruthAndTable) {
   options.scene = GetParam();
   options.seed = 17;
   const synth::SynthCapture capture = synth::Synthesize(options);
-  ASSERT_EQ(capture.depth.width, 512);
-  ASSERT_EQ(capture.depth.height, 424);
+  ASSERT_EQ(capture.frames[0].width, 512);
+  ASSERT_EQ(capture.frames[0].height, 424);
   const Distances all = MeasureBackProjection(capture, /*skip_flying=*/false);
   EXPECT_GT(all.workpiece.size(), 3000U) << "the workpiece should fill a good part of the frame";
   EXPECT_GT(all.table.size(), 10000U);
@@ -89,7 +90,7 @@ TEST_P(SynthScenes, BackProjectedDepthLandsOnTruthAndTable) {
   for (std::size_t i = 0; i < capture.flags.size(); ++i) {
     dropouts += (capture.flags[i] & synth::kPixelDropout) ? 1 : 0;
     flying += (capture.flags[i] & synth::kPixelFlying) ? 1 : 0;
-    zero += capture.depth.data[i] == 0 ? 1 : 0;
+    zero += capture.frames[0].data[i] == 0 ? 1 : 0;
   }
   EXPECT_GT(dropouts, 100);
   EXPECT_GT(flying, 50);
@@ -128,12 +129,12 @@ TEST(Synth, PlaneNoiseMatchesTheConfiguredModel) {
   const Eigen::Matrix2Xd rays = PixelRays(capture.camera);
   double sum = 0.0, sum_squares = 0.0, expected_variance = 0.0;
   int n = 0;
-  for (std::size_t i = 0; i < capture.depth.data.size(); ++i) {
-    if (capture.label[i] != synth::kLabelWorkpiece || capture.depth.data[i] == 0) continue;
+  for (std::size_t i = 0; i < capture.frames[0].data.size(); ++i) {
+    if (capture.label[i] != synth::kLabelWorkpiece || capture.frames[0].data[i] == 0) continue;
     if (capture.flags[i] & synth::kPixelFlying) continue;
     const auto col = static_cast<Eigen::Index>(i);
     const double ray_scale = std::sqrt(rays(0, col) * rays(0, col) + rays(1, col) * rays(1, col) + 1.0);
-    const double error = capture.depth.data[i] * 0.001 - capture.ideal_z[i];
+    const double error = capture.frames[0].data[i] * 0.001 - capture.ideal_z[i];
     sum += error;
     sum_squares += error * error;
     const double sigma_z = capture.sigma[i] / ray_scale;
@@ -159,9 +160,9 @@ TEST(Synth, WithoutNoiseDepthIsTheQuantisedTruth) {
   options.noise.enabled = false;
   const synth::SynthCapture capture = synth::Synthesize(options);
   int checked = 0;
-  for (std::size_t i = 0; i < capture.depth.data.size(); ++i) {
-    if (capture.depth.data[i] == 0) continue;
-    EXPECT_LE(std::abs(capture.depth.data[i] * 0.001 - capture.ideal_z[i]), 0.0005 + 1e-6);
+  for (std::size_t i = 0; i < capture.frames[0].data.size(); ++i) {
+    if (capture.frames[0].data[i] == 0) continue;
+    EXPECT_LE(std::abs(capture.frames[0].data[i] * 0.001 - capture.ideal_z[i]), 0.0005 + 1e-6);
     ++checked;
   }
   EXPECT_GT(checked, 100000);
@@ -237,7 +238,7 @@ TEST(Synth, WrittenCaptureReadsBackAndSameSeedGivesIdenticalFiles) {
   EXPECT_EQ(read.contacts->size(), capture.contacts.size());
   EXPECT_DOUBLE_EQ((*read.scene)["tool_radius_m"].get<double>(), 0.005);
   EXPECT_DOUBLE_EQ((*read.scene)["table_plane"]["d"].get<double>(), -capture.scene.table_z_m);
-  const Eigen::Matrix3Xd points = BaseFramePoints(read.depth, read.camera, *read.T_base_camera);
+  const Eigen::Matrix3Xd points = BaseFramePoints(read.frames[0], read.camera, *read.T_base_camera);
   const MeshScene truth(*read.truth, "truth.ply");
   std::vector<double> distances;
   for (Eigen::Index i = 0; i < points.cols(); ++i) {
@@ -292,6 +293,37 @@ TEST(SynthCli, WritesACaptureAndRefusesANonEmptyFolder) {
   EXPECT_EQ(result.exit_code, 2);
 }
 
+TEST(SynthCli, FramesAreWrittenAsDepthFolderWithTheFirstFrameTheOneFrameCapture) {
+  test::TempDir dir;
+  auto result = test::RunGlide({"synth", "plane", "--out", (dir / "one").string(), "--seed", "5"});
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  result = test::RunGlide({"synth", "plane", "--out", (dir / "four").string(), "--seed", "5", "--frames", "4"});
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "four" / "depth.png"));
+  const Capture four = ReadCapture(dir / "four");
+  ASSERT_EQ(four.frames.size(), 4u);
+  EXPECT_EQ(test::ReadText(dir / "four" / "depth" / "000000.png"), test::ReadText(dir / "one" / "depth.png"));
+  // Independent noise: the frames differ in most of their readings, not in their mean.
+  for (std::size_t f = 1; f < four.frames.size(); ++f) {
+    long long differ = 0, both = 0;
+    double sum = 0.0;
+    for (std::size_t i = 0; i < four.frames[0].data.size(); ++i) {
+      const int a = four.frames[0].data[i], b = four.frames[f].data[i];
+      if (a == 0 || b == 0) continue;
+      ++both;
+      differ += a != b ? 1 : 0;
+      sum += b - a;
+    }
+    EXPECT_GT(differ, both / 2) << "frame " << f;
+    EXPECT_LT(std::abs(sum / static_cast<double>(both)), 0.05) << "frame " << f << ": mean difference [mm]";
+  }
+  EXPECT_EQ(nlohmann::json::parse(test::ReadText(dir / "four" / "scene.json"))["provenance"]["options"]["frames"], 4)
+      << test::ReadText(dir / "four" / "scene.json");
+  result = test::RunGlide({"synth", "plane", "--out", (dir / "bad").string(), "--frames", "0"});
+  EXPECT_EQ(result.exit_code, 2);
+  EXPECT_NE(result.err.find("--frames"), std::string::npos) << result.err;
+}
+
 TEST(SynthRealData, ScannedPartRenderedWithMeshLandsOnItsTruth) {
   GLIDE_REQUIRE_REAL_DATA();
   const auto part = test::RealDataFile("rosind_training_snp_part_scan.ply");
@@ -305,7 +337,7 @@ TEST(SynthRealData, ScannedPartRenderedWithMeshLandsOnItsTruth) {
   const TriangleMesh original = ReadMeshPly(part);
   ASSERT_EQ(capture.truth->triangles.cols(), original.triangles.cols());
   EXPECT_NEAR(capture.truth->vertices.row(2).minCoeff(), table_z, 1e-6);
-  const Eigen::Matrix3Xd points = BaseFramePoints(capture.depth, capture.camera, *capture.T_base_camera);
+  const Eigen::Matrix3Xd points = BaseFramePoints(capture.frames[0], capture.camera, *capture.T_base_camera);
   const MeshScene truth(*capture.truth, "part");
   std::vector<double> distances;
   for (Eigen::Index i = 0; i < points.cols(); ++i) {

@@ -47,8 +47,8 @@ TEST(Capture, ReadsEveryFile) {
   test::WriteText(dir / "scene.json", R"({"seed": 7, "tool_radius_m": 0.005})");
 
   const Capture capture = ReadCapture(dir.path());
-  EXPECT_EQ(capture.depth.width, 16);
-  EXPECT_EQ(capture.depth.at(3, 4), 800);
+  EXPECT_EQ(capture.frames[0].width, 16);
+  EXPECT_EQ(capture.frames[0].at(3, 4), 800);
   EXPECT_EQ(capture.camera.fx, 20.0);
   ASSERT_TRUE(capture.T_base_camera.has_value());
   EXPECT_EQ(capture.T_base_camera->translation().z(), 0.9);
@@ -93,6 +93,46 @@ TEST(Capture, RejectsMissingOrBadFiles) {
   std::filesystem::remove(dir / "contacts.csv");
   test::WriteText(dir / "scene.json", "{oops");
   test::ExpectInputError([&] { ReadCapture(dir.path()); }, dir / "scene.json", "not valid JSON");
+}
+
+TEST(Capture, ReadsTheFramesOfDepthFolderInLexicalOrderOfTheirNames) {
+  test::TempDir dir;
+  WriteCameraJson(dir / "camera.json", SmallCamera());
+  std::filesystem::create_directories(dir / "depth");
+  // Written out of order; "000010" sorts after "000002" by name as by number (zero-padded).
+  WriteDepthPng(dir / "depth" / "000010.png", Flat(16, 12, 810));
+  WriteDepthPng(dir / "depth" / "000000.png", Flat(16, 12, 800));
+  WriteDepthPng(dir / "depth" / "000002.png", Flat(16, 12, 802));
+  test::WriteText(dir / "depth" / ".DS_Store", "finder");  // hidden files are skipped
+  const Capture capture = ReadCapture(dir.path());
+  ASSERT_EQ(capture.frames.size(), 3u);
+  EXPECT_EQ(capture.frames[0].at(0, 0), 800);
+  EXPECT_EQ(capture.frames[1].at(0, 0), 802);
+  EXPECT_EQ(capture.frames[2].at(0, 0), 810);
+  EXPECT_TRUE(IsCaptureFolder(dir.path()));
+  EXPECT_EQ(CaptureDepthPath(dir.path()), dir / "depth");
+}
+
+TEST(Capture, RefusesAmbiguousOrBadDepthFoldersNamingThem) {
+  test::TempDir dir;
+  WriteCameraJson(dir / "camera.json", SmallCamera());
+  std::filesystem::create_directories(dir / "depth");
+  EXPECT_FALSE(IsCaptureFolder(dir / "nowhere"));
+  test::ExpectInputError([&] { ReadCapture(dir.path()); }, dir / "depth", "no depth frame");
+  WriteDepthPng(dir / "depth" / "000000.png", Flat(16, 12, 800));
+  WriteDepthPng(dir / "depth.png", Flat(16, 12, 800));
+  test::ExpectInputError([&] { ReadCapture(dir.path()); }, dir.path(), "both depth.png and depth/");
+  std::filesystem::remove(dir / "depth.png");
+  WriteDepthPng(dir / "depth" / "000001.png", Flat(12, 16, 800));
+  test::ExpectInputError([&] { ReadCapture(dir.path()); }, dir / "depth" / "000001.png", "but camera.json says 16x12");
+  std::filesystem::remove(dir / "depth" / "000001.png");
+  test::WriteText(dir / "depth" / "notes.txt", "frames of Monday");
+  test::ExpectInputError([&] { ReadCapture(dir.path()); }, dir / "depth" / "notes.txt", "not a depth frame");
+  std::filesystem::remove(dir / "depth" / "notes.txt");
+  test::WriteText(dir / "depth" / "000003.png", "not a png");
+  test::ExpectInputError([&] { ReadCapture(dir.path()); }, dir / "depth" / "000003.png", "PNG");
+  std::filesystem::remove(dir / "depth" / "000003.png");
+  EXPECT_EQ(ReadCapture(dir.path()).frames.size(), 1u);
 }
 
 }  // namespace

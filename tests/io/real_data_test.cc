@@ -74,9 +74,9 @@ TEST(RealData, KinectV2QhdDepthFramesLoadAsCaptures) {
     std::filesystem::copy_file(test::RealDataFile(frame.file), dir / "depth.png");
     WriteCameraJson(dir / "camera.json", camera);
     const Capture capture = ReadCapture(dir.path());
-    EXPECT_EQ(capture.depth.width, 960);
-    EXPECT_EQ(capture.depth.height, 540);
-    const Eigen::Matrix3Xd points = BackProjectDepth(capture.depth, capture.camera);
+    EXPECT_EQ(capture.frames[0].width, 960);
+    EXPECT_EQ(capture.frames[0].height, 540);
+    const Eigen::Matrix3Xd points = BackProjectDepth(capture.frames[0], capture.camera);
     int finite = 0;
     double z_min = 1e9, z_max = 0.0;
     for (Eigen::Index i = 0; i < points.cols(); ++i) {

@@ -15,10 +15,10 @@ namespace {
 
 std::filesystem::path WriteBoxCapture(const test::TempDir& dir, bool zero_depth = false) {
   Capture capture = test::RenderBoxCapture(test::BoxOnTable{}, test::LookDown(0.8, 0.3), 0.001, 17);
-  if (zero_depth) std::fill(capture.depth.data.begin(), capture.depth.data.end(), 0);
+  if (zero_depth) std::fill(capture.frames[0].data.begin(), capture.frames[0].data.end(), 0);
   const auto folder = dir / (zero_depth ? "zero" : "box");
   std::filesystem::create_directories(folder);
-  WriteDepthPng(folder / "depth.png", capture.depth);
+  WriteDepthPng(folder / "depth.png", capture.frames[0]);
   WriteCameraJson(folder / "camera.json", capture.camera);
   WriteExtrinsicsJson(folder / "extrinsics.json", *capture.T_base_camera);
   return folder;

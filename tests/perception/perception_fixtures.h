@@ -61,9 +61,10 @@ inline Capture RenderBoxCapture(const BoxOnTable& scene, const Eigen::Isometry3d
   capture.camera.fy = 366.0 * width / 512.0;
   capture.camera.cx = (width - 1) / 2.0;
   capture.camera.cy = (height - 1) / 2.0;
-  capture.depth.width = width;
-  capture.depth.height = height;
-  capture.depth.data.assign(static_cast<std::size_t>(width) * height, 0);
+  capture.frames.resize(1);
+  capture.frames[0].width = width;
+  capture.frames[0].height = height;
+  capture.frames[0].data.assign(static_cast<std::size_t>(width) * height, 0);
   capture.T_base_camera = T_base_camera;
   std::mt19937 rng(seed);
   std::normal_distribution<double> noise(0.0, noise_sigma);
@@ -81,7 +82,7 @@ inline Capture RenderBoxCapture(const BoxOnTable& scene, const Eigen::Isometry3d
       }
       if (!std::isfinite(t)) continue;
       const double z = t + (noise_sigma > 0.0 ? noise(rng) : 0.0);  // ray_c has z = 1: t is the depth
-      capture.depth.data[static_cast<std::size_t>(v) * width + u] = static_cast<std::uint16_t>(std::lround(z * 1000.0));
+      capture.frames[0].data[static_cast<std::size_t>(v) * width + u] = static_cast<std::uint16_t>(std::lround(z * 1000.0));
     }
   }
   return capture;
@@ -90,13 +91,13 @@ inline Capture RenderBoxCapture(const BoxOnTable& scene, const Eigen::Isometry3d
 // The same scene as an organized cloud in the camera frame (what a PCD from a sensor holds).
 inline SurfaceCloud ToOrganizedCameraCloud(const Capture& capture) {
   SurfaceCloud cloud;
-  cloud.width = capture.depth.width;
-  cloud.height = capture.depth.height;
-  cloud.points.resize(3, static_cast<Eigen::Index>(capture.depth.data.size()));
+  cloud.width = capture.frames[0].width;
+  cloud.height = capture.frames[0].height;
+  cloud.points.resize(3, static_cast<Eigen::Index>(capture.frames[0].data.size()));
   for (int v = 0; v < cloud.height; ++v) {
     for (int u = 0; u < cloud.width; ++u) {
       const auto i = static_cast<Eigen::Index>(v) * cloud.width + u;
-      const double z = capture.depth.at(u, v) * capture.camera.depth_scale;
+      const double z = capture.frames[0].at(u, v) * capture.camera.depth_scale;
       if (z <= 0.0) {
         cloud.points.col(i).setConstant(std::numeric_limits<double>::quiet_NaN());
       } else {

@@ -36,7 +36,7 @@ Perceived PerceiveSynthCase(const SynthCase& c) {
   Perceived p;
   p.synth = synth::Synthesize(so);
   Capture capture;
-  capture.depth = p.synth.depth;
+  capture.frames = p.synth.frames;
   capture.camera = p.synth.camera;
   capture.T_base_camera = p.synth.T_base_camera;
   p.result = PerceiveCapture(capture, p.options);

@@ -98,7 +98,7 @@ TEST(PerceiveCapture, SeedPicksTheNearestOfTwoObjects) {
   const auto T = LookDown(0.8, 0.2);
   Capture a = RenderBoxCapture(big, T, 0.0005, 3);
   const Capture b = RenderBoxCapture(small, T, 0.0005, 3);
-  for (std::size_t i = 0; i < a.depth.data.size(); ++i) a.depth.data[i] = std::min(a.depth.data[i], b.depth.data[i]);
+  for (std::size_t i = 0; i < a.frames[0].data.size(); ++i) a.frames[0].data[i] = std::min(a.frames[0].data[i], b.frames[0].data[i]);
   PerceptionOptions options;
   const PerceptionResult largest = PerceiveCapture(a, options);
   ASSERT_GE(largest.clusters.size(), 2u);
@@ -130,13 +130,13 @@ TEST(PerceiveCapture, EdgeFilterDropsFlyingPixels) {
   // Mixed pixels along the box's silhouette: halfway between box top and table.
   std::mt19937 rng(1);
   int planted = 0;
-  for (int v = 1; v + 1 < capture.depth.height; ++v) {
-    for (int u = 1; u + 1 < capture.depth.width; ++u) {
-      const std::size_t i = static_cast<std::size_t>(v) * capture.depth.width + u;
-      const auto here = capture.depth.data[i];
-      const auto right = capture.depth.data[i + 1];
+  for (int v = 1; v + 1 < capture.frames[0].height; ++v) {
+    for (int u = 1; u + 1 < capture.frames[0].width; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * capture.frames[0].width + u;
+      const auto here = capture.frames[0].data[i];
+      const auto right = capture.frames[0].data[i + 1];
       if (here > 0 && right > 0 && right - here > 30 && rng() % 2 == 0) {
-        capture.depth.data[i] = static_cast<std::uint16_t>((here + right) / 2);
+        capture.frames[0].data[i] = static_cast<std::uint16_t>((here + right) / 2);
         ++planted;
       }
     }
@@ -164,7 +164,7 @@ TEST(PerceiveCapture, NoExtrinsicsMeansCameraFrame) {
 
 TEST(PerceiveCapture, AllZeroDepthIsAnInputError) {
   Capture capture = RenderBoxCapture(BoxOnTable{}, LookDown(0.8, 0.0), 0.0, 5);
-  std::fill(capture.depth.data.begin(), capture.depth.data.end(), 0);
+  std::fill(capture.frames[0].data.begin(), capture.frames[0].data.end(), 0);
   try {
     PerceiveCapture(capture, PerceptionOptions{});
     FAIL() << "expected InputError";
@@ -178,7 +178,7 @@ TEST(PerceiveCapture, NoPlaneIsAnInputError) {
   Capture capture = RenderBoxCapture(BoxOnTable{}, LookDown(0.8, 0.0), 0.0, 5);
   std::mt19937 rng(2);
   std::uniform_int_distribution<int> depth(500, 3000);
-  for (auto& d : capture.depth.data) d = static_cast<std::uint16_t>(depth(rng));
+  for (auto& d : capture.frames[0].data) d = static_cast<std::uint16_t>(depth(rng));
   PerceptionOptions options;
   options.edge_jump_ratio = 0.0;
   try {

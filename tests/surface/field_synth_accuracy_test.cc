@@ -242,7 +242,7 @@ CaseResult RunCase(const SynthFieldCase& tc) {
   SurfaceCloud cloud;
   if (tc.source == Source::kDepth) {
     Capture capture;
-    capture.depth = s.depth;
+    capture.frames = s.frames;
     capture.camera = s.camera;
     capture.T_base_camera = s.T_base_camera;
     cloud = PerceiveCapture(capture, po).cloud;

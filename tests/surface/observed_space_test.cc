@@ -91,7 +91,8 @@ class PatchScene : public ::testing::Test {
     options_.noise_m = 0.001;
   }
   ObservedSpace Build(bool with_camera) const {
-    const DepthView view{depth_, camera_};
+    const DepthMap depth = ToDepthMap(depth_, camera_.camera);
+    const DepthView view{depth, camera_};
     return BuildObservedSpace(points_, field_, options_, with_camera ? &view : nullptr);
   }
   ObservingCamera camera_;
