@@ -2,18 +2,18 @@
 // Fusion of N depth frames of one still view into one depth map with a per-pixel standard
 // deviation (docs/perception.md, "Multi-frame captures"). Per pixel, robustly:
 //   1. Frames that moved. A frame's offset is the clipped mean of its readings' departures
-//      from the pixels' medians; a frame whose offset departs from the frames' median offset
+//      from the pixels' medians (every 4th pixel); a frame whose offset departs from the frames' median offset
 //      by more than max(4 robust std of the offsets, 0.1 x the readings' noise) is dropped
 //      whole (a bumped camera, a frame from another pose).
 //   2. Outlying readings. Among a pixel's remaining readings r_1..r_n, with median m and
-//      robust std s = max(1.4826 MAD, 1 depth unit), a reading with |r - m| > k s is
+//      robust std s = max(IQR / 1.349, 1 depth unit), a reading with |r - m| > k s is
 //      rejected (flying pixels, multipath bursts, a frame's glitch).
 //   3. The fused depth is the mean of the kept readings (a trimmed mean: the mean's
 //      efficiency, the median's robustness), its spread their sample std (at least the
 //      quantisation's 1/sqrt(12) unit) and its sigma = spread / sqrt(n_kept).
 //   4. Left out: a pixel with fewer kept readings than max(2, ceil(min_reading_fraction N))
 //      (a reading that comes and goes is not a surface), and a pixel whose spread exceeds
-//      max_spread_ratio x the median spread of the frame's fused pixels (mixed pixels whose
+//      max_spread_ratio x the median spread of the frame's fused pixels (every 4th) (mixed pixels whose
 //      mix changes from frame to frame). Dropouts are filled from the frames that read.
 
 #include <string>

@@ -199,7 +199,9 @@ void ExpectContactWithoutImpact(const Prepared& p) {
     EXPECT_LE(o.metrics.contact_overshoot_N, 1.0) << p.name << " " << c.label;
     EXPECT_LE(o.metrics.force_rms_error_N, 0.3) << p.name << " " << c.label;
     EXPECT_LE(o.metrics.force_max_abs_error_N, 1.0) << p.name << " " << c.label;
-    if (c.bias != 0.0) EXPECT_NEAR(o.tare, c.bias, 0.15) << p.name;
+    if (c.bias != 0.0) {
+      EXPECT_NEAR(o.tare, c.bias, 0.15) << p.name;
+    }
   }
 }
 

@@ -13,13 +13,16 @@
 // the torus and the scan the field's bias and its rounding of curvature and creases, not the
 // data's noise, are what is left (docs/perception.md, "Multi-frame captures").
 
+#include <cmath>
 #include <cstdio>
+#include <random>
 #include <filesystem>
 #include <functional>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "apps/synth/synth.h"
 #include "io/capture.h"
 #include "io/formats.h"
 #include "perception/perception.h"
@@ -91,6 +94,80 @@ void CheckShape(const std::string& name, const TriangleMesh& mesh, const PlacedF
   EXPECT_LT(b.noise_m, 0.5 * a.noise_m);
   EXPECT_LT(b.seen.band_rms_m, a.seen.band_rms_m);
   EXPECT_LE(b.seen.normal_p95_deg, a.seen.normal_p95_deg);
+}
+
+// Robustness: one frame of 16 spoilt, the fused depth on the workpiece's pixels against the
+// fusion of the 16 good frames. Fast (no fit): not *Slow*.
+struct Shift {
+  double mean_mm = 0.0, rms_mm = 0.0;
+  long long pixels = 0;
+};
+
+Shift FusedShift(const synth::SynthCapture& s, const std::vector<DepthImage>& frames) {
+  const FusedDepth clean = FuseDepthFrames(s.frames, s.camera, {});
+  const FusedDepth spoilt = FuseDepthFrames(frames, s.camera, {});
+  Shift out;
+  double sum = 0.0, sum2 = 0.0;
+  for (std::size_t i = 0; i < s.label.size(); ++i) {
+    if (s.label[i] != synth::kLabelWorkpiece || std::isnan(clean.depth.z[i]) || std::isnan(spoilt.depth.z[i])) continue;
+    const double d = (spoilt.depth.z[i] - clean.depth.z[i]) * 1e3;
+    sum += d;
+    sum2 += d * d;
+    ++out.pixels;
+  }
+  out.mean_mm = sum / static_cast<double>(out.pixels);
+  out.rms_mm = std::sqrt(sum2 / static_cast<double>(out.pixels));
+  return out;
+}
+
+synth::SynthOptions WaveFrames(std::uint64_t seed) {
+  synth::SynthOptions o;
+  o.scene = "wave";
+  o.seed = seed;
+  o.frames = kFrames;
+  return o;
+}
+
+TEST(MultiFrame, ABurstOfFlyingPixelsInOneFrameDoesNotMoveTheFusedSurface) {
+  const synth::SynthCapture s = synth::Synthesize(WaveFrames(665));
+  std::vector<DepthImage> frames = s.frames;
+  std::mt19937 rng(666);
+  std::uniform_int_distribution<int> wild(500, 4000);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  for (auto& d : frames[7].data) {
+    if (unit(rng) < 0.1) d = static_cast<std::uint16_t>(wild(rng));
+  }
+  const Shift shift = FusedShift(s, frames);
+  std::printf("burst in one frame: fused workpiece moved %+.4f mm on average, RMS %.3f mm (%lld pixels)\n",
+              shift.mean_mm, shift.rms_mm, shift.pixels);
+  ASSERT_GT(shift.pixels, 5000);
+  EXPECT_LT(std::abs(shift.mean_mm), 0.05);
+  EXPECT_LT(shift.rms_mm, 0.2);
+}
+
+TEST(MultiFrame, OneFrameFromAMovedCameraDoesNotMoveTheFusedSurface) {
+  const synth::SynthCapture s = synth::Synthesize(WaveFrames(667));
+  // The camera 5 mm nearer along its axis, then 5 mm sideways (a turn about the workpiece),
+  // for one frame; the extrinsics stay the recorded ones.
+  for (const bool sideways : {false, true}) {
+    synth::SynthOptions moved = WaveFrames(668);
+    moved.frames = 1;
+    const double distance = (s.T_base_camera.translation() - s.scene.look_at).norm();
+    if (sideways) {
+      moved.camera.distance_m = distance;
+      moved.camera.azimuth_deg += 0.005 / (distance * std::cos(moved.camera.elevation_deg * M_PI / 180.0)) * 180.0 / M_PI;
+    } else {
+      moved.camera.distance_m = distance - 0.005;
+    }
+    std::vector<DepthImage> frames = s.frames;
+    frames[7] = synth::Synthesize(moved).frames.front();
+    const Shift shift = FusedShift(s, frames);
+    std::printf("one frame moved 5 mm %s: fused workpiece moved %+.4f mm on average, RMS %.3f mm (%lld pixels)\n",
+                sideways ? "sideways" : "nearer", shift.mean_mm, shift.rms_mm, shift.pixels);
+    ASSERT_GT(shift.pixels, 5000);
+    EXPECT_LT(std::abs(shift.mean_mm), 0.05) << (sideways ? "sideways" : "nearer");
+    EXPECT_LT(shift.rms_mm, 0.2) << (sideways ? "sideways" : "nearer");
+  }
 }
 
 PlacedFor Analytic(const test::SignedDistance& sd) {
