@@ -22,7 +22,7 @@ std::filesystem::path CaptureDepthPath(const std::filesystem::path& folder) {
 bool IsCaptureFolder(const std::filesystem::path& folder) {
   std::error_code error;
   return std::filesystem::is_regular_file(folder / "depth.png", error) ||
-         std::filesystem::is_directory(folder / "depth", error);
+         std::filesystem::is_directory(folder / "depth", error) || std::filesystem::is_directory(folder / "views", error);
 }
 
 std::vector<DepthImage> ReadDepthFrames(const std::filesystem::path& folder, const CameraIntrinsics& camera) {
@@ -65,6 +65,44 @@ std::vector<DepthImage> ReadDepthFrames(const std::filesystem::path& folder, con
   return frames;
 }
 
+namespace {
+
+// The views of a multi-view capture: every subfolder of views/, in lexical order of names.
+std::vector<Capture> ReadViews(const std::filesystem::path& folder) {
+  for (const char* own : {"depth.png", "depth", "camera.json", "extrinsics.json"}) {
+    if (std::filesystem::exists(folder / own)) {
+      throw InputError(fmt::format("{}: holds both views/ and {} (a multi-view capture keeps each view's depth, "
+                                   "camera.json and extrinsics.json in its views/<name>/ folder)",
+                                   folder.string(), own));
+    }
+  }
+  std::vector<std::filesystem::path> paths;
+  for (const auto& entry : std::filesystem::directory_iterator(folder / "views")) {
+    const std::string name = entry.path().filename().string();
+    if (name.starts_with('.')) continue;
+    if (!entry.is_directory()) {
+      throw InputError(fmt::format("{}: not a view (views/ holds one capture folder per camera pose)",
+                                   entry.path().string()));
+    }
+    paths.push_back(entry.path());
+  }
+  if (paths.empty()) {
+    throw InputError(fmt::format("{}: no view (expected capture folders such as views/front/)", (folder / "views").string()));
+  }
+  std::sort(paths.begin(), paths.end(),
+            [](const auto& a, const auto& b) { return a.filename().string() < b.filename().string(); });
+  std::vector<Capture> views;
+  for (const auto& path : paths) {
+    if (std::filesystem::exists(path / "views")) {
+      throw InputError(fmt::format("{}: a view holds views/ (views do not nest)", path.string()));
+    }
+    views.push_back(ReadCapture(path));
+  }
+  return views;
+}
+
+}  // namespace
+
 Capture ReadCapture(const std::filesystem::path& folder) {
   if (!std::filesystem::is_directory(folder)) {
     throw InputError(
@@ -72,10 +110,14 @@ Capture ReadCapture(const std::filesystem::path& folder) {
   }
   Capture capture;
   capture.folder = folder;
-  capture.camera = ReadCameraJson(folder / "camera.json");
-  capture.frames = ReadDepthFrames(folder, capture.camera);
-  if (std::filesystem::exists(folder / "extrinsics.json")) {
-    capture.T_base_camera = ReadExtrinsicsJson(folder / "extrinsics.json");
+  if (std::filesystem::is_directory(folder / "views")) {
+    capture.views = ReadViews(folder);
+  } else {
+    capture.camera = ReadCameraJson(folder / "camera.json");
+    capture.frames = ReadDepthFrames(folder, capture.camera);
+    if (std::filesystem::exists(folder / "extrinsics.json")) {
+      capture.T_base_camera = ReadExtrinsicsJson(folder / "extrinsics.json");
+    }
   }
   if (std::filesystem::exists(folder / "contacts.csv")) capture.contacts = ReadContactsCsv(folder / "contacts.csv");
   if (std::filesystem::exists(folder / "truth.ply")) capture.truth = ReadMeshPly(folder / "truth.ply");

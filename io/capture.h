@@ -54,10 +54,13 @@ struct DepthMap {
 /// d = 0; no sigma. @throws InputError if depth and camera sizes differ.
 DepthMap ToDepthMap(const DepthImage& depth, const CameraIntrinsics& camera);
 
-/// Everything a capture folder holds, loaded and validated.
+/// Everything a capture folder holds, loaded and validated. A multi-view capture holds its
+/// views (each a capture of one camera pose, in lexical order of their folder names) and no
+/// frames or camera of its own; truth, scene and contacts belong to the whole.
 struct Capture {
   std::filesystem::path folder;
-  std::vector<DepthImage> frames;  // >= 1 once read: depth.png, or depth/'s frames in lexical order of their names
+  std::vector<DepthImage> frames;  // one view, once read: depth.png, or depth/'s frames in lexical order of their names
+  std::vector<Capture> views;      // a multi-view capture (views/<name>/): its views
   CameraIntrinsics camera;
   std::optional<Eigen::Isometry3d> T_base_camera;  // from extrinsics.json
   std::optional<std::vector<ContactSample>> contacts;
@@ -65,13 +68,16 @@ struct Capture {
   std::optional<nlohmann::json> scene;  // synthetic captures: scene.json
 };
 
-/// Reads and validates a whole capture folder. @throws InputError naming the file.
+/// Reads and validates a whole capture folder: one view (depth.png or depth/, camera.json,
+/// ...) or several (views/<name>/, each such a folder; truth.ply, scene.json and contacts.csv
+/// beside views/). @throws InputError naming the file: a folder with both views/ and a
+/// depth or camera.json of its own, an empty views/, a view that holds views.
 Capture ReadCapture(const std::filesystem::path& folder);
 
 /// Where a capture folder's depth is: `folder`/depth when that is a folder (multi-frame),
 /// else `folder`/depth.png (which may not exist).
 std::filesystem::path CaptureDepthPath(const std::filesystem::path& folder);
-/// Whether `folder` holds a depth capture: a depth.png file or a depth/ folder.
+/// Whether `folder` holds a depth capture: a depth.png file, a depth/ folder or a views/ folder.
 bool IsCaptureFolder(const std::filesystem::path& folder);
 
 /// A capture folder's depth frames: depth.png, or every `*.png` in depth/ in lexical order

@@ -1092,6 +1092,7 @@ PerceptionResult PerceiveUnorganized(const SurfaceCloud& input, const Perception
 }  // namespace
 
 PerceptionResult PerceiveCapture(const Capture& capture, const PerceptionOptions& options) {
+  if (!capture.views.empty()) return PerceiveViews(capture, options);
   options.Validate();
   const std::string what = capture.folder.empty() ? std::string("capture") : "capture " + capture.folder.string();
   if (capture.frames.empty()) throw InputError(fmt::format("{}: has no depth frame", what));

@@ -24,6 +24,13 @@ struct PerceptionOptions {
   // --- multi-frame captures (depth/): per-pixel robust fusion, see perception/depth_fusion.h
   DepthFusionOptions fusion;
 
+  // --- multi-view captures (views/): each view registered onto the ones before it
+  // (point-to-plane, from the recorded extrinsics, in the directions the overlap pins down),
+  // then the views merged per voxel
+  double registration_max_distance = 0.01;     // [m] ICP correspondences farther apart are not the overlap
+  double registration_max_correction = 0.02;   // [m] a correction moving the view's points more is refused
+  double registration_max_rotation_deg = 3.0;  // [deg] ... or turning it more
+
   // --- flying pixels / depth edges (organized input only)
   // A pixel whose depth differs from any valid 8-neighbour by more than edge_jump_ratio * its
   // own depth is dropped (mixed pixels at silhouettes and grazing surfaces). 0 disables.
@@ -102,10 +109,31 @@ struct ClusterSummary {
   double min_height = 0.0;   // [m] lowest point above the table plane
 };
 
+/// One view of a multi-view capture, as perceived and registered.
+struct PerceivedView {
+  std::string name;                  // its folder's name
+  CameraIntrinsics camera;
+  Eigen::Isometry3d T_base_camera = Eigen::Isometry3d::Identity();  // refined: correction * recorded
+  Eigen::Isometry3d correction = Eigen::Isometry3d::Identity();     // base frame, onto the views before it
+  DepthMap depth;                    // the view's depth map (fused when it has several frames)
+  long long points = 0;              // the view's perceived points
+  long long overlap = 0;             // of them, within registration_max_distance of the views before it (after)
+  double overlap_rms_before_m = 0.0; // point-to-plane distance to the views before it over the overlap: recorded
+  double overlap_rms_after_m = 0.0;  // ... and refined pose
+  double correction_m = 0.0;         // [m] how far the correction moves the view's points (RMS)
+  double correction_deg = 0.0;       // [deg] its rotation angle
+  int pinned_directions = 0;         // of the 6 motions, how many the overlap pinned down (the rest: recorded pose)
+  bool refined = false;              // false for the first view (the reference) and where refinement was refused
+  std::string note;                  // why it was refused
+
+  [[nodiscard]] nlohmann::json ToJson() const;  // every figure above but the depth map
+};
+
 struct PerceptionResult {
   SurfaceCloud cloud;                    // unorganized, with normals and `reliable`, base frame
   std::optional<DepthMap> depth;           // multi-frame captures: the fused depth map perceived
   std::optional<DepthFusionStats> fusion;  // multi-frame captures: what the fusion did
+  std::vector<PerceivedView> views;        // multi-view captures: each view, registered
   std::vector<StageCount> stages;        // in order
   std::optional<TablePlane> table;       // when a plane was searched and found
   std::vector<ClusterSummary> clusters;  // every cluster >= min_cluster_points, largest first
@@ -121,6 +149,17 @@ struct PerceptionResult {
 /// crease pixels left out, voxel grid, statistical outliers, the base frame.
 /// @throws InputError (no valid depth, no plane, no cluster, bad options).
 PerceptionResult PerceiveCapture(const Capture& capture, const PerceptionOptions& options);
+
+/// A multi-view capture (capture.views) to surface points: each view perceived as a capture
+/// of its own (it must have extrinsics.json); each view after the first registered onto the
+/// ones before it (point-to-plane from the recorded extrinsics, correspondences within
+/// registration_max_distance, only in the directions the overlap pins down; a correction
+/// beyond registration_max_correction or registration_max_rotation_deg, or too little
+/// overlap, is refused with a warning and the recorded pose kept); then merged per voxel
+/// (docs/perception.md, "Multi-view captures").
+/// PerceiveCapture calls it for a capture with views.
+/// @throws InputError as PerceiveCapture, naming the view.
+PerceptionResult PerceiveViews(const Capture& capture, const PerceptionOptions& options);
 
 /// Cloud file contents to surface points. Organized clouds (height > 1) are treated as a
 /// sensor frame seen from `options.viewpoint` (default the origin) and run the organized

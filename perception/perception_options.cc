@@ -42,6 +42,9 @@ void PerceptionOptions::Validate() const {
                                  o.roi_max->z()));
   }
   o.fusion.Validate();
+  RequireRange(o.registration_max_distance, 1e-4, 0.5, "registration_max_distance", "1e-4 to 0.5 m");
+  RequireRange(o.registration_max_correction, 0.0, 1.0, "registration_max_correction", "0 to 1 m");
+  RequireRange(o.registration_max_rotation_deg, 0.0, 90.0, "registration_max_rotation_deg", "0 to 90 degrees");
   RequireRange(o.edge_jump_ratio, 0.0, 1.0, "edge_jump_ratio", "0 (off) to 1, a relative depth jump");
   RequireRange(o.plane_distance, 1e-5, 1.0, "plane_distance", "1e-5 to 1 m");
   RequireRange(o.min_plane_fraction, 0.0, 1.0, "min_plane_fraction", "0 to 1");
@@ -72,6 +75,9 @@ nlohmann::json PerceptionOptions::ToJson() const {
       {"roi_min", PointJson(roi_min)},
       {"roi_max", PointJson(roi_max)},
       {"fusion", fusion.ToJson()},
+      {"registration_max_distance", registration_max_distance},
+      {"registration_max_correction", registration_max_correction},
+      {"registration_max_rotation_deg", registration_max_rotation_deg},
       {"edge_jump_ratio", edge_jump_ratio},
       {"remove_table", remove_table},
       {"plane_distance", plane_distance},

@@ -224,8 +224,8 @@ TriangleMesh KeepTriangles(const TriangleMesh& mesh, Keep keep) {
 }
 
 // Which of `points` (on the reference) options.part measures: seen = on the field's seen
-// surface (within the lateral radius of a point it was fitted to) and, with a camera,
-// visible from it.
+// surface (within the lateral radius of a point it was fitted to) and, with cameras,
+// visible from one of them.
 std::vector<bool> MeasuredMask(const DistanceField& field, const MeshScene& reference, const Eigen::Matrix3Xd& points,
                                const FieldMetricsOptions& options) {
   const bool seen_part = options.part == MeasuredPart::kSeen;
@@ -233,8 +233,8 @@ std::vector<bool> MeasuredMask(const DistanceField& field, const MeshScene& refe
   const ObservedSpace* observed = field.observed_space();
   if (observed == nullptr) return mask;
   std::vector<bool> visible;
-  if (observed->camera()) {
-    visible = VisibleFromCamera(*observed->camera(), reference, points, options.visibility_tolerance_m);
+  if (!observed->cameras().empty()) {
+    visible = VisibleFromCameras(observed->cameras(), reference, points, options.visibility_tolerance_m);
   }
   for (Eigen::Index i = 0; i < points.cols(); ++i) {
     const bool seen = SeenSurface(field, points.col(i)) && (visible.empty() || visible[static_cast<std::size_t>(i)]);

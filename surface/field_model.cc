@@ -86,6 +86,20 @@ nlohmann::json LevelsJson(const std::vector<FieldLevel>& field_levels) {
 
 // Version 4's observed space: the grid and its labels run-length encoded, [label, count, ...]
 // in voxel order (x fastest), and the camera of a depth capture (docs/model-format.md).
+
+nlohmann::json CameraJson(const ObservingCamera& camera) {
+  const CameraIntrinsics& c = camera.camera;
+  nlohmann::json T = nlohmann::json::array();
+  const Eigen::Matrix4d m = camera.T_base_camera.matrix();
+  for (int i = 0; i < 4; ++i) {
+    for (int j = 0; j < 4; ++j) T.push_back(m(i, j));
+  }
+  nlohmann::json doc = {{"width", c.width}, {"height", c.height}, {"fx", c.fx}, {"fy", c.fy}, {"cx", c.cx},
+                        {"cy", c.cy},       {"T_base_camera", T}};
+  if (c.distortion) doc["distortion"] = *c.distortion;
+  return doc;
+}
+
 nlohmann::json ObservedSpaceJson(const ObservedSpace& space) {
   nlohmann::json runs = nlohmann::json::array();
   const std::vector<std::uint8_t>& labels = space.labels();
@@ -102,16 +116,13 @@ nlohmann::json ObservedSpaceJson(const ObservedSpace& space) {
                         {"labels", "bit 0 trusted, bit 1 free, bit 2 seen surface; run-length encoded [label, count, ...], x fastest"},
                         {"runs", std::move(runs)},
                         {"camera", nullptr}};
-  if (space.camera()) {
-    const CameraIntrinsics& c = space.camera()->camera;
-    nlohmann::json T = nlohmann::json::array();
-    const Eigen::Matrix4d m = space.camera()->T_base_camera.matrix();
-    for (int i = 0; i < 4; ++i) {
-      for (int j = 0; j < 4; ++j) T.push_back(m(i, j));
-    }
-    doc["camera"] = {{"width", c.width}, {"height", c.height}, {"fx", c.fx}, {"fy", c.fy}, {"cx", c.cx},
-                     {"cy", c.cy},       {"T_base_camera", T}};
-    if (c.distortion) doc["camera"]["distortion"] = *c.distortion;
+  // "camera": the first (a single-view capture's only) camera; "cameras": every view's, when
+  // there are several.
+  if (space.camera()) doc["camera"] = CameraJson(*space.camera());
+  if (space.cameras().size() > 1) {
+    nlohmann::json all = nlohmann::json::array();
+    for (const ObservingCamera& c : space.cameras()) all.push_back(CameraJson(c));
+    doc["cameras"] = std::move(all);
   }
   return doc;
 }
@@ -331,6 +342,37 @@ int Integer(const nlohmann::json& value, const std::string& name, long long lo, 
   return static_cast<int>(value.get<long long>());
 }
 
+// One camera of observed_space ("camera", or an element of "cameras").
+ObservingCamera ReadCamera(const nlohmann::json& camera_json, const std::string& what) {
+  ObservingCamera c;
+  c.camera.width = Integer(Member(camera_json, "width", what), "observed_space.camera.width", 1, 1 << 16, what);
+  c.camera.height = Integer(Member(camera_json, "height", what), "observed_space.camera.height", 1, 1 << 16, what);
+  c.camera.fx = Number(Member(camera_json, "fx", what), "observed_space.camera.fx", what);
+  c.camera.fy = Number(Member(camera_json, "fy", what), "observed_space.camera.fy", what);
+  c.camera.cx = Number(Member(camera_json, "cx", what), "observed_space.camera.cx", what);
+  c.camera.cy = Number(Member(camera_json, "cy", what), "observed_space.camera.cy", what);
+  if (camera_json.contains("distortion")) {
+    const nlohmann::json& d = camera_json.at("distortion");
+    if (!d.is_array() || d.size() != 5) {
+      throw InputError(fmt::format("{}: observed_space.camera.distortion must hold 5 numbers", what));
+    }
+    std::array<double, 5> k{};
+    for (std::size_t i = 0; i < 5; ++i) k[i] = Number(d[i], fmt::format("observed_space.camera.distortion[{}]", i), what);
+    c.camera.distortion = k;
+  }
+  const nlohmann::json& T = Member(camera_json, "T_base_camera", what);
+  if (!T.is_array() || T.size() != 16) {
+    throw InputError(fmt::format("{}: observed_space.camera.T_base_camera must hold 16 numbers", what));
+  }
+  Eigen::Matrix4d m;
+  for (int i = 0; i < 16; ++i) {
+    m(i / 4, i % 4) = Number(T[static_cast<std::size_t>(i)], fmt::format("observed_space.camera.T_base_camera[{}]", i), what);
+  }
+  ValidateRigid(m, what + ": observed_space.camera.T_base_camera");
+  c.T_base_camera = Eigen::Isometry3d(m);
+  return c;
+}
+
 std::shared_ptr<const ObservedSpace> ParseObservedSpace(const nlohmann::json& object, const std::string& what) {
   const double voxel = Number(Member(object, "voxel_m", what), "observed_space.voxel_m", what);
   const Eigen::Vector3d origin = Vector3(Member(object, "origin_m", what), "observed_space.origin_m", what);
@@ -363,39 +405,18 @@ std::shared_ptr<const ObservedSpace> ParseObservedSpace(const nlohmann::json& ob
   if (static_cast<long long>(labels.size()) != total) {
     throw InputError(fmt::format("{}: observed_space.runs cover {} voxels; the grid has {}", what, labels.size(), total));
   }
-  std::optional<ObservingCamera> camera;
-  const nlohmann::json& camera_json = Member(object, "camera", what);
-  if (!camera_json.is_null()) {
-    ObservingCamera c;
-    c.camera.width = Integer(Member(camera_json, "width", what), "observed_space.camera.width", 1, 1 << 16, what);
-    c.camera.height = Integer(Member(camera_json, "height", what), "observed_space.camera.height", 1, 1 << 16, what);
-    c.camera.fx = Number(Member(camera_json, "fx", what), "observed_space.camera.fx", what);
-    c.camera.fy = Number(Member(camera_json, "fy", what), "observed_space.camera.fy", what);
-    c.camera.cx = Number(Member(camera_json, "cx", what), "observed_space.camera.cx", what);
-    c.camera.cy = Number(Member(camera_json, "cy", what), "observed_space.camera.cy", what);
-    if (camera_json.contains("distortion")) {
-      const nlohmann::json& d = camera_json.at("distortion");
-      if (!d.is_array() || d.size() != 5) {
-        throw InputError(fmt::format("{}: observed_space.camera.distortion must hold 5 numbers", what));
-      }
-      std::array<double, 5> k{};
-      for (std::size_t i = 0; i < 5; ++i) k[i] = Number(d[i], fmt::format("observed_space.camera.distortion[{}]", i), what);
-      c.camera.distortion = k;
+  std::vector<ObservingCamera> cameras;
+  if (object.contains("cameras")) {
+    const nlohmann::json& all = object.at("cameras");
+    if (!all.is_array() || all.empty()) {
+      throw InputError(fmt::format("{}: observed_space.cameras must be a non-empty array", what));
     }
-    const nlohmann::json& T = Member(camera_json, "T_base_camera", what);
-    if (!T.is_array() || T.size() != 16) {
-      throw InputError(fmt::format("{}: observed_space.camera.T_base_camera must hold 16 numbers", what));
-    }
-    Eigen::Matrix4d m;
-    for (int i = 0; i < 16; ++i) {
-      m(i / 4, i % 4) = Number(T[static_cast<std::size_t>(i)], fmt::format("observed_space.camera.T_base_camera[{}]", i), what);
-    }
-    ValidateRigid(m, what + ": observed_space.camera.T_base_camera");
-    c.T_base_camera = Eigen::Isometry3d(m);
-    camera = c;
+    for (const nlohmann::json& c : all) cameras.push_back(ReadCamera(c, what));
+  } else if (const nlohmann::json& camera_json = Member(object, "camera", what); !camera_json.is_null()) {
+    cameras.push_back(ReadCamera(camera_json, what));
   }
   try {
-    return std::make_shared<const ObservedSpace>(origin, voxel, dims, std::move(labels), std::move(camera));
+    return std::make_shared<const ObservedSpace>(origin, voxel, dims, std::move(labels), std::move(cameras));
   } catch (const InputError& e) {
     throw InputError(fmt::format("{}: {}", what, e.what()));
   }

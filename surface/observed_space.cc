@@ -179,14 +179,14 @@ void ObservedSpaceOptions::Validate() const {
 }
 
 ObservedSpace::ObservedSpace(Eigen::Vector3d origin, double voxel_m, Eigen::Vector3i dims,
-                             std::vector<std::uint8_t> labels, std::optional<ObservingCamera> camera)
+                             std::vector<std::uint8_t> labels, std::vector<ObservingCamera> cameras)
     : origin_(std::move(origin)),
       voxel_(voxel_m),
       inverse_voxel_(1.0 / voxel_m),
       dims_(dims),
       dims_d_(dims.cast<double>()),
       labels_(std::move(labels)),
-      camera_(std::move(camera)) {
+      cameras_(std::move(cameras)) {
   if (!origin_.allFinite()) throw InputError("observed space: the grid's origin is not finite");
   if (!(std::isfinite(voxel_) && voxel_ > 0.0)) {
     throw InputError(fmt::format("observed space: voxel = {} m; expected a finite value > 0", voxel_));
@@ -206,7 +206,7 @@ ObservedSpace::ObservedSpace(Eigen::Vector3d origin, double voxel_m, Eigen::Vect
       throw InputError(fmt::format("observed space: voxel label {}; expected 0 to 7", static_cast<int>(label)));
     }
   }
-  if (camera_) ValidateCamera(camera_->camera, "observed space camera");
+  for (const ObservingCamera& c : cameras_) ValidateCamera(c.camera, "observed space camera");
 }
 
 std::int64_t ObservedSpace::Count(FieldSpace space) const {
@@ -221,7 +221,7 @@ std::int64_t ObservedSpace::Count(FieldSpace space) const {
 }
 
 ObservedSpace BuildObservedSpace(const SurfaceCloud& surface, const DistanceField& field,
-                                 const ObservedSpaceOptions& options, const DepthView* view) {
+                                 const ObservedSpaceOptions& options, const std::vector<DepthView>& views) {
   options.Validate();
   if (!surface.has_normals()) throw InputError("observed space: the surface points have no normals");
   std::vector<Eigen::Index> points;
@@ -273,7 +273,7 @@ ObservedSpace BuildObservedSpace(const SurfaceCloud& surface, const DistanceFiel
   // Without a camera the points are taught strokes, a centimetre or so apart: the band reaches
   // across the gaps between them (the field interpolates there over a few millimetres), while
   // the seen surface stays within the points' own spacing.
-  const double band_lateral = view != nullptr ? lateral : std::max(lateral, options.shell_lateral_m);
+  const double band_lateral = !views.empty() ? lateral : std::max(lateral, options.shell_lateral_m);
   for (Eigen::Index i : points) {
     const Eigen::Vector3d n = surface.normals.col(i).normalized();
     grid.MarkCylinder(surface.points.col(i), n, -options.band_m, options.band_m, band_lateral,
@@ -281,12 +281,14 @@ ObservedSpace BuildObservedSpace(const SurfaceCloud& surface, const DistanceFiel
     // The seen surface: the ball of the lateral radius (at most the band), inside the cylinder.
     grid.MarkBall(surface.points.col(i), std::min(lateral, options.band_m), ObservedSpace::kSurfaceBit);
   }
-  std::optional<ObservingCamera> camera;
-  if (view != nullptr) {
+  std::vector<ObservingCamera> cameras;
+  if (!views.empty()) {
     const double margin =
         options.free_margin_m > 0.0 ? options.free_margin_m : 2.0 * grid.voxel + 3.0 * options.noise_m;
-    CarveAlongRays(grid, *view, margin);
-    camera = view->camera;
+    for (const DepthView& view : views) {
+      CarveAlongRays(grid, view, margin);
+      cameras.push_back(view.camera);
+    }
   } else if (options.shell_height_m > 0.0) {
     // The tool came down over the whole taught region, between its strokes too.
     for (Eigen::Index i : OnePerCell(surface, points, lateral)) {
@@ -294,15 +296,31 @@ ObservedSpace BuildObservedSpace(const SurfaceCloud& surface, const DistanceFiel
                         band_lateral, ObservedSpace::kFreeBit);
     }
   }
-  return ObservedSpace(grid.origin, grid.voxel, grid.dims, std::move(grid.labels), std::move(camera));
+  return ObservedSpace(grid.origin, grid.voxel, grid.dims, std::move(grid.labels), std::move(cameras));
+}
+
+ObservedSpace BuildObservedSpace(const SurfaceCloud& surface, const DistanceField& field,
+                                 const ObservedSpaceOptions& options, const DepthView* view) {
+  std::vector<DepthView> views;
+  if (view != nullptr) views.push_back(*view);
+  return BuildObservedSpace(surface, field, options, views);
+}
+
+void AttachObservedSpace(DistanceField& field, const SurfaceCloud& surface, double noise_m,
+                         const std::vector<DepthView>& views, ObservedSpaceOptions options) {
+  options.noise_m = noise_m;
+  field.SetObservedSpace(std::make_shared<const ObservedSpace>(BuildObservedSpace(surface, field, options, views)));
 }
 
 void AttachObservedSpace(DistanceField& field, const SurfaceCloud& surface, double noise_m,
                          const Capture* depth_capture, const DepthMap* fused, ObservedSpaceOptions options) {
-  options.noise_m = noise_m;
   std::optional<DepthMap> single;
-  std::optional<DepthView> view;
+  std::vector<DepthView> views;
   if (depth_capture != nullptr) {
+    if (!depth_capture->views.empty()) {
+      throw InputError(fmt::format("observed space: capture {} has {} views: give each view's depth and refined pose",
+                                   depth_capture->folder.string(), depth_capture->views.size()));
+    }
     if (fused == nullptr) {
       if (depth_capture->frames.size() != 1) {
         throw InputError(fmt::format("observed space: capture {} has {} depth frames but no fused depth map was given",
@@ -311,11 +329,20 @@ void AttachObservedSpace(DistanceField& field, const SurfaceCloud& surface, doub
       single = ToDepthMap(depth_capture->frames.front(), depth_capture->camera);
       fused = &*single;
     }
-    view.emplace(DepthView{*fused, ObservingCamera{depth_capture->camera, depth_capture->T_base_camera.value_or(
-                                                                              Eigen::Isometry3d::Identity())}});
+    views.push_back(DepthView{*fused, ObservingCamera{depth_capture->camera, depth_capture->T_base_camera.value_or(
+                                                                                 Eigen::Isometry3d::Identity())}});
   }
-  field.SetObservedSpace(
-      std::make_shared<const ObservedSpace>(BuildObservedSpace(surface, field, options, view ? &*view : nullptr)));
+  AttachObservedSpace(field, surface, noise_m, views, std::move(options));
+}
+
+std::vector<bool> VisibleFromCameras(const std::vector<ObservingCamera>& cameras, const MeshScene& mesh,
+                                     const Eigen::Matrix3Xd& points, double tolerance_m) {
+  std::vector<bool> visible(static_cast<std::size_t>(points.cols()), false);
+  for (const ObservingCamera& camera : cameras) {
+    const std::vector<bool> seen = VisibleFromCamera(camera, mesh, points, tolerance_m);
+    for (std::size_t i = 0; i < visible.size(); ++i) visible[i] = visible[i] || seen[i];
+  }
+  return visible;
 }
 
 std::vector<bool> VisibleFromCamera(const ObservingCamera& camera, const MeshScene& mesh, const Eigen::Matrix3Xd& points,

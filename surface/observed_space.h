@@ -70,7 +70,7 @@ class ObservedSpace {
   /// labels: dims.prod() bytes, x fastest then y then z, each a combination of kTrustedBit,
   /// kFreeBit and kSurfaceBit. @throws InputError on sizes that disagree or values out of range.
   ObservedSpace(Eigen::Vector3d origin, double voxel_m, Eigen::Vector3i dims, std::vector<std::uint8_t> labels,
-                std::optional<ObservingCamera> camera = std::nullopt);
+                std::vector<ObservingCamera> cameras = {});
 
   /// The label of the voxel holding x; unknown outside the grid or for non-finite x.
   [[nodiscard]] FieldSpace Classify(const Eigen::Vector3d& x) const noexcept {
@@ -100,8 +100,12 @@ class ObservedSpace {
   [[nodiscard]] double voxel() const { return voxel_; }
   [[nodiscard]] const Eigen::Vector3i& dims() const { return dims_; }
   [[nodiscard]] const std::vector<std::uint8_t>& labels() const { return labels_; }
-  /// The camera of a depth capture; empty for taught contacts and clouds.
-  [[nodiscard]] const std::optional<ObservingCamera>& camera() const { return camera_; }
+  /// The cameras of a depth capture (one per view); empty for taught contacts and clouds.
+  [[nodiscard]] const std::vector<ObservingCamera>& cameras() const { return cameras_; }
+  /// The first camera (a single-view capture's), or none.
+  [[nodiscard]] std::optional<ObservingCamera> camera() const {
+    return cameras_.empty() ? std::nullopt : std::optional<ObservingCamera>(cameras_.front());
+  }
   /// Voxels labelled `space` (trusted wins over free).
   [[nodiscard]] std::int64_t Count(FieldSpace space) const;
 
@@ -119,17 +123,20 @@ class ObservedSpace {
   Eigen::Vector3i dims_;
   Eigen::Vector3d dims_d_;
   std::vector<std::uint8_t> labels_;
-  std::optional<ObservingCamera> camera_;
+  std::vector<ObservingCamera> cameras_;
 };
 
 /// Builds the observed space of `field` from the surface points it was fitted to (base
 /// frame, outward unit normals; non-finite points are skipped) over the axis-aligned box of
-/// the field's domain (its box and gates). With `view` the free space is carved along the
-/// depth frame's rays (the minimum of the readings in a pixel's 3 x 3 neighbourhood, so a voxel
+/// the field's domain (its box and gates). With `views` (one per camera pose of the capture:
+/// free where any of them saw through) the free space is carved along each depth frame's rays (the minimum of the readings in a pixel's 3 x 3 neighbourhood, so a voxel
 /// near a depth edge takes the nearer side and a scattered dropout is bridged; a pixel with
 /// fewer than 5 readings among its nine frees nothing); without it, it is the shell above the
 /// surface. @throws InputError on bad options, a cloud without normals or
 /// no finite point.
+ObservedSpace BuildObservedSpace(const SurfaceCloud& surface, const DistanceField& field,
+                                 const ObservedSpaceOptions& options, const std::vector<DepthView>& views);
+/// As above with one view or none.
 ObservedSpace BuildObservedSpace(const SurfaceCloud& surface, const DistanceField& field,
                                  const ObservedSpaceOptions& options, const DepthView* view = nullptr);
 
@@ -143,6 +150,14 @@ ObservedSpace BuildObservedSpace(const SurfaceCloud& surface, const DistanceFiel
 void AttachObservedSpace(DistanceField& field, const SurfaceCloud& surface, double noise_m,
                          const Capture* depth_capture, const DepthMap* fused = nullptr,
                          ObservedSpaceOptions options = {});
+/// As above with the views given (a multi-view capture's, each with its refined pose); none:
+/// the shell above the surface.
+void AttachObservedSpace(DistanceField& field, const SurfaceCloud& surface, double noise_m,
+                         const std::vector<DepthView>& views, ObservedSpaceOptions options = {});
+
+/// Which of `points` (3 x M, base frame) any of `cameras` saw (VisibleFromCamera of each).
+std::vector<bool> VisibleFromCameras(const std::vector<ObservingCamera>& cameras, const MeshScene& mesh,
+                                     const Eigen::Matrix3Xd& points, double tolerance_m);
 
 /// Which of `points` (3 x M, base frame) the camera saw: each projects into its image, lies
 /// in front of it, and nothing of `mesh` is hit on the ray from the camera's centre toward it

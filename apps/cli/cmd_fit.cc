@@ -12,6 +12,7 @@
 #include <spdlog/spdlog.h>
 
 #include "apps/cli/cli_common.h"
+#include "apps/pipeline/observed_views.h"
 #include "io/capture.h"
 #include "io/error.h"
 #include "io/formats.h"
@@ -42,7 +43,7 @@ struct FitArgs {
 struct LoadedSurface {
   SurfaceCloud cloud;
   std::optional<Capture> depth_capture;
-  std::optional<DepthMap> fused;  // a multi-frame capture's fused depth map
+  PerceptionResult perceived;  // a capture's perception (its fused depth map, its views)
 };
 
 // Surface points with normals from whatever INPUT is, running perception where needed.
@@ -57,24 +58,25 @@ LoadedSurface LoadSurface(const FitArgs& args) {
         throw InputError(fmt::format("{}: --from-contacts but the capture has no contacts.csv", args.input));
       }
       spdlog::info("fit: taught contacts of capture {}", args.input);
-      return {PerceiveContacts(*capture.contacts, perception).cloud, std::nullopt, std::nullopt};
+      return {PerceiveContacts(*capture.contacts, perception).cloud, std::nullopt, {}};
     }
     spdlog::info("fit: depth frame of capture {}", args.input);
     PerceptionResult perceived = PerceiveCapture(capture, perception);
-    return {std::move(perceived.cloud), std::move(capture), std::move(perceived.depth)};
+    SurfaceCloud cloud = perceived.cloud;
+    return {std::move(cloud), std::move(capture), std::move(perceived)};
   }
   if (args.from_contacts) throw InputError("--from-contacts needs a capture folder as INPUT");
   if (LooksLikeContactsCsv(input)) {
     spdlog::info("fit: taught contacts {}", args.input);
-    return {PerceiveContacts(ReadContactsCsv(input), perception).cloud, std::nullopt, std::nullopt};
+    return {PerceiveContacts(ReadContactsCsv(input), perception).cloud, std::nullopt, {}};
   }
   SurfaceCloud cloud = ReadCloud(input);
   if (cloud.has_normals() && !cloud.organized()) {
     spdlog::info("fit: cloud {} with its own normals", args.input);
-    return {std::move(cloud), std::nullopt, std::nullopt};
+    return {std::move(cloud), std::nullopt, {}};
   }
   spdlog::info("fit: cloud {} (perception for normals)", args.input);
-  return {PerceiveCloud(cloud, perception).cloud, std::nullopt, std::nullopt};
+  return {PerceiveCloud(cloud, perception).cloud, std::nullopt, {}};
 }
 
 void Run(FitArgs& args) {
@@ -95,9 +97,11 @@ void Run(FitArgs& args) {
   ValidateFitOptions(o);  // every option, before INPUT is read
   const LoadedSurface surface = LoadSurface(args);
   FieldFit fit = FitDistanceField(surface.cloud, o, args.input);
-  AttachObservedSpace(fit.field, surface.cloud, fit.stats.scale.noise,
-                      surface.depth_capture ? &*surface.depth_capture : nullptr,
-                      surface.fused ? &*surface.fused : nullptr);
+  if (surface.depth_capture) {
+    AttachCaptureObservedSpace(fit.field, surface.perceived, fit.stats.scale.noise, &*surface.depth_capture);
+  } else {
+    AttachObservedSpace(fit.field, surface.cloud, fit.stats.scale.noise, nullptr);
+  }
   WriteFieldModel(args.out, fit);
   const FitStatistics& s = fit.stats;
   fmt::print("fit: preset {}, sigma {:.4g} m, C {:.4g}, epsilon {:.4g} m, offsets {} m\n", args.preset,

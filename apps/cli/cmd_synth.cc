@@ -24,6 +24,7 @@ void RegisterSynth(CLI::App& app) {
     bool overwrite = false;
     bool no_noise = false;
     bool no_distortion = false;
+    std::string extrinsic_error;  // "MM,DEG"
   };
   auto args = std::make_shared<Args>();
   CLI::App* sub = app.add_subcommand("synth", "Render a synthetic Kinect V2 capture (depth, camera, truth, contacts)");
@@ -47,6 +48,13 @@ void RegisterSynth(CLI::App& app) {
                   "Frames of the view, each with its own noise and dropouts (more than 1: written as depth/000000.png, ...)")
       ->check(CLI::Range(1, 300))
       ->capture_default_str();
+  sub->add_option("--views", args->options.views,
+                  "Views around the workpiece, 360/K deg apart in azimuth (more than 1: written as views/view0, ...)")
+      ->check(CLI::Range(1, 12))
+      ->capture_default_str();
+  sub->add_option("--extrinsic-error", args->extrinsic_error,
+                  "MM,DEG: every view but the first records its camera centre MM off and its orientation DEG turned "
+                  "(a hand-eye calibration's error)");
   sub->add_flag("--no-noise", args->no_noise, "Ideal depth: no noise, dropouts or flying pixels (still 1 mm steps)");
   sub->add_option("--noise-sigma", args->options.noise.sigma_ref_m, "Range noise std at 0.8 m, normal incidence [m]")
       ->capture_default_str();
@@ -75,6 +83,12 @@ void RegisterSynth(CLI::App& app) {
     } else {
       throw InputError("synth: no scene (expected mirror, plane, wave, or --mesh FILE)");
     }
+    if (!args->extrinsic_error.empty()) {
+      const std::vector<double> e =
+          ParseNumbers(args->extrinsic_error, "--extrinsic-error", 2, "MM,DEG", "two numbers MM,DEG");
+      options.extrinsic_error_mm = e[0];
+      options.extrinsic_error_deg = e[1];
+    }
     options.noise.enabled = !args->no_noise;
     options.distortion = !args->no_distortion;
     // Every option before the mesh is read or anything is rendered.
@@ -85,10 +99,20 @@ void RegisterSynth(CLI::App& app) {
                    {"noise.max_incidence_deg", "--max-incidence"},
                    {"contacts.tool_radius_m", "--tool-radius"},
                    {"camera.distance_m", "--camera-distance"},
-                   {"camera.elevation_deg", "--camera-elevation"}},
+                   {"camera.elevation_deg", "--camera-elevation"},
+                   {"extrinsic_error_mm", "--extrinsic-error"},
+                   {"extrinsic_error_deg", "--extrinsic-error"}},
                   [&] { options.Validate(); });
     if (!args->mesh.empty() && !std::filesystem::is_regular_file(args->mesh)) {
       throw InputError(fmt::format("--mesh {}: no such file", args->mesh));
+    }
+    if (options.views > 1) {
+      const std::vector<synth::SynthCapture> views = synth::SynthesizeViews(options);
+      synth::WriteViews(args->out, views, args->overwrite);
+      spdlog::info("synth: scene {}, {} views, {} contact rows, seed {}", views.front().scene.name, views.size(),
+                   views.front().contacts.size(), options.seed);
+      std::printf("%s\n", args->out.c_str());
+      return;
     }
     const synth::SynthCapture capture = synth::Synthesize(options);
     synth::WriteCapture(args->out, capture, args->overwrite);

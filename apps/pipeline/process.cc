@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include "io/atomic_file.h"
+#include "apps/pipeline/observed_views.h"
 #include "io/capture.h"
 #include "io/error.h"
 #include "io/formats.h"
@@ -30,8 +31,7 @@ nlohmann::json ProcessItem(const BatchItem& item, const fs::path& item_out, cons
   }
   WriteCloud(item_out / "cloud.ply", perceived.cloud);
   FieldFit fit = FitDistanceField(perceived.cloud, options.fit, what);
-  AttachObservedSpace(fit.field, perceived.cloud, fit.stats.scale.noise, capture ? &*capture : nullptr,
-                      perceived.depth ? &*perceived.depth : nullptr);
+  AttachCaptureObservedSpace(fit.field, perceived, fit.stats.scale.noise, capture ? &*capture : nullptr);
   WriteFieldModel(item_out / "field.model", fit);
 
   report::FieldReportInputs inputs;

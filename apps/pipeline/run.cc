@@ -20,6 +20,7 @@
 #include "control/controller.h"
 #include "control/force_metrics.h"
 #include "io/atomic_file.h"
+#include "apps/pipeline/observed_views.h"
 #include "io/capture.h"
 #include "io/error.h"
 #include "io/formats.h"
@@ -233,14 +234,18 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          for (const auto& s : perceived.stages) counts[s.stage] = s.kept;
          run["perception"] = {{"points", perceived.cloud.size()}, {"stages", counts}};
          if (perceived.fusion) run["perception"]["fusion"] = perceived.fusion->ToJson();
+         if (!perceived.views.empty()) {
+           json views = json::array();
+           for (const PerceivedView& v : perceived.views) views.push_back(v.ToJson());
+           run["perception"]["views"] = std::move(views);
+         }
        }},
       {"fit",
        [&] {
          fit = FitDistanceField(perceived.cloud, options.fit,
                                 (contacts_input ? capture_dir : CaptureDepthPath(capture_dir)).string());
          fit->options["tool_radius_m"] = lmds_options.tool_radius;  // recorded in the model file
-         AttachObservedSpace(fit->field, perceived.cloud, fit->stats.scale.noise, contacts_input ? nullptr : &capture,
-                             perceived.depth ? &*perceived.depth : nullptr);
+         AttachCaptureObservedSpace(fit->field, perceived, fit->stats.scale.noise, contacts_input ? nullptr : &capture);
          WriteFieldModel(out / "field.model", *fit);
          field_error = report::FieldErrorOf(fit->stats.validation.rms_m, fit->stats.scale.noise);
          // The contact transition: the plan lands within the field's error band no faster
@@ -485,7 +490,9 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
                                 "validated, the plan is not checked by the non-penetration gate, and the contact is "
                                 "simulated on the field's own zero set.");
          }
-         if (!contacts_input) page.plots.push_back(DepthFramePlot(capture.frames.front()));
+         if (!contacts_input) {
+           page.plots.push_back(DepthFramePlot(capture.views.empty() ? capture.frames.front() : capture.views.front().frames.front()));
+         }
          const TriangleMesh* truth = capture.truth ? &*capture.truth : nullptr;
          const TriangleMesh* reconstructed = reconstruction ? &reconstruction->mesh : nullptr;
          for (auto& plot : report::FieldPlots(fit->field, perceived.cloud, reconstructed, truth,

@@ -335,10 +335,74 @@ void WriteCapture(const std::filesystem::path& folder, const SynthCapture& captu
     }
   }
   WriteCameraJson(folder / "camera.json", capture.camera);
-  WriteExtrinsicsJson(folder / "extrinsics.json", capture.T_base_camera);
+  WriteExtrinsicsJson(folder / "extrinsics.json", capture.recorded_T_base_camera.value_or(capture.T_base_camera));
   WriteMeshPly(folder / "truth.ply", capture.scene.workpiece);
   WriteContactsCsv(folder / "contacts.csv", capture.contacts);
   WriteFileAtomically(folder / "scene.json", [&](std::ostream& out) { out << capture.scene_json.dump(2) << '\n'; });
+}
+
+std::vector<SynthCapture> SynthesizeViews(const SynthOptions& options) {
+  options.Validate();
+  const SceneGeometry scene = MakeScene(options);
+  std::vector<SynthCapture> views;
+  std::mt19937_64 rng(options.seed ^ 0xC2B2AE3D27D4EB4FULL);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  auto random_direction = [&] {
+    Eigen::Vector3d d(gauss(rng), gauss(rng), gauss(rng));
+    return Eigen::Vector3d(d.normalized());
+  };
+  for (int v = 0; v < options.views; ++v) {
+    SynthOptions one = options;
+    one.views = 1;
+    one.seed = options.seed + 1000003ULL * static_cast<std::uint64_t>(v);
+    one.camera.azimuth_deg = options.camera.azimuth_deg + 360.0 * v / options.views;
+    SynthCapture capture = Synthesize(one, scene);
+    if (v > 0 && (options.extrinsic_error_mm > 0.0 || options.extrinsic_error_deg > 0.0)) {
+      Eigen::Isometry3d recorded = capture.T_base_camera;
+      recorded.linear() =
+          Eigen::AngleAxisd(options.extrinsic_error_deg * kDeg, random_direction()).toRotationMatrix() *
+          capture.T_base_camera.linear();
+      recorded.translation() += 1e-3 * options.extrinsic_error_mm * random_direction();
+      capture.recorded_T_base_camera = recorded;
+    }
+    views.push_back(std::move(capture));
+  }
+  return views;
+}
+
+void WriteViews(const std::filesystem::path& folder, const std::vector<SynthCapture>& views, bool overwrite) {
+  if (views.empty()) throw InputError(fmt::format("{}: no view to write", folder.string()));
+  if (std::filesystem::exists(folder) && !std::filesystem::is_directory(folder)) {
+    throw InputError(fmt::format("{}: exists and is not a folder (expected a folder for the capture)", folder.string()));
+  }
+  if (std::filesystem::exists(folder) && !overwrite && !std::filesystem::is_empty(folder)) {
+    throw InputError(fmt::format("{}: folder is not empty (pass --overwrite to replace its capture)", folder.string()));
+  }
+  nlohmann::json scene_json = views.front().scene_json;
+  nlohmann::json list = nlohmann::json::array();
+  for (std::size_t v = 0; v < views.size(); ++v) {
+    const SynthCapture& view = views[v];
+    const std::string name = fmt::format("view{}", v);
+    WriteCapture(folder / "views" / name, view, overwrite);  // its depth, camera and recorded extrinsics
+    for (const char* shared : {"truth.ply", "contacts.csv", "scene.json"}) {
+      std::filesystem::remove(folder / "views" / name / shared);
+    }
+    const Eigen::Isometry3d recorded = view.recorded_T_base_camera.value_or(view.T_base_camera);
+    const Eigen::Isometry3d error = recorded * view.T_base_camera.inverse();
+    std::vector<double> truth_pose;
+    for (int r = 0; r < 4; ++r) {
+      for (int c = 0; c < 4; ++c) truth_pose.push_back(view.T_base_camera.matrix()(r, c));
+    }
+    list.push_back({{"name", name},
+                    {"azimuth_deg", view.scene_json.at("camera_placement").at("azimuth_deg")},
+                    {"T_base_camera_true", truth_pose},
+                    {"recorded_centre_error_m", (recorded.translation() - view.T_base_camera.translation()).norm()},
+                    {"recorded_rotation_error_deg", Eigen::AngleAxisd(error.linear()).angle() / kDeg}});
+  }
+  scene_json["views"] = list;
+  WriteMeshPly(folder / "truth.ply", views.front().scene.workpiece);
+  WriteContactsCsv(folder / "contacts.csv", views.front().contacts);
+  WriteFileAtomically(folder / "scene.json", [&](std::ostream& out) { out << scene_json.dump(2) << '\n'; });
 }
 
 std::vector<Eigen::Vector3d> VisibleWorkpiecePoints(const SynthCapture& capture, int stride, int margin_px) {

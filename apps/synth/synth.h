@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -97,6 +98,9 @@ struct SynthOptions {
   MeshPlacement mesh;                // how the mesh is placed
   std::uint64_t seed = 1;
   int frames = 1;                    // frames of the view, each with its own noise and dropouts (> 1: depth/)
+  int views = 1;                     // views around the workpiece (> 1: views/view0, ...), see SynthesizeViews
+  double extrinsic_error_mm = 0.0;   // [mm] every view but the first records its camera centre this far off
+  double extrinsic_error_deg = 0.0;  // [deg] ... and its orientation turned by this much
   NoiseOptions noise;
   CameraPlacement camera;
   ContactOptions contacts;
@@ -107,7 +111,7 @@ struct SynthOptions {
   /// @throws InputError naming the bad field and its range.
   void Validate() const;
   /// Every field for scene.json's provenance: `scene`, `mesh` (mesh_path), `mesh_placement`,
-  /// `seed`, `frames`, `noise`, `camera`, `contacts`, `distortion`, `table_half_size_m`, the nested
+  /// `seed`, `frames`, `views`, `extrinsic_error_mm`, `extrinsic_error_deg`, `noise`, `camera`, `contacts`, `distortion`, `table_half_size_m`, the nested
   /// options as their own ToJson() gives them.
   [[nodiscard]] nlohmann::json ToJson() const;
 };
@@ -133,7 +137,10 @@ enum PixelLabel : std::uint8_t { kLabelNone = 0, kLabelTable = 1, kLabelWorkpiec
 struct SynthCapture {
   SceneGeometry scene;
   CameraIntrinsics camera;
-  Eigen::Isometry3d T_base_camera = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d T_base_camera = Eigen::Isometry3d::Identity();  // the pose rendered from
+  // What extrinsics.json records: T_base_camera, or (a view with an injected hand-eye error)
+  // its centre moved and its orientation turned (SynthesizeViews).
+  std::optional<Eigen::Isometry3d> recorded_T_base_camera;
   std::vector<DepthImage> frames;        // SynthOptions::frames frames of the one view
   TriangleMesh table;
   std::vector<ContactSample> contacts;
@@ -171,6 +178,20 @@ Eigen::Isometry3d PlaceCamera(const CameraPlacement& placement, const Eigen::Vec
 SynthCapture Synthesize(const SynthOptions& options);
 /// Same with an already built scene.
 SynthCapture Synthesize(const SynthOptions& options, SceneGeometry scene);
+
+/// options.views views of one scene (options.views = 1: the one capture Synthesize gives).
+/// View v looks from azimuth camera.azimuth_deg + v 360 / K at the same elevation and
+/// distance, rendered with its own noise (seed + 1000003 v; view 0 is Synthesize(options)).
+/// Every view but the first records a wrong pose, as a hand-eye calibration does: its
+/// centre moved by extrinsic_error_mm in a random direction and its orientation turned by
+/// extrinsic_error_deg about a random axis through it (seeded by options.seed).
+std::vector<SynthCapture> SynthesizeViews(const SynthOptions& options);
+
+/// A multi-view capture: views/view0, views/view1, ... each a capture folder (depth,
+/// camera.json, extrinsics.json as recorded) and, beside views/, truth.ply, contacts.csv
+/// and scene.json (the first view's, with `views`: each view's name, azimuth, true
+/// T_base_camera and injected error). @throws InputError as WriteCapture.
+void WriteViews(const std::filesystem::path& folder, const std::vector<SynthCapture>& views, bool overwrite);
 
 /// Writes depth.png (one frame; depth/000000.png, ... for several), camera.json, extrinsics.json, truth.ply, scene.json, contacts.csv into
 /// `folder` (created if missing). @throws InputError if the folder is not empty and

@@ -19,6 +19,7 @@ void Require(bool ok, const std::string& name, double value, const std::string& 
 
 // 10 s of a Kinect V2 at 30 Hz: 127 MB of 512 x 424 frames in memory.
 constexpr int kMaxFrames = 300;
+constexpr int kMaxViews = 12;  // a view every 30 deg
 
 }  // namespace
 
@@ -107,6 +108,11 @@ void SynthOptions::Validate() const {
   contacts.Validate();
   Require(table_half_size_m > 0.05, "table_half_size_m", table_half_size_m, "> 0.05 m");
   Require(frames >= 1 && frames <= kMaxFrames, "frames", frames, fmt::format("1 to {} frames", kMaxFrames));
+  Require(views >= 1 && views <= kMaxViews, "views", views, fmt::format("1 to {} views", kMaxViews));
+  Require(extrinsic_error_mm >= 0.0 && extrinsic_error_mm <= 100.0, "extrinsic_error_mm", extrinsic_error_mm,
+          "0 to 100 mm");
+  Require(extrinsic_error_deg >= 0.0 && extrinsic_error_deg <= 30.0, "extrinsic_error_deg", extrinsic_error_deg,
+          "0 to 30 deg");
   mesh.Validate();
 }
 
@@ -116,6 +122,9 @@ nlohmann::json SynthOptions::ToJson() const {
           {"mesh_placement", mesh.ToJson()},
           {"seed", seed},
           {"frames", frames},
+          {"views", views},
+          {"extrinsic_error_mm", extrinsic_error_mm},
+          {"extrinsic_error_deg", extrinsic_error_deg},
           {"distortion", distortion},
           {"table_half_size_m", table_half_size_m},
           {"noise", noise.ToJson()},

@@ -23,10 +23,12 @@
 #include <nlohmann/json.hpp>
 
 #include "apps/synth/synth.h"
+#include "apps/pipeline/observed_views.h"
 #include "io/capture.h"
 #include "io/formats.h"
 #include "perception/perception.h"
 #include "surface/mesh_scene.h"
+#include "surface/observed_space.h"
 #include "surface/svr_fit.h"
 #include "tests/support/analytic_shapes.h"
 #include "tests/support/seen_truth.h"
@@ -198,6 +200,104 @@ TEST(SlowMultiFrame, SixteenFramesOfTheScannedPart) {
   if (!real) GTEST_SKIP() << "GLIDE_REAL_DATA is not set";
   CheckShape("scanned_part", ReadMeshPly(*real / "rosind_training_snp_part_scan.ply"),
              [](const fs::path& capture) { return test::MeshShape(ReadMeshPly(capture / "truth.ply")); }, 664);
+}
+
+}  // namespace
+}  // namespace glide
+
+namespace glide {
+namespace {
+
+// Two views of the bundled mirror's scene from opposite azimuths, 16 frames each, the second
+// view's extrinsics 3 mm / 0.5 deg off (seed 669): registered, merged, fitted. The face seen
+// from both sides pins only 3 of the 6 motions (its height and tilts); along it and about its
+// normal it lets one view slide on the other, so the registration keeps the recorded pose in
+// those directions and the test holds the error across the surface (what makes a double
+// layer) rather than along it (docs/perception.md, "Multi-view captures").
+TEST(SlowMultiView, TwoOppositeViewsOfTheMirrorRegisterMergeAndTrustBothWalls) {
+  synth::SynthOptions o;
+  o.scene = "mirror";
+  o.seed = 669;
+  o.frames = kFrames;
+  o.views = 2;
+  o.extrinsic_error_mm = 3.0;
+  o.extrinsic_error_deg = 0.5;
+  const std::vector<synth::SynthCapture> views = synth::SynthesizeViews(o);
+  const test::TempDir dir;
+  synth::WriteViews(dir / "capture", views, false);
+  const Capture capture = ReadCapture(dir / "capture");
+  ASSERT_EQ(capture.views.size(), 2u);
+  const PerceptionResult perceived = PerceiveCapture(capture, {});
+  ASSERT_EQ(perceived.views.size(), 2u);
+  const PerceivedView& second = perceived.views[1];
+  std::printf("%s\n", second.ToJson().dump().c_str());
+  ASSERT_TRUE(second.refined) << second.note;
+  EXPECT_EQ(second.pinned_directions, 3);
+  EXPECT_LE(second.overlap_rms_after_m, 0.0003);
+  EXPECT_LT(second.overlap_rms_after_m, 0.25 * second.overlap_rms_before_m);
+
+  // What is left of the injected error at the merged points of the face (the overlap, normals
+  // within 60 deg of up): across the surface (along the normals: what would make a double
+  // layer) and along it, before and after.
+  const SurfaceCloud& cloud = perceived.cloud;
+  auto residual = [&](const Eigen::Isometry3d& pose) {
+    const Eigen::Isometry3d error = pose * views[1].T_base_camera.inverse();
+    double across = 0.0, along = 0.0;
+    long long n_face = 0;
+    for (Eigen::Index i = 0; i < cloud.size(); ++i) {
+      const Eigen::Vector3d normal = cloud.normals.col(i).normalized();
+      if (normal.z() < 0.5) continue;
+      const Eigen::Vector3d d = error * cloud.points.col(i) - cloud.points.col(i);
+      const double n = normal.dot(d);
+      across += n * n;
+      along += d.squaredNorm() - n * n;
+      ++n_face;
+    }
+    return std::pair{std::sqrt(across / static_cast<double>(n_face)), std::sqrt(along / static_cast<double>(n_face))};
+  };
+  const auto [across_before, along_before] = residual(*views[1].recorded_T_base_camera);
+  const auto [across_after, along_after] = residual(second.T_base_camera);
+  std::printf("second view's pose error at the points: across the surface %.3f -> %.3f mm, along it %.3f -> %.3f mm\n",
+              across_before * 1e3, across_after * 1e3, along_before * 1e3, along_after * 1e3);
+  EXPECT_LE(across_after, 0.0003);
+  EXPECT_LT(across_after, 0.25 * across_before);
+
+  // The field fitted to the merged points, its observed space from both views.
+  FieldFit fit = FitDistanceField(cloud, FitOptions{}, "two views");
+  AttachCaptureObservedSpace(fit.field, perceived, fit.stats.scale.noise, &capture);
+  ASSERT_NE(fit.field.observed_space(), nullptr);
+  EXPECT_EQ(fit.field.observed_space()->cameras().size(), 2u);
+  // Each view's near housing wall (wall triangles of the truth facing its camera) and the
+  // face: the share of their area-uniform samples where the field is trusted, and the
+  // zero set against the truth there (|Gamma| at the truth's samples).
+  const TriangleMesh& truth = *capture.truth;
+  std::mt19937 rng(670);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  for (std::size_t v = 0; v < 2; ++v) {
+    const Eigen::Vector3d eye = views[v].T_base_camera.translation();
+    long long samples = 0, trusted = 0;
+    double worst = 0.0;
+    for (Eigen::Index f = 0; f < truth.triangles.cols(); ++f) {
+      const Eigen::Vector3d a = truth.vertices.col(truth.triangles(0, f)), b = truth.vertices.col(truth.triangles(1, f)),
+                            c = truth.vertices.col(truth.triangles(2, f));
+      const Eigen::Vector3d n = (b - a).cross(c - a).normalized();
+      const Eigen::Vector3d centre = (a + b + c) / 3.0;
+      if (std::abs(n.z()) > 0.5 || n.dot(eye - centre) <= 0.0 || centre.z() < 0.01) continue;  // this view's walls
+      const double r1 = std::sqrt(unit(rng)), r2 = unit(rng);
+      const Eigen::Vector3d q = (1.0 - r1) * a + r1 * (1.0 - r2) * b + r1 * r2 * c;
+      ++samples;
+      if (fit.field.Space(q) == FieldSpace::kTrusted) {
+        ++trusted;
+        worst = std::max(worst, std::abs(fit.field.Gamma(q)));
+      }
+    }
+    std::printf("view %zu's near walls: %lld samples, %.1f %% trusted, worst |Gamma| there %.3f mm\n", v, samples,
+                100.0 * static_cast<double>(trusted) / static_cast<double>(samples), worst * 1e3);
+    ASSERT_GT(samples, 50);
+    // Each view's walls are trusted where it saw them (the lower centimetre or so goes with the
+    // table's band; a one-view capture trusts none of the far walls).
+    EXPECT_GE(static_cast<double>(trusted) / static_cast<double>(samples), 0.4) << "view " << v;
+  }
 }
 
 }  // namespace

@@ -22,9 +22,10 @@ using nlohmann::json;
 // stops this compiling until it is added here, and then the checks below need its key.
 synth::SynthOptions DistinctiveOptions() {
   synth::SynthOptions o;
-  auto& [scene, mesh_path, mesh, seed, frames, noise, camera, contacts, distortion, table_half_size_m] = o;
-  std::tie(scene, mesh_path, seed, frames, distortion, table_half_size_m) =
-      std::make_tuple("wave", "part.ply", 77, 9, false, 0.61);
+  auto& [scene, mesh_path, mesh, seed, frames, views, extrinsic_error_mm, extrinsic_error_deg, noise, camera, contacts,
+         distortion, table_half_size_m] = o;
+  std::tie(scene, mesh_path, seed, frames, views, extrinsic_error_mm, extrinsic_error_deg, distortion,
+           table_half_size_m) = std::make_tuple("wave", "part.ply", 77, 9, 3, 2.5, 0.4, false, 0.61);
   auto& [up, yaw_deg, scale] = mesh;
   std::tie(up, yaw_deg, scale) = std::make_tuple("-y", 12.5, 0.002);
   auto& [enabled, sigma_ref_m, reference_depth_m, incidence_gain, sigma_max_m, dropout_rate, max_incidence_deg,
@@ -46,7 +47,8 @@ TEST(SynthOptionsJson, RecordsEveryFieldWithItsValue) {
   const synth::SynthOptions o = DistinctiveOptions();
   EXPECT_NO_THROW(o.Validate());
   const json j = o.ToJson();
-  json expected = {{"scene", "wave"}, {"mesh", "part.ply"}, {"seed", 77}, {"frames", 9}, {"distortion", false},
+  json expected = {{"scene", "wave"}, {"mesh", "part.ply"}, {"seed", 77}, {"frames", 9}, {"views", 3},
+                   {"extrinsic_error_mm", 2.5}, {"extrinsic_error_deg", 0.4}, {"distortion", false},
                    {"table_half_size_m", 0.61}};
   expected["mesh_placement"] = {{"up", "-y"}, {"yaw_deg", 12.5}, {"scale", 0.002}};
   expected["noise"] = {{"enabled", false}, {"sigma_ref_m", 0.0013}, {"reference_depth_m", 0.81},
@@ -60,8 +62,8 @@ TEST(SynthOptionsJson, RecordsEveryFieldWithItsValue) {
                           {"max_slope_deg", 49.0}, {"edge_margin_m", 0.0043}, {"max_rows", 3999}};
   EXPECT_EQ(j, expected) << j.dump();
   EXPECT_TRUE(j.at("noise").at("model").is_string());  // the noise formula in words, beside the fields
-  // 6 top-level values, 3 of the placement, 11 noise fields and its model, 3 camera, 12 contacts.
-  EXPECT_EQ(test::CountLeaves(j), 6u + 3u + 12u + 3u + 12u) << j.dump();
+  // 9 top-level values, 3 of the placement, 11 noise fields and its model, 3 camera, 12 contacts.
+  EXPECT_EQ(test::CountLeaves(j), 9u + 3u + 12u + 3u + 12u) << j.dump();
 }
 
 void ExpectRefused(void (*set)(synth::SynthOptions&), const std::string& field, const std::string& range) {

@@ -135,5 +135,36 @@ TEST(Capture, RefusesAmbiguousOrBadDepthFoldersNamingThem) {
   EXPECT_EQ(ReadCapture(dir.path()).frames.size(), 1u);
 }
 
+TEST(Capture, ReadsTheViewsOfAMultiViewCaptureAndRefusesMixedOnes) {
+  test::TempDir dir;
+  for (const char* name : {"side", "front"}) {
+    std::filesystem::create_directories(dir / "views" / name);
+    WriteCameraJson(dir / "views" / name / "camera.json", SmallCamera());
+    WriteDepthPng(dir / "views" / name / "depth.png", Flat(16, 12, name[0] == 'f' ? 700 : 900));
+    WriteExtrinsicsJson(dir / "views" / name / "extrinsics.json", Eigen::Isometry3d::Identity());
+  }
+  test::WriteText(dir / "scene.json", R"({"seed": 3})");
+  const Capture capture = ReadCapture(dir.path());
+  ASSERT_EQ(capture.views.size(), 2u);
+  EXPECT_TRUE(capture.frames.empty());
+  EXPECT_EQ(capture.views[0].folder.filename(), "front");  // lexical order
+  EXPECT_EQ(capture.views[0].frames[0].at(0, 0), 700);
+  EXPECT_EQ(capture.views[1].frames[0].at(0, 0), 900);
+  EXPECT_TRUE(capture.scene.has_value());
+  EXPECT_TRUE(IsCaptureFolder(dir.path()));
+
+  WriteCameraJson(dir / "camera.json", SmallCamera());
+  test::ExpectInputError([&] { ReadCapture(dir.path()); }, dir.path(), "both views/ and camera.json");
+  std::filesystem::remove(dir / "camera.json");
+  test::WriteText(dir / "views" / "notes.txt", "two views");
+  test::ExpectInputError([&] { ReadCapture(dir.path()); }, dir / "views" / "notes.txt", "not a view");
+  std::filesystem::remove(dir / "views" / "notes.txt");
+  std::filesystem::create_directories(dir / "views" / "front" / "views");
+  test::ExpectInputError([&] { ReadCapture(dir.path()); }, dir / "views" / "front", "do not nest");
+  std::filesystem::remove_all(dir / "views");
+  std::filesystem::create_directories(dir / "views");
+  test::ExpectInputError([&] { ReadCapture(dir.path()); }, dir / "views", "no view");
+}
+
 }  // namespace
 }  // namespace glide

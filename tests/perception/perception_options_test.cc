@@ -40,7 +40,7 @@ std::set<std::string> DeclaredFields() {
 
 TEST(PerceptionOptions, EveryFieldIsInTheJsonUnderItsName) {
   const std::set<std::string> fields = DeclaredFields();
-  EXPECT_EQ(fields.size(), 26u) << "the struct gained or lost a field: ToJson() and this count must follow";
+  EXPECT_EQ(fields.size(), 29u) << "the struct gained or lost a field: ToJson() and this count must follow";
   const nlohmann::json j = PerceptionOptions{}.ToJson();
   std::set<std::string> keys;
   for (const auto& [key, value] : j.items()) keys.insert(key);
