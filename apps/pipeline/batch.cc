@@ -351,12 +351,14 @@ nlohmann::json DatasetIdentity(const fs::path& dataset, const std::vector<BatchI
   std::vector<std::string> lines;
   lines.reserve(items.size());
   for (const auto& item : items) {
-    const fs::path input = item.kind == BatchItemKind::kCapture ? CaptureDepthPath(item.input) : item.input;
+    fs::path input = item.kind == BatchItemKind::kCapture ? CaptureDepthPath(item.input) : item.input;
     std::error_code error;
+    if (item.kind == BatchItemKind::kCapture && fs::is_directory(item.input / "views", error)) input = item.input / "views";
     std::uintmax_t size = 0;
-    if (fs::is_directory(input, error)) {  // a multi-frame capture: its frames' sizes
-      for (const auto& frame : fs::directory_iterator(input, error)) {
-        const std::uintmax_t bytes = fs::file_size(frame.path(), error);
+    if (fs::is_directory(input, error)) {  // a multi-frame or multi-view capture: its files' sizes
+      for (const auto& file : fs::recursive_directory_iterator(input, error)) {
+        if (!file.is_regular_file()) continue;
+        const std::uintmax_t bytes = fs::file_size(file.path(), error);
         if (!error) size += bytes;
       }
     } else {
