@@ -18,6 +18,7 @@
 #include <pcl/point_types.h>
 
 #include "io/error.h"
+#include "perception/multi_view_internal.h"
 #include "perception/perception.h"
 #include "perception/stage_log_internal.h"
 
@@ -45,7 +46,7 @@ constexpr double kSameSideDeg = 30.0;
 // Incidence cosine floor of a view's weight (grazing points weigh little, never nothing).
 constexpr double kMinCosine = 0.05;
 
-// The cloud as PCL points, moved by -centre (ICP in float keeps sub-micron steps near the origin).
+// The cloud as PCL points (floats), moved by -centre: near the origin floats keep sub-micron steps.
 CloudPN ToPcl(const SurfaceCloud& cloud, const Eigen::Vector3d& centre) {
   CloudPN out;
   out.reserve(static_cast<std::size_t>(cloud.size()));
@@ -118,6 +119,10 @@ Overlap MeasureOverlap(const CloudPN& source, const CloudPN::ConstPtr& target, c
   return o;
 }
 
+}  // namespace
+
+namespace internal {
+
 // Registers `view`'s cloud (base frame, recorded pose) onto `target` (the views before it):
 // point-to-plane Gauss-Newton from the recorded pose (correspondences: each source point's
 // nearest target point within registration_max_distance whose normal agrees within 30 deg),
@@ -128,8 +133,8 @@ Overlap MeasureOverlap(const CloudPN& source, const CloudPN::ConstPtr& target, c
 // eigen-direction of the information holding less than kMinInformationShare of the best
 // direction's the recorded pose is kept (degeneracy-aware ICP, after Zhang, Kaess and Singh,
 // ICRA 2016). Fills the view's correction and figures, or its note when refused.
-void Register(const SurfaceCloud& source_cloud, const SurfaceCloud& target_cloud, const PerceptionOptions& options,
-              PerceivedView& view) {
+void RegisterView(const SurfaceCloud& source_cloud, const SurfaceCloud& target_cloud, const PerceptionOptions& options,
+                  PerceivedView& view) {
   const Eigen::Vector3d centre = target_cloud.points.rowwise().mean();
   const CloudPN::Ptr target(new CloudPN(ToPcl(target_cloud, centre)));
   pcl::KdTreeFLANN<pcl::PointNormal> tree;
@@ -187,6 +192,10 @@ void Register(const SurfaceCloud& source_cloud, const SurfaceCloud& target_cloud
   view.overlap_rms_after_m = after.rms_m;
   view.refined = true;
 }
+
+}  // namespace internal
+
+namespace {
 
 // Merge per voxel: within a voxel, the points of one side (normals within kSameSideDeg of the
 // side's first point) become one, the weighted mean of positions and normals, weights
@@ -314,7 +323,7 @@ PerceptionResult PerceiveViews(const Capture& capture, const PerceptionOptions& 
       result.clusters = one.clusters;
       result.selected_cluster = one.selected_cluster;
     } else {
-      Register(one.cloud, Concatenate(clouds), options, pv);
+      internal::RegisterView(one.cloud, Concatenate(clouds), options, pv);
       if (pv.refined) {
         one.cloud = Transformed(one.cloud, pv.correction);
         pv.T_base_camera = pv.correction * pv.T_base_camera;
