@@ -13,6 +13,27 @@
 
 namespace glide {
 
+namespace {
+
+// The entries of `folder` that are not hidden (names starting with '.': .DS_Store and the
+// like), sorted by name; `check(entry)` refuses the others by throwing.
+template <class Check>
+std::vector<std::filesystem::path> SortedEntries(const std::filesystem::path& folder, Check&& check) {
+  std::vector<std::filesystem::path> paths;
+  std::error_code error;
+  for (const auto& entry : std::filesystem::directory_iterator(folder, error)) {
+    if (entry.path().filename().string().starts_with('.')) continue;
+    check(entry);
+    paths.push_back(entry.path());
+  }
+  if (error) throw InputError(fmt::format("{}: cannot list the folder ({})", folder.string(), error.message()));
+  std::sort(paths.begin(), paths.end(),
+            [](const auto& a, const auto& b) { return a.filename().string() < b.filename().string(); });
+  return paths;
+}
+
+}  // namespace
+
 std::filesystem::path CaptureDepthPath(const std::filesystem::path& folder) {
   std::error_code error;
   if (std::filesystem::is_directory(folder / "depth", error)) return folder / "depth";
@@ -39,23 +60,15 @@ std::vector<DepthImage> ReadDepthFrames(const std::filesystem::path& folder, con
     ValidateDepthAgainstCamera(frames.front(), camera, single);
     return frames;
   }
-  std::vector<std::filesystem::path> paths;
-  std::error_code error;
-  for (const auto& entry : std::filesystem::directory_iterator(many, error)) {
-    const std::string name = entry.path().filename().string();
-    if (name.starts_with('.')) continue;  // .DS_Store and the like
+  const std::vector<std::filesystem::path> paths = SortedEntries(many, [](const auto& entry) {
     if (!entry.is_regular_file() || entry.path().extension() != ".png") {
       throw InputError(fmt::format("{}: not a depth frame (depth/ holds only 16-bit PNG frames, *.png)",
                                    entry.path().string()));
     }
-    paths.push_back(entry.path());
-  }
-  if (error) throw InputError(fmt::format("{}: cannot list the folder ({})", many.string(), error.message()));
+  });
   if (paths.empty()) {
     throw InputError(fmt::format("{}: no depth frame (expected 16-bit PNGs such as 000000.png)", many.string()));
   }
-  std::sort(paths.begin(), paths.end(),
-            [](const auto& a, const auto& b) { return a.filename().string() < b.filename().string(); });
   std::vector<DepthImage> frames;
   frames.reserve(paths.size());
   for (const auto& path : paths) {
@@ -76,21 +89,15 @@ std::vector<Capture> ReadViews(const std::filesystem::path& folder) {
                                    folder.string(), own));
     }
   }
-  std::vector<std::filesystem::path> paths;
-  for (const auto& entry : std::filesystem::directory_iterator(folder / "views")) {
-    const std::string name = entry.path().filename().string();
-    if (name.starts_with('.')) continue;
+  const std::vector<std::filesystem::path> paths = SortedEntries(folder / "views", [](const auto& entry) {
     if (!entry.is_directory()) {
       throw InputError(fmt::format("{}: not a view (views/ holds one capture folder per camera pose)",
                                    entry.path().string()));
     }
-    paths.push_back(entry.path());
-  }
+  });
   if (paths.empty()) {
     throw InputError(fmt::format("{}: no view (expected capture folders such as views/front/)", (folder / "views").string()));
   }
-  std::sort(paths.begin(), paths.end(),
-            [](const auto& a, const auto& b) { return a.filename().string() < b.filename().string(); });
   std::vector<Capture> views;
   for (const auto& path : paths) {
     if (std::filesystem::exists(path / "views")) {

@@ -314,7 +314,11 @@ SynthCapture Synthesize(const SynthOptions& options, SceneGeometry scene) {
   return capture;
 }
 
-void WriteCapture(const std::filesystem::path& folder, const SynthCapture& capture, bool overwrite) {
+namespace {
+
+// `folder` made ready for a capture: created, or an existing folder that is empty unless
+// `overwrite`. @throws InputError for a file in the way or a non-empty folder.
+void PrepareFolder(const std::filesystem::path& folder, bool overwrite) {
   std::error_code error;
   if (std::filesystem::exists(folder)) {
     if (!std::filesystem::is_directory(folder)) {
@@ -326,6 +330,11 @@ void WriteCapture(const std::filesystem::path& folder, const SynthCapture& captu
   } else if (!std::filesystem::create_directories(folder, error) && error) {
     throw Error(fmt::format("{}: cannot create the folder ({})", folder.string(), error.message()));
   }
+}
+
+// What belongs to one camera pose: its depth (depth.png, or depth/ for several frames),
+// camera.json and the extrinsics it records.
+void WriteViewFiles(const std::filesystem::path& folder, const SynthCapture& capture) {
   if (capture.frames.size() == 1) {
     WriteDepthPng(folder / "depth.png", capture.frames.front());
   } else {
@@ -336,6 +345,13 @@ void WriteCapture(const std::filesystem::path& folder, const SynthCapture& captu
   }
   WriteCameraJson(folder / "camera.json", capture.camera);
   WriteExtrinsicsJson(folder / "extrinsics.json", capture.recorded_T_base_camera.value_or(capture.T_base_camera));
+}
+
+}  // namespace
+
+void WriteCapture(const std::filesystem::path& folder, const SynthCapture& capture, bool overwrite) {
+  PrepareFolder(folder, overwrite);
+  WriteViewFiles(folder, capture);
   WriteMeshPly(folder / "truth.ply", capture.scene.workpiece);
   WriteContactsCsv(folder / "contacts.csv", capture.contacts);
   WriteFileAtomically(folder / "scene.json", [&](std::ostream& out) { out << capture.scene_json.dump(2) << '\n'; });
@@ -372,21 +388,14 @@ std::vector<SynthCapture> SynthesizeViews(const SynthOptions& options) {
 
 void WriteViews(const std::filesystem::path& folder, const std::vector<SynthCapture>& views, bool overwrite) {
   if (views.empty()) throw InputError(fmt::format("{}: no view to write", folder.string()));
-  if (std::filesystem::exists(folder) && !std::filesystem::is_directory(folder)) {
-    throw InputError(fmt::format("{}: exists and is not a folder (expected a folder for the capture)", folder.string()));
-  }
-  if (std::filesystem::exists(folder) && !overwrite && !std::filesystem::is_empty(folder)) {
-    throw InputError(fmt::format("{}: folder is not empty (pass --overwrite to replace its capture)", folder.string()));
-  }
+  PrepareFolder(folder, overwrite);
   nlohmann::json scene_json = views.front().scene_json;
   nlohmann::json list = nlohmann::json::array();
   for (std::size_t v = 0; v < views.size(); ++v) {
     const SynthCapture& view = views[v];
     const std::string name = fmt::format("view{}", v);
-    WriteCapture(folder / "views" / name, view, overwrite);  // its depth, camera and recorded extrinsics
-    for (const char* shared : {"truth.ply", "contacts.csv", "scene.json"}) {
-      std::filesystem::remove(folder / "views" / name / shared);
-    }
+    PrepareFolder(folder / "views" / name, overwrite);
+    WriteViewFiles(folder / "views" / name, view);
     const Eigen::Isometry3d recorded = view.recorded_T_base_camera.value_or(view.T_base_camera);
     const Eigen::Isometry3d error = recorded * view.T_base_camera.inverse();
     std::vector<double> truth_pose;
