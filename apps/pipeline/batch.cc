@@ -1,18 +1,29 @@
 #include "apps/pipeline/batch.h"
 
+#include <malloc.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/prctl.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
+#include <deque>
 #include <fstream>
 #include <map>
 #include <memory>
 #include <mutex>
+#include <limits>
 #include <optional>
 #include <set>
 #include <sstream>
+#include <system_error>
 #include <thread>
 
 #include <fmt/format.h>
@@ -132,6 +143,7 @@ class ItemLogSink : public spdlog::sinks::base_sink<std::mutex> {
       spdlog::memory_buf_t line;
       formatter_->format(msg, line);
       t_item_log->write(line.data(), static_cast<std::streamsize>(line.size()));
+      t_item_log->flush();  // on disk before the item can die of a signal
       return;
     }
     if (msg.level < terminal_level_) return;
@@ -197,26 +209,37 @@ class ItemLog {
 // Where the log of a failed attempt is kept (its staging folder is removed).
 fs::path FailedLogPath(const fs::path& out, const std::string& name) { return out / (name + ".failed.log"); }
 
-BatchItemResult RunItem(const BatchItem& item, const fs::path& out, const BatchWork& work, bool overwrite,
-                        bool item_logs) {
+// The item is built in a staging folder beside its output (a glide temporary of the process
+// `pid` that runs it, swept once that process is dead) and renamed into place once item.json
+// is written: a killed or failed attempt leaves nothing under the item's name.
+fs::path StagingPath(const fs::path& out, const std::string& name, long pid) {
+  return out / fmt::format(".{}.glide-tmp-{}-item", name, pid);
+}
+
+BatchItemResult NewResult(const BatchItem& item) {
   BatchItemResult result;
   result.name = item.name;
   result.index = item.index;
   result.kind = KindName(item.kind);
+  return result;
+}
+
+// The item's result when it finished in an earlier run (it is then skipped).
+std::optional<BatchItemResult> FinishedBefore(const BatchItem& item, const fs::path& out) {
+  nlohmann::json finished = ReadFinished(out / item.name);
+  if (finished.is_null()) return std::nullopt;
+  BatchItemResult result = NewResult(item);
+  result.ok = true;
+  result.skipped = true;
+  result.metrics = finished.value("metrics", nlohmann::json::object());
+  return result;
+}
+
+BatchItemResult RunItem(const BatchItem& item, const fs::path& out, const BatchWork& work, bool item_logs) {
+  BatchItemResult result = NewResult(item);
   const fs::path item_out = out / item.name;
-  if (!overwrite) {
-    if (nlohmann::json finished = ReadFinished(item_out); !finished.is_null()) {
-      result.ok = true;
-      result.skipped = true;
-      result.metrics = finished.value("metrics", nlohmann::json::object());
-      return result;
-    }
-  }
   const auto start = Clock::now();
-  // The item is built in a staging folder beside its output (a glide temporary, swept if
-  // this process dies) and renamed into place once item.json is written: a killed or
-  // failed attempt leaves nothing under the item's name.
-  const fs::path staging = out / fmt::format(".{}.glide-tmp-{}-item", item.name, ::getpid());
+  const fs::path staging = StagingPath(out, item.name, ::getpid());
   std::error_code ignored;
   std::optional<ItemLog> log;
   try {
@@ -251,6 +274,49 @@ BatchItemResult RunItem(const BatchItem& item, const fs::path& out, const BatchW
   result.seconds = std::chrono::duration<double>(Clock::now() - start).count();
   return result;
 }
+
+nlohmann::json UsageJson(const std::optional<BatchWorkerUsage>& usage) {
+  if (!usage) return nullptr;
+  return {{"pid", usage->pid},
+          {"items", usage->items},
+          {"rss_mib", usage->rss_mib},
+          {"peak_rss_mib", usage->peak_rss_mib}};
+}
+
+// An item of summary.json (and of a worker's reply).
+nlohmann::json ItemResultJson(const BatchItemResult& item) {
+  return {{"name", item.name},
+          {"index", item.index},
+          {"kind", item.kind},
+          {"ok", item.ok},
+          {"skipped", item.skipped},
+          {"error", item.ok ? nlohmann::json(nullptr) : nlohmann::json(item.error)},
+          {"seconds", item.seconds},
+          {"metrics", item.metrics},
+          {"worker", UsageJson(item.worker)}};
+}
+
+/// @throws nlohmann::json::exception for a missing or mistyped key.
+BatchItemResult ItemResultFromJson(const nlohmann::json& j) {
+  BatchItemResult item;
+  item.name = j.at("name").get<std::string>();
+  item.index = j.at("index").get<std::size_t>();
+  item.kind = j.at("kind").get<std::string>();
+  item.ok = j.at("ok").get<bool>();
+  item.skipped = j.at("skipped").get<bool>();
+  item.error = j.at("error").is_string() ? j.at("error").get<std::string>() : "";
+  item.seconds = j.at("seconds").get<double>();
+  item.metrics = j.at("metrics");
+  if (const auto w = j.find("worker"); w != j.end() && w->is_object()) {  // absent in older summaries
+    item.worker = BatchWorkerUsage{w->at("pid").get<long>(), w->at("items").get<int>(), w->at("rss_mib").get<double>(),
+                                   w->at("peak_rss_mib").get<double>()};
+  }
+  return item;
+}
+
+// JSON text on one line; invalid UTF-8 in a message (a file name's bytes) is replaced
+// rather than thrown on.
+std::string OneLine(const nlohmann::json& j) { return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace); }
 
 void WriteSummaries(const fs::path& out, const BatchResult& batch, const nlohmann::json& shard,
                     const nlohmann::json& dataset, const nlohmann::json& options) {
@@ -298,20 +364,306 @@ void WriteSummaries(const fs::path& out, const BatchResult& batch, const nlohman
     }
   });
   nlohmann::json items = nlohmann::json::array();
-  for (const auto& item : batch.items) {
-    items.push_back({{"name", item.name},
-                     {"index", item.index},
-                     {"kind", item.kind},
-                     {"ok", item.ok},
-                     {"skipped", item.skipped},
-                     {"error", item.ok ? nlohmann::json(nullptr) : nlohmann::json(item.error)},
-                     {"seconds", item.seconds},
-                     {"metrics", item.metrics}});
-  }
+  for (const auto& item : batch.items) items.push_back(ItemResultJson(item));
   const nlohmann::json summary = {{"items", items}, {"failed", batch.failed}, {"skipped", batch.skipped},
                                   {"shard", shard}, {"dataset", dataset},     {"provenance", Provenance(options)}};
   WriteFileAtomically(out / "summary.json", [&](std::ostream& s) { s << summary.dump(2) << "\n"; });
 }
+
+// ---- Items in threads of this process ----
+
+void RunInThreads(const std::vector<BatchItem>& items, const std::vector<std::size_t>& todo, const fs::path& out,
+                  const BatchWork& work, const BatchOptions& options, int jobs, Progress& progress,
+                  std::vector<BatchItemResult>& results) {
+  const ItemLogRouting routing(options.item_logs);
+  std::atomic<std::size_t> next{0};
+  auto worker = [&] {
+    for (std::size_t k = next.fetch_add(1); k < todo.size(); k = next.fetch_add(1)) {
+      const std::size_t i = todo[k];
+      results[i] = RunItem(items[i], out, work, options.item_logs);
+      progress.Finished(results[i]);
+    }
+  };
+  std::vector<std::thread> threads;
+  for (int j = 1; j < jobs; ++j) threads.emplace_back(worker);
+  worker();
+  for (auto& t : threads) t.join();
+}
+
+// ---- Items in worker processes ----
+// The protocol on each worker's socket: the batch sends an item's position in `items` as
+// one decimal line; the worker runs it and answers one line of JSON (ItemResultJson, with
+// its memory under "worker"). The batch closes the socket when no item is left; the worker
+// then exits. A worker is never told to stop midway: a batch that is killed takes its
+// workers with it (PR_SET_PDEATHSIG), and their staging folders are swept by the next run.
+
+// VmRSS and VmHWM of this process, in MiB (0 when /proc is not there).
+BatchWorkerUsage OwnUsage(int items) {
+  BatchWorkerUsage usage;
+  usage.pid = ::getpid();
+  usage.items = items;
+  std::ifstream status("/proc/self/status");
+  std::string key;
+  double kib = 0.0;
+  std::string unit;
+  while (status >> key) {
+    if (key == "VmRSS:" || key == "VmHWM:") {
+      status >> kib >> unit;
+      (key == "VmRSS:" ? usage.rss_mib : usage.peak_rss_mib) = kib / 1024.0;
+    }
+    status.ignore(std::numeric_limits<std::streamsize>::max(), '\n');
+  }
+  return usage;
+}
+
+bool SendAll(int fd, const std::string& text) {
+  std::size_t sent = 0;
+  while (sent < text.size()) {
+    const ssize_t n = ::send(fd, text.data() + sent, text.size() - sent, MSG_NOSIGNAL);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) return false;
+    sent += static_cast<std::size_t>(n);
+  }
+  return true;
+}
+
+// Appends what `fd` has to `buffer`; false at the end of the stream (or an error).
+bool ReceiveSome(int fd, std::string& buffer) {
+  char chunk[65536];
+  for (;;) {
+    const ssize_t n = ::recv(fd, chunk, sizeof chunk, 0);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) return false;
+    buffer.append(chunk, static_cast<std::size_t>(n));
+    return true;
+  }
+}
+
+// Takes the first complete line out of `buffer`.
+std::optional<std::string> TakeLine(std::string& buffer) {
+  const std::size_t end = buffer.find('\n');
+  if (end == std::string::npos) return std::nullopt;
+  std::string line = buffer.substr(0, end);
+  buffer.erase(0, end + 1);
+  return line;
+}
+
+// The worker: runs the items it is sent until the batch closes its socket, then exits
+// without returning to the caller's stack (nor running its exit handlers: the forked copy
+// of the caller's state is not this process's to tear down).
+[[noreturn]] void ServeItems(int fd, pid_t batch_pid, const std::vector<BatchItem>& items, const fs::path& out,
+                             const BatchWork& work, const BatchOptions& options) {
+  ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+  if (::getppid() != batch_pid) ::_exit(0);  // the batch died before the line above
+  int code = 0;
+  try {
+    const ItemLogRouting routing(options.item_logs);
+    std::string buffer;
+    int served = 0;
+    for (;;) {
+      std::optional<std::string> line = TakeLine(buffer);
+      if (!line) {
+        if (!ReceiveSome(fd, buffer)) break;
+        continue;
+      }
+      const std::size_t i = std::stoul(*line);
+      BatchItemResult result = RunItem(items.at(i), out, work, options.item_logs);
+      // The heap the item freed goes back to the system (glibc keeps it otherwise), so the
+      // worker's resident set between items is what it still holds.
+      ::malloc_trim(0);
+      result.worker = OwnUsage(++served);
+      if (!SendAll(fd, OneLine(ItemResultJson(result)) + "\n")) break;
+    }
+  } catch (...) {
+    code = 70;  // a broken protocol: the batch fails the item it had sent, if any
+  }
+  std::fflush(nullptr);
+  ::_exit(code);
+}
+
+// "worker killed by SIGSEGV (Segmentation fault)", "worker exited with status 3".
+std::string DeathReason(int status) {
+  if (WIFSIGNALED(status)) {
+    const int signal = WTERMSIG(status);
+    const char* name = ::sigabbrev_np(signal);
+    return fmt::format("worker killed by {} ({})", name ? fmt::format("SIG{}", name) : fmt::format("signal {}", signal),
+                       ::strsignal(signal));
+  }
+  if (WIFEXITED(status)) return fmt::format("worker exited with status {} before it finished", WEXITSTATUS(status));
+  return "worker stopped before it finished";
+}
+
+// Threads of this process (/proc/self/task), 0 when /proc is not there.
+int ThreadCount() {
+  std::error_code error;
+  int n = 0;
+  for (fs::directory_iterator it("/proc/self/task", error), end; !error && it != end; it.increment(error)) ++n;
+  return n;
+}
+
+class WorkerPool {
+ public:
+  WorkerPool(const std::vector<BatchItem>& items, const fs::path& out, const BatchWork& work,
+             const BatchOptions& options)
+      : items_(items), out_(out), work_(work), options_(options) {}
+  WorkerPool(const WorkerPool&) = delete;
+  WorkerPool& operator=(const WorkerPool&) = delete;
+  ~WorkerPool() {
+    for (auto& w : workers_) Retire(w);
+  }
+
+  void Run(const std::vector<std::size_t>& todo, int jobs, Progress& progress, std::vector<BatchItemResult>& results) {
+    if (const int threads = ThreadCount(); threads > 1) {
+      spdlog::warn("glide process: forking workers from a process with {} threads (only the calling one is copied)",
+                   threads);
+    }
+    std::deque<std::size_t> queue(todo.begin(), todo.end());
+    workers_.resize(static_cast<std::size_t>(jobs));
+    for (auto& w : workers_) {
+      if (queue.empty()) break;
+      Start(w);
+      Dispatch(w, queue);
+    }
+    std::vector<pollfd> fds;
+    for (;;) {
+      fds.clear();
+      std::vector<Worker*> polled;
+      for (auto& w : workers_) {
+        if (w.fd >= 0 && w.current) {
+          fds.push_back({w.fd, POLLIN, 0});
+          polled.push_back(&w);
+        }
+      }
+      if (fds.empty()) break;
+      if (::poll(fds.data(), fds.size(), -1) < 0) {
+        if (errno == EINTR) continue;
+        throw std::system_error(errno, std::generic_category(), "glide process: poll on the workers");
+      }
+      for (std::size_t k = 0; k < fds.size(); ++k) {
+        if (fds[k].revents == 0) continue;
+        Worker& w = *polled[k];
+        const bool open = ReceiveSome(w.fd, w.buffer);
+        if (std::optional<std::string> line = TakeLine(w.buffer)) {
+          const std::size_t i = *w.current;
+          results[i] = Parse(*line, i);
+          w.current.reset();
+          progress.Finished(results[i]);
+          Dispatch(w, queue);
+        } else if (!open) {
+          const std::size_t i = *w.current;
+          results[i] = Died(w);
+          progress.Finished(results[i]);
+          if (!queue.empty()) {
+            Start(w);
+            Dispatch(w, queue);
+          }
+        }
+      }
+    }
+  }
+
+ private:
+  struct Worker {
+    pid_t pid = -1;
+    int fd = -1;
+    std::optional<std::size_t> current;  // the item it runs
+    Clock::time_point started;           // when it was sent the item
+    std::string buffer;
+  };
+
+  void Start(Worker& w) {
+    int pair[2];
+    if (::socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0, pair) != 0) {
+      throw std::system_error(errno, std::generic_category(), "glide process: socketpair for a worker");
+    }
+    std::fflush(nullptr);  // nothing buffered is written twice
+    const pid_t batch_pid = ::getpid();
+    const pid_t pid = ::fork();
+    if (pid < 0) {
+      const int error = errno;
+      ::close(pair[0]);
+      ::close(pair[1]);
+      throw std::system_error(error, std::generic_category(), "glide process: fork a worker");
+    }
+    if (pid == 0) {
+      ::close(pair[0]);
+      for (const auto& other : workers_) {
+        if (other.fd >= 0) ::close(other.fd);
+      }
+      ServeItems(pair[1], batch_pid, items_, out_, work_, options_);
+    }
+    ::close(pair[1]);
+    w = Worker{};
+    w.pid = pid;
+    w.fd = pair[0];
+  }
+
+  // Sends `w` the next item, or, when none is left, lets it go.
+  void Dispatch(Worker& w, std::deque<std::size_t>& queue) {
+    while (!queue.empty()) {
+      const std::size_t i = queue.front();
+      queue.pop_front();
+      w.current = i;
+      w.started = Clock::now();
+      if (SendAll(w.fd, fmt::format("{}\n", i))) return;
+      // The worker died idle (between items): the item has not started; a new worker takes it.
+      queue.push_front(i);
+      w.current.reset();
+      Retire(w);
+      Start(w);
+    }
+    Retire(w);
+  }
+
+  BatchItemResult Parse(const std::string& line, std::size_t i) const {
+    try {
+      return ItemResultFromJson(nlohmann::json::parse(line));
+    } catch (const nlohmann::json::exception& e) {
+      BatchItemResult result = NewResult(items_[i]);
+      result.error = fmt::format("the worker's reply is unreadable: {}", e.what());
+      return result;
+    }
+  }
+
+  // The result of the item `w` was running when it died; its staging folder goes, its log
+  // stays as the failed log with the reason appended.
+  BatchItemResult Died(Worker& w) {
+    const std::size_t i = *w.current;
+    const pid_t pid = w.pid;
+    const int status = Retire(w);
+    BatchItemResult result = NewResult(items_[i]);
+    result.error = DeathReason(status);
+    result.seconds = std::chrono::duration<double>(Clock::now() - w.started).count();
+    const fs::path staging = StagingPath(out_, items_[i].name, pid);
+    std::error_code ignored;
+    if (fs::exists(staging / "log.txt", ignored)) {
+      std::ofstream(staging / "log.txt", std::ios::app) << items_[i].name << ": failed: " << result.error << "\n";
+      fs::rename(staging / "log.txt", FailedLogPath(out_, items_[i].name), ignored);
+    }
+    fs::remove_all(staging, ignored);
+    return result;
+  }
+
+  // Closes the worker's socket (an idle worker exits on it) and reaps it; its wait status.
+  int Retire(Worker& w) {
+    int status = 0;
+    if (w.fd >= 0) ::close(w.fd);
+    if (w.pid > 0) {
+      while (::waitpid(w.pid, &status, 0) < 0 && errno == EINTR) {
+      }
+    }
+    w.fd = -1;
+    w.pid = -1;
+    w.current.reset();
+    return status;
+  }
+
+  const std::vector<BatchItem>& items_;
+  const fs::path& out_;
+  const BatchWork& work_;
+  const BatchOptions& options_;
+  std::vector<Worker> workers_;
+};
 
 }  // namespace
 
@@ -394,21 +746,24 @@ BatchResult RunBatch(const fs::path& dataset, const fs::path& out, const BatchWo
   batch.dataset_items = all.size();
   batch.items.resize(items.size());
   Progress progress(items.size(), options.progress);
-  {
-    const ItemLogRouting routing(options.item_logs);
-    std::atomic<std::size_t> next{0};
-    auto worker = [&] {
-      for (std::size_t i = next.fetch_add(1); i < items.size(); i = next.fetch_add(1)) {
-        batch.items[i] = RunItem(items[i], out, work, options.overwrite, options.item_logs);
-        progress.Finished(batch.items[i]);
-      }
-    };
+  std::vector<std::size_t> todo;
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    std::optional<BatchItemResult> finished = options.overwrite ? std::nullopt : FinishedBefore(items[i], out);
+    if (finished) {
+      batch.items[i] = std::move(*finished);
+      progress.Finished(batch.items[i]);
+    } else {
+      todo.push_back(i);
+    }
+  }
+  if (!todo.empty()) {
     int jobs = options.jobs > 0 ? options.jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-    jobs = std::max(1, std::min<int>(jobs, static_cast<int>(items.size())));
-    std::vector<std::thread> threads;
-    for (int j = 1; j < jobs; ++j) threads.emplace_back(worker);
-    worker();
-    for (auto& t : threads) t.join();
+    jobs = std::max(1, std::min<int>(jobs, static_cast<int>(todo.size())));
+    if (options.isolation == BatchIsolation::kThreads) {
+      RunInThreads(items, todo, out, work, options, jobs, progress, batch.items);
+    } else {
+      WorkerPool(items, out, work, options).Run(todo, jobs, progress, batch.items);
+    }
   }
 
   for (const auto& item : batch.items) {
@@ -517,14 +872,7 @@ BatchResult MergeBatchSummaries(const std::vector<fs::path>& shards, const fs::p
     for (const auto& j : read.summary["items"]) {
       BatchItemResult item;
       try {
-        item.name = j.at("name").get<std::string>();
-        item.index = j.at("index").get<std::size_t>();
-        item.kind = j.at("kind").get<std::string>();
-        item.ok = j.at("ok").get<bool>();
-        item.skipped = j.at("skipped").get<bool>();
-        item.error = j.at("error").is_string() ? j.at("error").get<std::string>() : "";
-        item.seconds = j.at("seconds").get<double>();
-        item.metrics = j.at("metrics");
+        item = ItemResultFromJson(j);
       } catch (const nlohmann::json::exception& e) {
         throw InputError(fmt::format("{}: an item of the summary is incomplete: {}", where, e.what()));
       }

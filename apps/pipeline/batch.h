@@ -1,9 +1,12 @@
 #pragma once
 // Offline processing of a dataset folder (`glide process`): discovery of items, running
 // them in parallel with a progress display, skipping finished ones, and the summary files.
+// Items run in worker processes by default, so that an item that dies of a signal (a
+// third-party library's segmentation fault or abort) fails alone.
 
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -32,14 +35,35 @@ std::vector<BatchItem> DiscoverBatchItems(const std::filesystem::path& dataset);
 /// (any exception) to fail the item with its message.
 using BatchWork = std::function<nlohmann::json(const BatchItem& item, const std::filesystem::path& item_out)>;
 
+/// Where the items run.
+///  - kProcesses: `jobs` worker processes, forked from the calling process when the batch
+///    starts (so `work` and everything it captures are theirs), each fed one item at a
+///    time over a socket and reporting its result back. A worker that dies (a fatal signal,
+///    an exit) fails its item with the signal's name, and a new worker takes the next items.
+///    Fork-safe only from a process with no other threads running: the caller's threads
+///    are not copied into the workers, and a library lock one of them held stays locked
+///    there (`glide process` forks before anything starts a thread).
+///  - kThreads: `jobs` threads of the calling process (a fatal signal ends the batch).
+enum class BatchIsolation { kProcesses, kThreads };
+
 struct BatchOptions {
   int jobs = 0;            // parallel items; 0 = the number of cores
+  BatchIsolation isolation = BatchIsolation::kProcesses;
   bool overwrite = false;  // redo items that finished in an earlier run
   bool progress = true;    // progress on stderr: a bar on a terminal, plain lines otherwise
   nlohmann::json options = nlohmann::json::object();  // recorded in summary.json's provenance; what the figures
                                                       // depend on (a merge refuses shards whose options differ)
   Shard shard;            // the slice of the dataset this run takes (ShardPositions); 0/1: all of it
   bool item_logs = true;  // log lines of an item's thread go to out/<name>/log.txt, not the terminal
+};
+
+/// The memory of the worker process that ran an item, read from /proc/self/status right
+/// after the item: what a long batch's growth is judged by.
+struct BatchWorkerUsage {
+  long pid = 0;
+  int items = 0;              // items this worker has run, this one included
+  double rss_mib = 0.0;       // resident set after the item (VmRSS)
+  double peak_rss_mib = 0.0;  // the worker's peak resident set so far (VmHWM)
 };
 
 struct BatchItemResult {
@@ -51,6 +75,7 @@ struct BatchItemResult {
   std::string error;        // the reason, when !ok
   double seconds = 0.0;
   nlohmann::json metrics = nlohmann::json::object();
+  std::optional<BatchWorkerUsage> worker;  // kProcesses: the worker that ran it (none when skipped or it died)
 };
 
 struct BatchResult {
@@ -69,8 +94,10 @@ nlohmann::json DatasetIdentity(const std::filesystem::path& dataset, const std::
 /// Runs `work` on every item of `dataset` into `out/<name>/`, `jobs` at a time. One item's
 /// failure never stops the others. A finished item is `out/<name>/` with its item.json
 /// (nothing of a failed or killed attempt is left under that name); finished items are
-/// skipped unless options.overwrite. Writes `out/summary.csv` and
-/// `out/summary.json` (`items`: name, index, kind, ok, error, skipped, seconds, metrics;
+/// skipped unless options.overwrite. An item whose worker dies is failed with
+/// "worker killed by SIG<NAME> (<description>)" or "worker exited with status N", its log
+/// kept as `out/<name>.failed.log`. Writes `out/summary.csv` and
+/// `out/summary.json` (`items`: name, index, kind, ok, error, skipped, seconds, metrics, worker;
 /// `shard` {index, count}, `dataset` (DatasetIdentity), `provenance` (with the options)).
 /// With options.shard, only the shard's items run and the summaries hold only them.
 /// @throws InputError for a bad dataset or an output path that is not a folder.

@@ -1,5 +1,8 @@
 #include "apps/pipeline/process.h"
 
+#include <cstdlib>
+#include <string>
+
 #include <fmt/format.h>
 
 #include "io/atomic_file.h"
@@ -13,6 +16,29 @@
 namespace glide {
 
 namespace fs = std::filesystem;
+
+namespace {
+
+// Test hook for the batch's isolation of items: when the environment variable
+// GLIDE_TEST_CRASH_AT is "<item>:<stage>:<how>", the item dies at that stage (perceive: after
+// perception, fit: after the fit, report: before the report) of std::abort (how = abort,
+// SIGABRT) or of a store through a null pointer (how = segv, SIGSEGV; a sanitized build
+// reports the store and aborts instead).
+void TestCrashPoint(const std::string& item, const std::string& stage) {
+  const char* wanted = std::getenv("GLIDE_TEST_CRASH_AT");
+  if (wanted == nullptr) return;
+  const std::string spec = wanted;
+  const std::string prefix = item + ":" + stage + ":";
+  if (spec.rfind(prefix, 0) != 0) return;
+  const std::string how = spec.substr(prefix.size());
+  if (how == "abort") std::abort();
+  if (how == "segv") {
+    volatile int* volatile nowhere = nullptr;
+    *nowhere = 1;
+  }
+}
+
+}  // namespace
 
 nlohmann::json ProcessItem(const BatchItem& item, const fs::path& item_out, const ProcessOptions& options,
                            const report::HtmlOptions& html) {
@@ -29,10 +55,12 @@ nlohmann::json ProcessItem(const BatchItem& item, const fs::path& item_out, cons
     perceived = PerceiveContacts(ReadContactsCsv(item.input), options.perception);
     what = item.input.string();
   }
+  TestCrashPoint(item.name, "perceive");
   WriteCloud(item_out / "cloud.ply", perceived.cloud);
   FieldFit fit = FitDistanceField(perceived.cloud, options.fit, what);
   AttachCaptureObservedSpace(fit.field, perceived, fit.stats.scale.noise, capture ? &*capture : nullptr);
   WriteFieldModel(item_out / "field.model", fit);
+  TestCrashPoint(item.name, "fit");
 
   report::FieldReportInputs inputs;
   inputs.field_metadata = FieldModelMetadata(FieldModelJson(fit));
@@ -43,6 +71,7 @@ nlohmann::json ProcessItem(const BatchItem& item, const fs::path& item_out, cons
   inputs.options = options.batch.options;
   inputs.seeds = {{"fit", options.fit.seed}};
   inputs.html = html;
+  TestCrashPoint(item.name, "report");
   return report::WriteFieldReport(item_out, fit.field, inputs).metrics;
 }
 

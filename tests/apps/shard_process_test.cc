@@ -41,11 +41,13 @@ std::vector<std::string> ProcessArgs(const fs::path& data, const fs::path& out, 
           "--one-piece", "--tool-radius", "0.005", "--jobs",     std::to_string(jobs), "--quiet"};
 }
 
-// summary.json's items without their wall times (the item's seconds, the fit's fit_s).
+// summary.json's items without their wall times (the item's seconds, the fit's fit_s) and
+// the worker processes that ran them.
 nlohmann::json Figures(const nlohmann::json& summary) {
   nlohmann::json items = summary["items"];
   for (auto& item : items) {
     item.erase("seconds");
+    item.erase("worker");
     if (item["metrics"].contains("field")) item["metrics"]["field"].erase("fit_s");
   }
   return items;
