@@ -23,22 +23,31 @@
 namespace glide {
 namespace {
 
-// libsvm reports through one global print function; glide parses the solver's iteration
-// count out of it ("optimization finished, #iter = N"), per thread.
+// libsvm reports through one global print function, a plain pointer that every svm_train
+// reads; glide parses the solver's iteration count out of what it prints ("optimization
+// finished, #iter = N"), captured per thread. The pointer is set once per process, before the
+// first fit, and never while fits may run: setting it on every fit, as fits on other threads
+// read it, would be a data race (one ThreadSanitizer cannot see: both accesses are inside
+// libsvm, which is not instrumented).
 thread_local std::string libsvm_output;
 
+// Keeps the tail of the output: the iteration count comes last, after one '.' per 1000
+// iterations.
 void CapturePrint(const char* text) {
-  if (libsvm_output.size() < 4096) libsvm_output += text;
+  libsvm_output += text;
+  if (libsvm_output.size() > 8192) libsvm_output.erase(0, libsvm_output.size() - 4096);
 }
 
-// Set before every fit, not once: anyone may have installed another print function since
-// (libsvm keeps one global), and then the iteration count, hence the budget, would be lost.
-void SilenceLibsvm() { svm_set_print_string_function(&CapturePrint); }
+void RouteLibsvmOutputOnce() {
+  static const bool routed = (internal::RouteLibsvmOutput(), true);  // thread-safe: a static's initialisation
+  (void)routed;
+}
 
+// -1 when the output holds no iteration count.
 long long ParseIterations(const std::string& text) {
   static constexpr const char* kKey = "#iter = ";
   const auto at = text.rfind(kKey);
-  if (at == std::string::npos) return 0;
+  if (at == std::string::npos) return -1;
   return std::strtoll(text.c_str() + at + std::strlen(kKey), nullptr, 10);
 }
 
@@ -95,6 +104,8 @@ svm_parameter EpsilonSvrParameters(const SvrParameters& params, double solver_to
 
 namespace internal {
 
+void RouteLibsvmOutput() { svm_set_print_string_function(&CapturePrint); }
+
 FixedFloatingPointMode::FixedFloatingPointMode() noexcept {
 #ifdef GLIDE_SVR_HAVE_MXCSR
   saved_ = _mm_getcsr();
@@ -144,7 +155,7 @@ FieldLevel TrainLevel(const Eigen::Matrix3Xd& x, const Eigen::VectorXd& y, const
   if (x.cols() != y.size() || x.cols() < 2) {
     throw InputError(fmt::format("SVR: {} samples and {} labels; expected equal counts >= 2", x.cols(), y.size()));
   }
-  SilenceLibsvm();
+  RouteLibsvmOutputOnce();
   const FixedFloatingPointMode fp_mode;
   const auto n = static_cast<std::size_t>(x.cols());
   SparseRows rows = ToSparseRows(x);
@@ -160,11 +171,17 @@ FieldLevel TrainLevel(const Eigen::Matrix3Xd& x, const Eigen::VectorXd& y, const
   libsvm_output.clear();
   svm_model* model = svm_train(&problem, &param);
   if (model == nullptr) throw Error("SVR: libsvm's svm_train returned no model");
+  std::unique_ptr<svm_model, void (*)(svm_model*)> owner(model, [](svm_model* m) { svm_free_and_destroy_model(&m); });
   if (cost != nullptr) {
-    cost->iterations = ParseIterations(libsvm_output);
+    const long long iterations = ParseIterations(libsvm_output);
+    if (iterations < 0) {
+      throw Error(
+          "SVR: libsvm printed no iteration count: another print function replaced glide's "
+          "(svm_set_print_string_function); internal::RouteLibsvmOutput() restores it");
+    }
+    cost->iterations = iterations;
     cost->work = static_cast<double>(cost->iterations) * static_cast<double>(n);
   }
-  std::unique_ptr<svm_model, void (*)(svm_model*)> owner(model, [](svm_model* m) { svm_free_and_destroy_model(&m); });
   return LevelFromLibsvmModel(*model, params.sigma);
 }
 

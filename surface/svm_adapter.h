@@ -1,9 +1,9 @@
 #pragma once
 // One epsilon-SVR fit with a Gaussian kernel through libsvm's C API, and libsvm's own
 // predictor on a fitted level. libsvm's types stay in svm_adapter.cc and
-// svm_adapter_internal.h. libsvm reports through one global print function: a fit installs
-// glide's (per-thread capture of the solver's iteration count) before it starts, so fits on
-// several threads at once each count their own iterations.
+// svm_adapter_internal.h. libsvm reports through one global print function: the first fit installs glide's
+// (per-thread capture of the solver's iteration count) once per process, so fits on several threads at once each
+// count their own iterations; a fit asked for its TrainCost throws Error if another has replaced it since.
 
 #include <Eigen/Core>
 #include <chrono>
@@ -28,14 +28,14 @@ struct TrainCost {
   double work = 0.0;
 };
 
-/// One libsvm epsilon-SVR fit on a training set. @throws InputError on bad parameters.
+/// One libsvm epsilon-SVR fit on a training set. @throws InputError on bad parameters, Error as said above.
 DistanceField TrainField(const TrainingSet& set, const SvrParameters& params, double solver_tolerance = 1e-3,
                          TrainCost* cost = nullptr);
 
 namespace internal {
 
 /// One libsvm epsilon-SVR RBF fit of labels y (S) at positions x (3 x S), S >= 2.
-/// @throws InputError on bad parameters, a tolerance <= 0 or sizes that disagree.
+/// @throws InputError on bad parameters, a tolerance <= 0 or sizes that disagree; Error as TrainField.
 FieldLevel TrainLevel(const Eigen::Matrix3Xd& x, const Eigen::VectorXd& y, const SvrParameters& params,
                       double solver_tolerance, TrainCost* cost);
 

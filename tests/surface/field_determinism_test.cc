@@ -9,9 +9,11 @@
 #include <libsvm/svm.h>
 #include <nlohmann/json.hpp>
 
+#include "io/error.h"
 #include "io/floating_point.h"
 #include "surface/field_model.h"
 #include "surface/mesh_scene.h"
+#include "surface/svm_adapter_internal.h"
 #include "surface/svr_fit.h"
 #include "tests/surface/field_test_shapes.h"
 
@@ -93,12 +95,45 @@ TEST(FieldFitDeterminism, TrainFieldReportsTheSolverWork) {
   TrainingOptions o;
   o.max_surface_points = 300;
   const TrainingSet set = BuildTrainingSet(ValidatedSurface(cloud, "plane"), o);
-  // Someone else's print function installed since the last fit (libsvm keeps one, globally).
-  svm_set_print_string_function([](const char*) {});
   TrainCost cost;
   (void)TrainField(set, {0.1, 0.3, 0.0005}, 1e-3, &cost);
   EXPECT_GT(cost.iterations, 10);
   EXPECT_DOUBLE_EQ(cost.work, static_cast<double>(cost.iterations) * static_cast<double>(set.x.cols()));
+}
+
+// libsvm keeps one print function, globally. Someone else's installed since glide's first
+// fit makes a fit that is asked for its work fail (not count zero, which would void the
+// budget); RouteLibsvmOutput puts glide's back.
+TEST(FieldFitDeterminism, AnotherLibsvmPrintFunctionFailsTheFitUntilGlidesIsRestored) {
+  const SurfaceCloud cloud = test::SampleShape(test::PlaneShape(), 0.01, 0.001, 5u);
+  TrainingOptions o;
+  o.max_surface_points = 300;
+  const TrainingSet set = BuildTrainingSet(ValidatedSurface(cloud, "plane"), o);
+  TrainCost cost;
+  (void)TrainField(set, {0.1, 0.3, 0.0005}, 1e-3, &cost);  // glide's print function installed
+  svm_set_print_string_function([](const char*) {});
+  EXPECT_THROW((void)TrainField(set, {0.1, 0.3, 0.0005}, 1e-3, &cost), Error);
+  internal::RouteLibsvmOutput();
+  TrainCost restored;
+  (void)TrainField(set, {0.1, 0.3, 0.0005}, 1e-3, &restored);
+  EXPECT_EQ(restored.iterations, cost.iterations);
+}
+
+// Fits on two threads at once (glide process runs items side by side) each count their own
+// solver's iterations, so each gives the model of the fit run alone.
+TEST(FieldFitDeterminism, TwoFitsAtOnceEachGiveTheModelOfTheFitAlone) {
+  const SurfaceCloud cloud = test::SampleShape(test::WaveShape(), 0.006, 0.0015, 21u);
+  FitOptions options;
+  options.max_points = 300;
+  options.time_budget_s = 0.05;
+  const FieldFit alone = FitDistanceField(cloud, options, "wave");
+  FieldFit first, second;
+  std::thread a([&] { first = FitDistanceField(cloud, options, "wave"); });
+  std::thread b([&] { second = FitDistanceField(cloud, options, "wave"); });
+  a.join();
+  b.join();
+  ExpectIdentical(alone, first);
+  ExpectIdentical(alone, second);
 }
 
 }  // namespace

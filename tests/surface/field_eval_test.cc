@@ -23,7 +23,6 @@
 namespace glide {
 namespace {
 
-void Quiet(const char*) {}
 
 TrustedRegion UnitBox() {
   TrustedRegion r;
@@ -71,7 +70,7 @@ TEST(FieldEval, ReferenceMatchesLibsvmSvmPredictOnTheSameTrainedModel) {
   param.eps = 1e-3;
   param.cache_size = 100;
   param.shrinking = 1;
-  svm_set_print_string_function(&Quiet);
+  internal::RouteLibsvmOutput();  // glide's print function: nothing printed, glide's fits keep counting
   ASSERT_EQ(svm_check_parameter(&problem, &param), nullptr);
   svm_model* model = svm_train(&problem, &param);
   ASSERT_NE(model, nullptr);
@@ -136,7 +135,7 @@ svm_model* TrainLibsvm(const Eigen::Matrix3Xd& x, const Eigen::VectorXd& y, doub
   param.eps = 1e-3;
   param.cache_size = 100;
   param.shrinking = 1;
-  svm_set_print_string_function(&Quiet);
+  internal::RouteLibsvmOutput();  // glide's print function: nothing printed, glide's fits keep counting
   EXPECT_EQ(svm_check_parameter(&problem, &param), nullptr);
   return svm_train(&problem, &param);
 }
