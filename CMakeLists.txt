@@ -14,6 +14,11 @@ option(GLIDE_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer"
 option(GLIDE_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(GLIDE_BUILD_BENCH "Build the Google Benchmark suite" ON)
 option(GLIDE_FUZZ "Build the libFuzzer targets in fuzz/ (needs clang)" OFF)
+option(GLIDE_TSAN "Build with ThreadSanitizer; only the TSan tests (tests/tsan) are registered" OFF)
+# ThreadSanitizer cannot share a process with ASan (GLIDE_SANITIZE, and the fuzz build's).
+if(GLIDE_TSAN AND (GLIDE_SANITIZE OR GLIDE_FUZZ))
+  message(FATAL_ERROR "GLIDE_TSAN cannot be combined with GLIDE_SANITIZE or GLIDE_FUZZ")
+endif()
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
@@ -47,7 +52,14 @@ if(GLIDE_FUZZ)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
-if(GLIDE_BUILD_TESTS)
+# ThreadSanitizer: -O1 (after the build type's -O2, so it wins) keeps the instrumented code
+# fast enough for a batch run and its reports' stacks whole; -g gives them their lines.
+if(GLIDE_TSAN)
+  add_compile_options(-fsanitize=thread -O1 -g -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+endif()
+
+if(GLIDE_BUILD_TESTS OR GLIDE_TSAN)
   enable_testing()
 endif()
 
@@ -58,7 +70,10 @@ add_subdirectory(planning)
 add_subdirectory(control)
 add_subdirectory(apps)
 
-if(GLIDE_BUILD_TESTS)
+# The TSan build registers only its own tests: the whole suite under TSan costs too much.
+if(GLIDE_TSAN)
+  add_subdirectory(tests/tsan)
+elseif(GLIDE_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
 if(GLIDE_BUILD_BENCH)
