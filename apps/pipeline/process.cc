@@ -23,7 +23,7 @@ namespace {
 // GLIDE_TEST_CRASH_AT is "<item>:<stage>:<how>", the item dies at that stage (perceive: after
 // perception, fit: after the fit, report: before the report) of std::abort (how = abort,
 // SIGABRT) or of a store through a null pointer (how = segv, SIGSEGV; a sanitized build
-// reports the store and aborts instead).
+// reports the store and ends the process itself instead).
 void TestCrashPoint(const std::string& item, const std::string& stage) {
   const char* wanted = std::getenv("GLIDE_TEST_CRASH_AT");
   if (wanted == nullptr) return;

@@ -97,8 +97,10 @@ TEST(ProcessIsolation, ACaptureThatDereferencesNullFailsAloneWithItsSignal) {
   EXPECT_EQ(summary["failed"], 1);
   const std::string error = Item(summary, "mirror")["error"].get<std::string>();
 #if defined(__SANITIZE_ADDRESS__)
-  // The sanitizers report the store through a null pointer, then abort.
-  EXPECT_TRUE(error == "worker killed by SIGSEGV (Segmentation fault)" || error == "worker killed by SIGABRT (Aborted)")
+  // UBSan reports the store through a null pointer and ends the worker (status 1, or an
+  // abort with abort_on_error); ASan, had UBSan let it through, reports the fault.
+  EXPECT_TRUE(error == "worker exited with status 1 before it finished" ||
+              error == "worker killed by SIGABRT (Aborted)" || error == "worker killed by SIGSEGV (Segmentation fault)")
       << error;
 #else
   EXPECT_EQ(error, "worker killed by SIGSEGV (Segmentation fault)");

@@ -88,8 +88,12 @@ void CheckShape(const std::string& name, const TriangleMesh& mesh, const PlacedD
   EXPECT_NEAR(report_normal, ind.normal_p95_deg, std::max(0.25 * ind.normal_p95_deg, 1.0));
   // Where the independent figures are within the thresholds (with a 20 % margin), the report passes them.
   const nlohmann::json& pass = metrics.at("pass");
-  if (ind.band_rms_m <= 0.8e-3) EXPECT_TRUE(pass.at("vs_truth.band_rms_m").get<bool>());
-  if (ind.normal_p95_deg <= 8.0) EXPECT_TRUE(pass.at("vs_truth.normal_p95_deg").get<bool>());
+  if (ind.band_rms_m <= 0.8e-3) {
+    EXPECT_TRUE(pass.at("vs_truth.band_rms_m").get<bool>());
+  }
+  if (ind.normal_p95_deg <= 8.0) {
+    EXPECT_TRUE(pass.at("vs_truth.normal_p95_deg").get<bool>());
+  }
 }
 
 PlacedDistance Placed(const SignedDistance& sd) {

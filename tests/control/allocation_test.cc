@@ -17,6 +17,10 @@ namespace {
 std::atomic<long> g_allocations{0};
 }  // namespace
 
+// Replacements that allocate with malloc and free with free; GCC (at -O1, where it inlines
+// them into gtest's `new TestClass`) takes free for a mismatch of operator new.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
 void* operator new(std::size_t size) {
   g_allocations.fetch_add(1, std::memory_order_relaxed);
   if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
@@ -27,6 +31,7 @@ void operator delete(void* p) noexcept { std::free(p); }
 void operator delete[](void* p) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+#pragma GCC diagnostic pop
 
 namespace glide::control {
 namespace {

@@ -2,7 +2,12 @@
 // perception/perception.h declares it, is in ToJson() under its own name, and nothing else.
 
 #include <fstream>
+// GCC 12 at -O1 (the sanitized build) warns of a maybe-uninitialized std::function inside
+// libstdc++'s regex compiler; a false positive in the library's code.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #include <regex>
+#pragma GCC diagnostic pop
 #include <set>
 #include <sstream>
 #include <string>

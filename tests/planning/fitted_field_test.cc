@@ -242,7 +242,9 @@ TEST_F(FittedField, PlanCommandRefusesBadPointsWithExitTwoAndUnknownSpaceWithExi
     const std::string last = result.err.substr(result.err.rfind('\n', result.err.size() - 2) + 1);
     EXPECT_THAT(last, HasSubstr(c.expect));
     EXPECT_EQ(std::count(last.begin(), last.end(), '\n'), 1) << result.err;
-    if (c.exit_code == 3) EXPECT_THAT(last, HasSubstr("refusing to plan"));
+    if (c.exit_code == 3) {
+      EXPECT_THAT(last, HasSubstr("refusing to plan"));
+    }
     for (const char* name : {"traj.csv", "traj.json", "traj.rejected.csv"}) {
       EXPECT_FALSE(std::filesystem::exists(dir / name)) << c.expect << ": " << name;
     }

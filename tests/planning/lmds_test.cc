@@ -196,7 +196,9 @@ TEST(Lmds, LandingAndFeedCapTheSpeedWithinTheBandOnly) {
     const Eigen::Vector3d ta = a.velocity - n * n.dot(a.velocity), tb = b.velocity - n * n.dot(b.velocity);
     EXPECT_NEAR(-n.dot(b.velocity), std::min(-n.dot(a.velocity), normal_cap), 1e-12) << height;
     EXPECT_NEAR(tb.norm(), std::min(ta.norm(), feed_cap), 1e-12) << height;
-    if (ta.norm() > 0.0) EXPECT_GT(ta.normalized().dot(tb.normalized()), 1.0 - 1e-12) << height;  // same direction
+    if (ta.norm() > 0.0) {
+      EXPECT_GT(ta.normalized().dot(tb.normalized()), 1.0 - 1e-12) << height;  // same direction
+    }
     EXPECT_LE(b.velocity.dot(n), 0.0) << height;  // condition (7) kept above the level set
   }
   // Five centimetres up neither cap binds: the paper's velocity.

@@ -1,9 +1,12 @@
-// Library paths that glide's batch runs side by side, run side by side in one process so
-// that ThreadSanitizer sees them: two distance-field fits at once (libsvm, its print
-// function, glide's work budget), and two threads querying one MeshScene at once (Embree,
-// TBB). Exit status 0 when every concurrent result equals the same computation run alone;
-// 1 otherwise; TSan itself exits with TSAN_OPTIONS' exitcode on a report. With --race, a
-// deliberate race instead, for the test that the harness catches one.
+// Library paths that a library caller may run side by side, run side by side in one
+// process so that ThreadSanitizer sees them: two distance-field fits at once (libsvm, its
+// print function, glide's work budget), and two threads querying one MeshScene at once
+// (Embree, TBB). Exit status 0 when every concurrent result equals the same computation run
+// alone; 1 otherwise; TSan itself exits with TSAN_OPTIONS' exitcode on a report. With
+// --race, a deliberate race instead, for the test that the harness catches one. With
+// --batch DATASET OUT, `glide process`'s work on threads of this process
+// (BatchIsolation::kThreads, two at once: the item log routing, the progress, every stage of
+// an item) instead of the CLI's worker processes; exit status 1 if an item failed.
 
 #include <fmt/format.h>
 
@@ -15,6 +18,7 @@
 #include <thread>
 #include <vector>
 
+#include "apps/pipeline/process.h"
 #include "io/geometry.h"
 #include "surface/mesh_scene.h"
 #include "surface/svr_fit.h"
@@ -110,12 +114,28 @@ int DeliberateRace() {
   return 0;
 }
 
+// `glide process DATASET --out OUT -j 2 --time-budget 0.2` with its items on threads.
+int BatchOnThreads(const std::string& dataset, const std::string& out) {
+  ProcessOptions options;
+  options.fit.time_budget_s = 0.2;
+  options.batch.isolation = BatchIsolation::kThreads;
+  options.batch.jobs = 2;
+  options.batch.progress = false;
+  const BatchResult result = ProcessDataset(dataset, out, options);
+  std::printf("batch on threads: %zu items, %d failed\n", result.items.size(), result.failed);
+  for (const auto& item : result.items) {
+    if (!item.ok) std::printf("  %s: %s\n", item.name.c_str(), item.error.c_str());
+  }
+  return result.failed == 0 && !result.items.empty() ? 0 : 1;
+}
+
 }  // namespace
 }  // namespace glide
 
 int main(int argc, char** argv) {
   if (argc == 2 && std::string(argv[1]) == "--race") return glide::DeliberateRace();
   try {
+    if (argc == 4 && std::string(argv[1]) == "--batch") return glide::BatchOnThreads(argv[2], argv[3]);
     const bool fits = glide::ConcurrentFitsMatchTheFitAlone();
     const bool queries = glide::ConcurrentMeshQueriesMatchTheQueryAlone();
     return fits && queries ? 0 : 1;

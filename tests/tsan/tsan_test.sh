@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # glide's ThreadSanitizer tests (registered by tests/tsan/CMakeLists.txt, label tsan):
-#   tsan_test.sh batch GLIDE WORK       a small dataset (two synth captures, two top-level
-#                                       contacts CSVs) through `glide process -j 2`, then
+#   tsan_test.sh batch GLIDE WORK CHECK a small dataset (two synth captures, two top-level
+#                                       contacts CSVs) through `glide process -j 2` (items in
+#                                       worker processes) and through CHECK --batch (the same
+#                                       work with items on two threads of one process), then
 #                                       `glide run` on one capture
 #   tsan_test.sh library CHECK WORK     the in-process check (two fits, two mesh queries at once)
 #   tsan_test.sh canary CHECK WORK      the check's deliberate race (CHECK --race): passes only
@@ -23,6 +25,7 @@ set -euo pipefail
 mode=${1:?mode: batch, library or canary}
 binary=${2:?the TSan-built binary}
 work=${3:?a scratch folder}
+check=${4:-}  # batch: the TSan-built check
 here=$(cd "$(dirname "$0")" && pwd)
 
 rm -rf "$work"
@@ -80,14 +83,17 @@ case $mode in
     cp "$dataset/plane/contacts.csv" "$dataset/plane_contacts.csv"
     cp "$dataset/wave/contacts.csv" "$dataset/wave_contacts.csv"
     step "glide process -j 2" "$binary" process "$dataset" --out "$work/process" -j 2 --time-budget 0.2
-    # Every item ok (an item that failed makes the exit code 1, but be explicit).
-    python3 - "$work/process/summary.json" <<'EOF'
+    step "the batch's items on two threads" "$check" --batch "$dataset" "$work/threads"
+    # Every item ok in both (an item that failed makes the exit code 1, but be explicit).
+    for summary in "$work/process/summary.json" "$work/threads/summary.json"; do
+      python3 - "$summary" <<'EOF'
 import json, sys
 items = json.load(open(sys.argv[1]))["items"]
 bad = [i["name"] for i in items if not i["ok"]]
 if len(items) != 4 or bad:
-    sys.exit(f"tsan_test: expected 4 items, all ok; got {len(items)}, failed: {bad}")
+    sys.exit(f"tsan_test: {sys.argv[1]}: expected 4 items, all ok; got {len(items)}, failed: {bad}")
 EOF
+    done
     # Every stage of a run (the gate's Embree queries, the plan, the closed loop, the report).
     step "glide run" "$binary" run "$dataset/plane" --out "$work/run" --time-budget 0.2 --hold 0.2 -q
     ;;
