@@ -119,7 +119,7 @@ TEST(FieldFitDeterminism, AnotherLibsvmPrintFunctionFailsTheFitUntilGlidesIsRest
   EXPECT_EQ(restored.iterations, cost.iterations);
 }
 
-// Fits on two threads at once (glide process runs items side by side) each count their own
+// Fits on two threads at once (a library caller may run items side by side on threads) each count their own
 // solver's iterations, so each gives the model of the fit run alone.
 TEST(FieldFitDeterminism, TwoFitsAtOnceEachGiveTheModelOfTheFitAlone) {
   const SurfaceCloud cloud = test::SampleShape(test::WaveShape(), 0.006, 0.0015, 21u);
