@@ -119,8 +119,8 @@ TEST(FieldFitDeterminism, AnotherLibsvmPrintFunctionFailsTheFitUntilGlidesIsRest
   EXPECT_EQ(restored.iterations, cost.iterations);
 }
 
-// Fits on two threads at once (a library caller may run items side by side on threads) each count their own
-// solver's iterations, so each gives the model of the fit run alone.
+// Fits on two threads at once (a library caller may run items side by side on threads)
+// each count their own solver's iterations, so each gives the model of the fit run alone.
 TEST(FieldFitDeterminism, TwoFitsAtOnceEachGiveTheModelOfTheFitAlone) {
   const SurfaceCloud cloud = test::SampleShape(test::WaveShape(), 0.006, 0.0015, 21u);
   FitOptions options;
