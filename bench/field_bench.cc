@@ -9,6 +9,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include "io/heap.h"
 #include "surface/distance_field.h"
 #include "surface/svr_fit.h"
 #include "surface/training_set.h"
@@ -144,13 +145,17 @@ void EigenLoop(benchmark::State& state) {
   SetCounters(state, n);
 }
 
-// Fit time against the number of training samples (surface points x (1 + 2 offsets) + shell),
-// auto-like parameters (docs/method.md section 1): sigma 0.1 m, C 0.3, epsilon 0.5 mm, on a
-// noisy sphere cap. Counters: libsvm's iterations and the work (iterations x samples) the
-// deterministic budget counts; work / time is the machine's rate (kReferenceWorkPerSecond).
+// One libsvm fit against the number of surface points (250 to 6,000 of a noisy sphere cap of
+// 11,300 points, 2 mm apart; training samples = surface points x (1 + 2 offsets) + shell),
+// auto-like parameters (docs/method.md section 1): sigma 0.1 m, C 0.3, epsilon 0.5 mm.
+// Counters: libsvm's iterations and the work (iterations x samples) the deterministic budget
+// counts; work / time is the machine's rate (kReferenceWorkPerSecond). Time grows as samples^2
+// and faster once libsvm's 200 MB kernel cache no longer holds the samples^2 x 4 bytes matrix
+// (about 7,000 samples).
 void Fit(benchmark::State& state) {
+  glide::KeepFreedMemory();  // as glide does
   const glide::SurfaceCloud cloud =
-      glide::ValidatedSurface(glide::test::SampleShape(glide::test::SphereCapShape(), 0.004, 0.0015, 1u), "cap");
+      glide::ValidatedSurface(glide::test::SampleShape(glide::test::SphereCapShape(), 0.002, 0.0015, 1u), "cap");
   glide::TrainingOptions options;
   options.max_surface_points = static_cast<int>(state.range(0));
   const glide::TrainingSet set = glide::BuildTrainingSet(cloud, options);
@@ -168,6 +173,7 @@ void Fit(benchmark::State& state) {
 
 // The whole --preset auto fit (search + final + fine level) at the default budget, on the analytic wave.
 void FitAuto(benchmark::State& state) {
+  glide::KeepFreedMemory();  // as glide does
   const glide::SurfaceCloud cloud = glide::test::SampleShape(glide::test::WaveShape(), 0.004, 0.0015, 9u);
   glide::FitOptions options;
   options.max_points = static_cast<int>(state.range(0));
@@ -187,5 +193,15 @@ BENCHMARK(GlideTwoLevels)->Name("FieldEval/glide_two_levels")->Arg(100)->Arg(300
 BENCHMARK(GlideTwoPieces)->Name("FieldEval/glide_two_pieces")->Arg(100)->Arg(300)->Arg(1000)->Arg(3000);
 BENCHMARK(Libsvm)->Name("FieldEval/libsvm")->Arg(100)->Arg(300)->Arg(1000)->Arg(3000);
 BENCHMARK(EigenLoop)->Name("FieldEval/eigen")->Arg(100)->Arg(300)->Arg(1000)->Arg(3000);
-BENCHMARK(Fit)->Name("FieldFit/surface_points")->Arg(250)->Arg(500)->Arg(1000)->Arg(1500)->Unit(benchmark::kMillisecond)->Iterations(1);
-BENCHMARK(FitAuto)->Name("FieldFit/auto")->Arg(800)->Arg(1500)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(Fit)
+    ->Name("FieldFit/surface_points")
+    ->Arg(250)
+    ->Arg(500)
+    ->Arg(1000)
+    ->Arg(1500)
+    ->Arg(3000)
+    ->Arg(6000)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(1);
+// Wall time: the search's candidates run on every core.
+BENCHMARK(FitAuto)->Name("FieldFit/auto")->Arg(800)->Arg(1500)->Unit(benchmark::kMillisecond)->Iterations(1)->UseRealTime();

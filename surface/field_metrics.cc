@@ -171,9 +171,9 @@ Eigen::AlignedBox3d MetricsBox(const SurfaceCloud& cloud, const DistanceField& f
 }
 
 TriangleMesh ExtractZeroSet(const DistanceField& field, const Eigen::AlignedBox3d& box, double step_m) {
-  std::vector<FieldSample> samples;
   return ExtractLevelSet(
       [&](const Eigen::Matrix3Xd& points, Eigen::VectorXd& values) {
+        std::vector<FieldSample> samples;
         field.EvaluateBatch(points, samples);
         values.resize(points.cols());
         for (Eigen::Index i = 0; i < points.cols(); ++i) values(i) = samples[static_cast<std::size_t>(i)].gamma;
@@ -408,10 +408,20 @@ void DistanceMetrics(const MeshScene& reference, const Eigen::Matrix3Xd& ref_poi
   m.mean_distance_m = n > 0 ? sum_d / static_cast<double>(n) : kNaN;
 }
 
+double MetricsGridStep(const Eigen::AlignedBox3d& box, const FieldMetricsOptions& options) {
+  return options.grid_step_m > 0.0 ? options.grid_step_m : std::max(0.0005, box.sizes().maxCoeff() / 120.0);
+}
+
 }  // namespace
 
+TriangleMesh MetricsZeroSet(const DistanceField& field, const Eigen::AlignedBox3d& box,
+                            const FieldMetricsOptions& options) {
+  return ExtractZeroSet(field, box, MetricsGridStep(box, options));
+}
+
 FieldMetrics ComputeFieldMetrics(const DistanceField& field, const MeshScene& reference, const Eigen::AlignedBox3d& box,
-                                 const FieldMetricsOptions& options, const char* what_reference) {
+                                 const FieldMetricsOptions& options, const char* what_reference,
+                                 const TriangleMesh* zero_set) {
   if (field.size() == 0) throw InputError("ComputeFieldMetrics: the field has no support vectors");
   CheckMetricsOptions(options);
   FieldMetrics m;
@@ -426,11 +436,11 @@ FieldMetrics ComputeFieldMetrics(const DistanceField& field, const MeshScene& re
 
   // 3. Zero set against the reference, both ways: the seen part only, the zero set clipped to
   //    the trusted space (where the field extrapolates its zero set is no claim about the part).
-  m.grid_step_m = options.grid_step_m > 0.0 ? options.grid_step_m : std::max(0.0005, box.sizes().maxCoeff() / 120.0);
+  m.grid_step_m = MetricsGridStep(box, options);
   m.hausdorff_m = m.mean_distance_m = m.coverage = kNaN;
   m.zero_to_reference = m.reference_to_zero = Summarize({});
   if (options.part != MeasuredPart::kSeen) return m;
-  const TriangleMesh whole = ExtractZeroSet(field, box, m.grid_step_m);
+  const TriangleMesh whole = zero_set != nullptr ? *zero_set : ExtractZeroSet(field, box, m.grid_step_m);
   for (Eigen::Index f = 0; f < whole.triangles.cols(); ++f) m.zero_set_area_m2 += TriangleArea(whole, f);
   m.zero_set =
       m.observed ? KeepTriangles(whole, [&field](const Eigen::Vector3d& c) { return SeenSurface(field, c); }) : whole;

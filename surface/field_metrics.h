@@ -99,8 +99,16 @@ Eigen::AlignedBox3d MetricsBox(const SurfaceCloud& cloud, const DistanceField& f
 /// Statistics over no sample are NaN.
 /// @throws InputError if the field is empty or the reference has no vertex in the box
 /// (`what_reference` names it).
+/// `zero_set`, when given, is MetricsZeroSet(field, box, options): several references of one
+/// field then share one extraction, with the same metrics.
 FieldMetrics ComputeFieldMetrics(const DistanceField& field, const MeshScene& reference, const Eigen::AlignedBox3d& box,
-                                 const FieldMetricsOptions& options = {}, const char* what_reference = "reference");
+                                 const FieldMetricsOptions& options = {}, const char* what_reference = "reference",
+                                 const TriangleMesh* zero_set = nullptr);
+
+/// The zero set ComputeFieldMetrics measures: ExtractZeroSet over `box` at the metrics' grid
+/// step (options.grid_step_m, or box's largest side / 120, at least 0.5 mm).
+TriangleMesh MetricsZeroSet(const DistanceField& field, const Eigen::AlignedBox3d& box,
+                            const FieldMetricsOptions& options);
 
 /// Zero level set of `field` inside `box` (marching tetrahedra, surface/level_set.h).
 TriangleMesh ExtractZeroSet(const DistanceField& field, const Eigen::AlignedBox3d& box, double step_m);

@@ -13,6 +13,8 @@
 #include <tuple>
 #include <utility>
 
+#include "surface/ordered_trials_internal.h"
+
 namespace glide::internal {
 namespace {
 
@@ -72,13 +74,17 @@ class ParameterSearch {
     result_.best = grid.First();
   }
 
-  void Try(const GridPoint& g);
+  /// Tries the grid points of one stage of the search in order (those tried before are
+  /// left out), each fitted unless the budget cannot afford it; fits run in parallel
+  /// (TryInOrder), with the outcome of trying them one after another.
+  void TryStage(const std::vector<GridPoint>& stage);
   [[nodiscard]] const GridPoint& best() const { return result_.best; }
   [[nodiscard]] SearchResult Result() && { return std::move(result_); }
 
  private:
   [[nodiscard]] bool Affords(const GridPoint& g) const;
-  void Keep(const GridPoint& g, FitCandidate c, Eigen::Index surface_points);
+  [[nodiscard]] FitCandidate Fit(const GridPoint& g) const;
+  void Keep(const GridPoint& g, FitCandidate c);
 
   const SurfaceCloud& surface_;
   TrainingOptions small_;  // the search subsample's training options
@@ -104,13 +110,22 @@ bool ParameterSearch::Affords(const GridPoint& g) const {
          !(budget_.spent + predicted + std::max(predicted, result_.best_work) * growth_ > budget_.total);
 }
 
-void ParameterSearch::Try(const GridPoint& g) {
-  if (!tried_.emplace(g.sigma, g.c_factor, g.epsilon_factor, g.offsets).second) return;
-  if (!Affords(g)) {
-    spdlog::debug("fit candidate sigma {} C x{} epsilon x{} skipped: over the work budget", g.sigma, g.c_factor,
-                  g.epsilon_factor);
-    return;  // skipped; a cheaper one later may still fit
+void ParameterSearch::TryStage(const std::vector<GridPoint>& stage) {
+  std::vector<GridPoint> fresh;
+  for (const GridPoint& g : stage) {
+    if (tried_.emplace(g.sigma, g.c_factor, g.epsilon_factor, g.offsets).second) fresh.push_back(g);
   }
+  TryInOrder(
+      fresh.size(), [&](std::size_t i) { return Affords(fresh[i]); }, [&](std::size_t i) { return Fit(fresh[i]); },
+      [&](std::size_t i, FitCandidate c) { Keep(fresh[i], std::move(c)); },
+      [&](std::size_t i) {
+        // Skipped; a cheaper one later may still fit.
+        spdlog::debug("fit candidate sigma {} C x{} epsilon x{} skipped: over the work budget", fresh[i].sigma,
+                      fresh[i].c_factor, fresh[i].epsilon_factor);
+      });
+}
+
+FitCandidate ParameterSearch::Fit(const GridPoint& g) const {
   TrainingOptions o = small_;
   o.offsets = g.offsets;
   const TrainingSet set = BuildTrainingSet(surface_, o);
@@ -129,16 +144,16 @@ void ParameterSearch::Try(const GridPoint& g) {
   c.support_vectors = field.size();
   c.validation = Validate(field, set);
   c.score = ValidationScore(c.validation);
-  Keep(g, std::move(c), set.surface_points);
+  return c;
 }
 
-void ParameterSearch::Keep(const GridPoint& g, FitCandidate c, Eigen::Index surface_points) {
+void ParameterSearch::Keep(const GridPoint& g, FitCandidate c) {
   budget_.spent += c.work;
   worst_ = std::max(worst_, c.work);
-  result_.search_points = surface_points;
+  result_.search_points = c.surface_points;
   // Predicted size of the final set: surface points scale with max_points, the set with them.
   const double ratio = static_cast<double>(std::min<Eigen::Index>(options_.max_points, surface_.size())) /
-                       static_cast<double>(std::max<Eigen::Index>(1, surface_points));
+                       static_cast<double>(std::max<Eigen::Index>(1, c.surface_points));
   growth_ = std::max(1.0, ratio * ratio);
   if (c.score < best_score_ * (1.0 - kScoreMargin) || result_.candidates.empty()) {
     best_score_ = c.score;
@@ -203,31 +218,34 @@ SearchResult SearchParameters(const SurfaceCloud& surface, const TrainingOptions
                               const FitOptions& options, const CloudScale& scale, WorkBudget& budget) {
   ParameterSearch search(surface, training, grid, options, scale, budget);
   const GridPoint start = grid.First();
-  for (double s : grid.sigmas) search.Try({s, start.c_factor, start.epsilon_factor, start.offsets});
+  std::vector<GridPoint> stage;
+  for (double s : grid.sigmas) stage.push_back({s, start.c_factor, start.epsilon_factor, start.offsets});
+  search.TryStage(stage);
   if (grid.sigmas.size() > 1) {
     const double lo = *std::min_element(grid.sigmas.begin(), grid.sigmas.end());
     const double hi = *std::max_element(grid.sigmas.begin(), grid.sigmas.end());
     const double centre = search.best().sigma;
+    stage.clear();
     for (double f : {1.0 / std::sqrt(kSigmaStep), std::sqrt(kSigmaStep)}) {
       const double s = centre * f;
-      if (s >= lo && s <= hi) search.Try({s, start.c_factor, start.epsilon_factor, start.offsets});
+      if (s >= lo && s <= hi) stage.push_back({s, start.c_factor, start.epsilon_factor, start.offsets});
     }
+    search.TryStage(stage);
   }
-  for (std::size_t i = 1; i < grid.c_factors.size(); ++i) {
-    GridPoint g = search.best();
-    g.c_factor = grid.c_factors[i];
-    search.Try(g);
-  }
-  for (std::size_t i = 1; i < grid.epsilon_factors.size(); ++i) {
-    GridPoint g = search.best();
-    g.epsilon_factor = grid.epsilon_factors[i];
-    search.Try(g);
-  }
-  for (std::size_t i = 1; i < grid.offset_sets.size(); ++i) {
-    GridPoint g = search.best();
-    g.offsets = grid.offset_sets[i];
-    search.Try(g);
-  }
+  // C, epsilon and offsets, one axis at a time from the best so far. Within a stage only the
+  // stage's own axis varies, so every candidate of it can be made from the best at its start.
+  const auto along = [&](std::size_t count, auto&& set_axis) {
+    stage.clear();
+    for (std::size_t i = 1; i < count; ++i) {
+      GridPoint g = search.best();
+      set_axis(g, i);
+      stage.push_back(std::move(g));
+    }
+    search.TryStage(stage);
+  };
+  along(grid.c_factors.size(), [&](GridPoint& g, std::size_t i) { g.c_factor = grid.c_factors[i]; });
+  along(grid.epsilon_factors.size(), [&](GridPoint& g, std::size_t i) { g.epsilon_factor = grid.epsilon_factors[i]; });
+  along(grid.offset_sets.size(), [&](GridPoint& g, std::size_t i) { g.offsets = grid.offset_sets[i]; });
   return std::move(search).Result();
 }
 

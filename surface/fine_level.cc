@@ -11,6 +11,7 @@
 #include <utility>
 
 #include "surface/field_validation.h"
+#include "surface/ordered_trials_internal.h"
 #include "surface/point_grid.h"
 
 namespace glide::internal {
@@ -147,31 +148,30 @@ FineChoice FineLevel(const DistanceField& coarse, const TrainingSet& set, double
   }
   double best_score = ValidationScore(Validate(coarse, set));
   double worst = 0.0;  // work of the costliest fine fit so far
-  for (double sigma : sigmas) {
-    if (worst > 0.0 ? choice.work + worst > left : !(left > 0.0)) {
-      spdlog::debug("fine level sigma {} skipped: over the work budget", sigma);
-      continue;
-    }
-    auto fitted = FitFine(coarse, set, near, sigma, scale, options);
-    if (!fitted) continue;
-    auto& [cand, field] = *fitted;
-    choice.work += cand.work;
-    worst = std::max(worst, cand.work);
-    spdlog::debug(
-        "fine level sigma {} C {:.3g} epsilon {:.3g}: {} crease points, {} SV, {} iterations, {:.2f} s, "
-        "validation RMS {:.3f} mm, normal RMS {:.2f} deg, score {:.3f} (coarse alone or best {:.3f})",
-        cand.params.sigma, cand.params.C, cand.params.epsilon, cand.surface_points, cand.support_vectors,
-        cand.iterations, cand.fit_time_s, cand.validation.rms_m * 1e3, cand.validation.normal_rms_deg, cand.score,
-        best_score);
-    if (options.fine_sigma || cand.score < best_score * (1.0 - kScoreMargin)) {
-      best_score = cand.score;
-      choice.chosen = true;
-      choice.field = std::move(field);
-      choice.params = cand.params;
-      choice.crease_points = cand.surface_points;
-    }
-    candidates.push_back(std::move(cand));
-  }
+  TryInOrder(
+      sigmas.size(), [&](std::size_t) { return !(worst > 0.0 ? choice.work + worst > left : !(left > 0.0)); },
+      [&](std::size_t i) { return FitFine(coarse, set, near, sigmas[i], scale, options); },
+      [&](std::size_t, std::optional<std::pair<FitCandidate, DistanceField>> fitted) {
+        if (!fitted) return;
+        auto& [cand, field] = *fitted;
+        choice.work += cand.work;
+        worst = std::max(worst, cand.work);
+        spdlog::debug(
+            "fine level sigma {} C {:.3g} epsilon {:.3g}: {} crease points, {} SV, {} iterations, {:.2f} s, "
+            "validation RMS {:.3f} mm, normal RMS {:.2f} deg, score {:.3f} (coarse alone or best {:.3f})",
+            cand.params.sigma, cand.params.C, cand.params.epsilon, cand.surface_points, cand.support_vectors,
+            cand.iterations, cand.fit_time_s, cand.validation.rms_m * 1e3, cand.validation.normal_rms_deg, cand.score,
+            best_score);
+        if (options.fine_sigma || cand.score < best_score * (1.0 - kScoreMargin)) {
+          best_score = cand.score;
+          choice.chosen = true;
+          choice.field = std::move(field);
+          choice.params = cand.params;
+          choice.crease_points = cand.surface_points;
+        }
+        candidates.push_back(std::move(cand));
+      },
+      [&](std::size_t i) { spdlog::debug("fine level sigma {} skipped: over the work budget", sigmas[i]); });
   return choice;
 }
 

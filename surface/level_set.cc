@@ -8,6 +8,8 @@
 #include <vector>
 
 #include <fmt/format.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include "io/error.h"
 
@@ -59,17 +61,20 @@ Grid MakeGrid(const Eigen::AlignedBox3d& box, double step_m, long long max_cells
 }
 
 // f - iso at every grid point, sampled slab by slab (bounded memory for the batch call).
+// f at every grid point minus iso, one z slab per call; the slabs in parallel.
 Eigen::VectorXd Sample(const BatchScalarFunction& f, const Grid& g, double iso) {
   Eigen::VectorXd values(g.Total());
   const std::int64_t slab = static_cast<std::int64_t>(g.n[0]) * g.n[1];
-  Eigen::Matrix3Xd points(3, slab);
-  Eigen::VectorXd slab_values;
-  for (int k = 0; k < g.n[2]; ++k) {
-    for (std::int64_t s = 0; s < slab; ++s) points.col(s) = g.Position(k * slab + s);
-    f(points, slab_values);
-    if (slab_values.size() != slab) throw Error("ExtractLevelSet: the function returned the wrong number of values");
-    values.segment(k * slab, slab) = slab_values.array() - iso;
-  }
+  tbb::parallel_for(tbb::blocked_range<int>(0, g.n[2]), [&](const tbb::blocked_range<int>& slabs) {
+    Eigen::Matrix3Xd points(3, slab);
+    Eigen::VectorXd slab_values;
+    for (int k = slabs.begin(); k < slabs.end(); ++k) {
+      for (std::int64_t s = 0; s < slab; ++s) points.col(s) = g.Position(k * slab + s);
+      f(points, slab_values);
+      if (slab_values.size() != slab) throw Error("ExtractLevelSet: the function returned the wrong number of values");
+      values.segment(k * slab, slab) = slab_values.array() - iso;
+    }
+  });
   return values;
 }
 

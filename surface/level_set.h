@@ -12,7 +12,8 @@
 
 namespace glide {
 
-/// Evaluates a scalar function at the columns of `points` (3 x M) into `values` (M).
+/// Evaluates a scalar function at the columns of `points` (3 x M) into `values` (M). It is
+/// called from several threads at once (on different points and values).
 using BatchScalarFunction = std::function<void(const Eigen::Matrix3Xd& points, Eigen::VectorXd& values)>;
 
 /// The level set {x : f(x) = iso} inside `box`, sampled every `step_m` (at most

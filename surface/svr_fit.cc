@@ -4,6 +4,7 @@
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
+#include <tbb/parallel_invoke.h>
 
 #include <algorithm>
 #include <chrono>
@@ -25,7 +26,8 @@ const std::vector<double> kDefaultShell = {0.03, 0.06, 0.10};  // [m]
 // pays for all its candidates.
 constexpr double kFineShare = 0.02;
 // The one-piece fit the split is compared with gets kOnePieceShare of the work budget; the
-// pieces share what it leaves, each side kMinSideShare of that at least, the face the rest.
+// pieces, fitted while it does its final fit, share the rest, each side kMinSideShare of it at
+// least, the face what the sides leave.
 constexpr double kOnePieceShare = 0.5;
 constexpr double kMinSideShare = 0.1;
 constexpr double kMinPieceBudgetS = 1e-3;  // [s] a piece's time budget at least (a positive budget)
@@ -69,62 +71,81 @@ void AddFineLevel(FieldFit& fit, const TrainingSet& set, const CloudScale& scale
   }
 }
 
-// One piece: search (auto), final fit, fine level (auto). `held_out` (optional) receives the
-// final training set's held-out points, normals and indices.
-FieldFit FitOnePiece(const SurfaceCloud& cloud, const FitOptions& options, const std::string& what,
-                     TrainingSet* held_out) {
-  const auto start = std::chrono::steady_clock::now();
-  const internal::FixedFloatingPointMode fp_mode;
-  const SurfaceCloud surface = ValidatedSurface(cloud, what);
-  const CloudScale scale = EstimateScale(surface, options.seed);
-  TrainingOptions training = TrainingOptionsFor(options);
+// One piece, up to its final fit: the validated surface, its scale, the search's choice and
+// the training options of the final fit (SearchOnePiece); then the final fit and the fine level
+// (FinishOnePiece). FitPieced builds the final training set in between: the pieces train on
+// what it does not hold out.
+struct OnePiece {
+  std::chrono::steady_clock::time_point start;
+  SurfaceCloud surface;
+  TrainingOptions training;  // of the final fit (offsets and surface points chosen)
+  internal::SearchGrid grid;
+  internal::GridPoint best;
+  bool searched = false;
+  bool fine_stage = false;
+  double budget = 0.0;  // [work units] the whole budget of this piece
+  FieldFit fit;         // scale, budget, candidates and search work so far
+};
 
-  FieldFit fit;
+OnePiece SearchOnePiece(const SurfaceCloud& cloud, const FitOptions& options, const std::string& what) {
+  OnePiece one;
+  one.start = std::chrono::steady_clock::now();
+  const internal::FixedFloatingPointMode fp_mode;
+  one.surface = ValidatedSurface(cloud, what);
+  const CloudScale scale = EstimateScale(one.surface, options.seed);
+  one.training = TrainingOptionsFor(options);
+  FieldFit& fit = one.fit;
   fit.stats.scale = scale;
   fit.stats.input_points = cloud.size();
-  fit.shell_heights = training.shell_heights;
-  const internal::WorkBudget budget = internal::WorkBudget::FromSeconds(options.time_budget_s);
-  fit.stats.work_budget = budget.total;
+  fit.shell_heights = one.training.shell_heights;
+  one.budget = internal::WorkBudget::FromSeconds(options.time_budget_s).total;
+  fit.stats.work_budget = one.budget;
   // auto keeps kFineShare of the budget for the fine level; the coarse search and final fit
   // plan with the rest (and whatever they leave over goes to the fine level too).
-  const bool fine_stage = options.preset == FieldPreset::kAuto && options.fine_levels;
-  internal::WorkBudget coarse{budget.total * (fine_stage ? 1.0 - kFineShare : 1.0)};
-
-  const internal::SearchGrid grid = internal::MakeSearchGrid(options, scale);
-  const bool search = grid.size() > 1;
-  internal::GridPoint best = grid.First();
-  if (search) {
+  one.fine_stage = options.preset == FieldPreset::kAuto && options.fine_levels;
+  internal::WorkBudget coarse{one.budget * (one.fine_stage ? 1.0 - kFineShare : 1.0)};
+  one.grid = internal::MakeSearchGrid(options, scale);
+  one.searched = one.grid.size() > 1;
+  one.best = one.grid.First();
+  if (one.searched) {
     // Search on a smaller subsample, then fit the winner on the full one.
-    internal::SearchResult result = internal::SearchParameters(surface, training, grid, options, scale, coarse);
-    best = result.best;
+    internal::SearchResult result = internal::SearchParameters(one.surface, one.training, one.grid, options, scale, coarse);
+    one.best = result.best;
     fit.stats.candidates = std::move(result.candidates);
     fit.stats.search_work = coarse.spent;
-    training.max_surface_points = internal::FinalSurfacePoints(result, coarse, training.max_surface_points);
+    one.training.max_surface_points = internal::FinalSurfacePoints(result, coarse, one.training.max_surface_points);
   }
-  training.offsets = best.offsets;
-  const TrainingSet set = BuildTrainingSet(surface, training);
-  FitFinal(fit, set, internal::ResolveParameters(best, grid, options, scale, set), options);
-  if (fine_stage) {
+  one.training.offsets = one.best.offsets;
+  return one;
+}
+
+FieldFit FinishOnePiece(OnePiece one, const TrainingSet& set, const FitOptions& options) {
+  const internal::FixedFloatingPointMode fp_mode;
+  FieldFit& fit = one.fit;
+  FitFinal(fit, set, internal::ResolveParameters(one.best, one.grid, options, fit.stats.scale, set), options);
+  if (one.fine_stage) {
     // The fine level gets what the search and the final fit left of the budget (unbudgeted
     // when nothing was searched, like the coarse fit): FineLevel starts a fit only while the
     // work left covers the costliest fine fit so far (a fine fit costs about 1 % of a coarse one).
-    const double left =
-        search ? budget.total - coarse.spent - fit.stats.final_work : std::numeric_limits<double>::infinity();
-    AddFineLevel(fit, set, scale, options, left);
+    const double left = one.searched ? one.budget - fit.stats.search_work - fit.stats.final_work
+                                     : std::numeric_limits<double>::infinity();
+    AddFineLevel(fit, set, fit.stats.scale, options, left);
   }
-  fit.offsets = best.offsets;
+  fit.offsets = one.best.offsets;
   fit.stats.surface_points = set.surface_points;
   fit.stats.shell_points = set.shell_points;
   fit.stats.training_samples = set.x.cols();
   fit.stats.support_vectors = fit.field.size();
   fit.stats.validation = Validate(fit.field, set);
-  fit.stats.total_time_s = internal::SecondsSince(start);
-  if (held_out != nullptr) {
-    held_out->validation_points = set.validation_points;
-    held_out->validation_normals = set.validation_normals;
-    held_out->validation_indices = set.validation_indices;
-  }
-  return fit;
+  fit.stats.total_time_s = internal::SecondsSince(one.start);
+  return std::move(one.fit);
+}
+
+// One piece: search (auto), final fit, fine level (auto).
+FieldFit FitOnePiece(const SurfaceCloud& cloud, const FitOptions& options, const std::string& what) {
+  OnePiece one = SearchOnePiece(cloud, options, what);
+  const TrainingSet set = BuildTrainingSet(one.surface, one.training);
+  return FinishOnePiece(std::move(one), set, options);
 }
 
 double Work(const FieldFit& fit) { return fit.stats.search_work + fit.stats.final_work + fit.stats.fine_work; }
@@ -167,13 +188,13 @@ PieceFits FitPieces(const SurfaceCloud& surface, const internal::NormalSplit& sp
     piece_options.time_budget_s = std::max(kMinPieceBudgetS, share * pieces_work / kReferenceWorkPerSecond);
     const std::string name = fmt::format("side {}", k + 1);
     fits.side_clouds.push_back(internal::Subcloud(surface, split.normals, training.sides[k]));
-    fits.sides.push_back(FitOnePiece(fits.side_clouds.back(), piece_options, what + " (" + name + ")", nullptr));
+    fits.sides.push_back(FitOnePiece(fits.side_clouds.back(), piece_options, what + " (" + name + ")"));
     fits.summaries.push_back(Summary(name, points, fits.sides.back()));
     left -= Work(fits.sides.back());
   }
   piece_options.time_budget_s = std::max(kMinPieceBudgetS, left / kReferenceWorkPerSecond);
   fits.face_cloud = internal::Subcloud(surface, split.normals, training.face);
-  fits.face = FitOnePiece(fits.face_cloud, piece_options, what + " (face)", nullptr);
+  fits.face = FitOnePiece(fits.face_cloud, piece_options, what + " (face)");
   fits.summaries.insert(fits.summaries.begin(),
                         Summary("face", static_cast<Eigen::Index>(training.face.size()), fits.face));
   return fits;
@@ -232,12 +253,27 @@ FieldFit FitPieced(const SurfaceCloud& cloud, const FitOptions& options, const s
   const internal::NormalSplit split = internal::SplitByNormals(surface);
 
   // The one-piece fit, with kOnePieceShare of the budget (all of it when there is no wall
-  // side to split off); the pieces get the rest.
+  // side to split off); the pieces get the rest. Its search comes first: the pieces train on
+  // the points its final training set does not hold out, and both are judged on those. Then
+  // its final fit and the pieces' fits run side by side.
   FitOptions one = options;
   one.split_pieces = false;
   one.time_budget_s = options.time_budget_s * (internal::Splittable(split) ? kOnePieceShare : 1.0);
-  TrainingSet held_out;
-  FieldFit single = FitOnePiece(cloud, one, what, &held_out);
+  OnePiece searched = SearchOnePiece(cloud, one, what);
+  const TrainingSet one_set = BuildTrainingSet(searched.surface, searched.training);
+  const internal::PieceTraining training = internal::TrainingPoints(split, one_set.validation_indices, surface.size());
+  const bool split_off = !training.sides.empty() && static_cast<int>(training.face.size()) >= internal::kMinFacePoints;
+  FieldFit single;
+  PieceFits fits;
+  // The pieces get the share of the budget the one-piece fit was not given (it runs at the same
+  // time, so what it will leave of its own is not known yet).
+  const double pieces_budget = budget.total - searched.budget;
+  if (split_off) {
+    tbb::parallel_invoke([&] { single = FinishOnePiece(std::move(searched), one_set, one); },
+                         [&] { fits = FitPieces(surface, split, training, options, what, pieces_budget); });
+  } else {
+    single = FinishOnePiece(std::move(searched), one_set, one);
+  }
   single.stats.work_budget = budget.total;
   single.stats.split_relabelled = split.relabelled;
   single.stats.split_dropped = split.dropped;
@@ -247,19 +283,18 @@ FieldFit FitPieced(const SurfaceCloud& cloud, const FitOptions& options, const s
     single.stats.total_time_s = internal::SecondsSince(start);
     return std::move(single);
   };
-  const internal::PieceTraining training = internal::TrainingPoints(split, held_out.validation_indices, surface.size());
   // Judged with the split's normals: a steep perceived normal on the face's plane is a crease
   // artefact, and probing along it would score the rounded one-piece crease as the better fit.
-  TrainingSet judged = held_out;
-  for (std::size_t j = 0; j < held_out.validation_indices.size(); ++j) {
-    judged.validation_normals.col(static_cast<Eigen::Index>(j)) = split.normals.col(held_out.validation_indices[j]);
+  TrainingSet judged;
+  judged.validation_points = one_set.validation_points;
+  judged.validation_normals = one_set.validation_normals;
+  judged.validation_indices = one_set.validation_indices;
+  for (std::size_t j = 0; j < judged.validation_indices.size(); ++j) {
+    judged.validation_normals.col(static_cast<Eigen::Index>(j)) = split.normals.col(judged.validation_indices[j]);
   }
   single.stats.one_piece_validation = internal::ValidateOutside(single.field, judged);
-  if (training.sides.empty() || static_cast<int>(training.face.size()) < internal::kMinFacePoints) {
-    return one_piece(SplitOutcome::kNoWallSide);
-  }
+  if (!split_off) return one_piece(SplitOutcome::kNoWallSide);
 
-  PieceFits fits = FitPieces(surface, split, training, options, what, budget.total - Work(single));
   for (const PieceSummary& p : fits.summaries) single.pieces.push_back(p);
   for (std::size_t k = 0; k < fits.sides.size(); ++k) {
     if (internal::MeetConcavely(fits.sides[k].field, fits.side_clouds[k].points, fits.face.field,
@@ -299,7 +334,7 @@ FieldFit FitDistanceField(const SurfaceCloud& cloud, const FitOptions& options, 
   options.Validate();
   FieldFit fit = options.preset == FieldPreset::kAuto && options.split_pieces
                      ? FitPieced(cloud, options, what)
-                     : FitOnePiece(cloud, options, what, nullptr);
+                     : FitOnePiece(cloud, options, what);
   fit.options = ToJson(options, {fit.params, fit.fine_params, fit.offsets, fit.shell_heights});
   return fit;
 }

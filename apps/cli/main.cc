@@ -14,6 +14,7 @@
 
 #include "apps/cli/cli_common.h"
 #include "io/error.h"
+#include "io/heap.h"
 #include "io/version.h"
 
 namespace glide::cli {
@@ -40,6 +41,7 @@ int Fail(int code, const std::string& message) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  glide::KeepFreedMemory();
   auto logger = spdlog::stderr_color_mt("glide");
   spdlog::set_default_logger(logger);
   spdlog::set_pattern("[%l] %v");

@@ -11,6 +11,7 @@
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
+#include <tbb/parallel_invoke.h>
 
 #include "apps/pipeline/region_setup.h"
 #include "apps/pipeline/run_report.h"
@@ -326,19 +327,31 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
        [&] {
          box = MetricsBox(perceived.cloud, fit->field, 0.01);
          const MeshScene* reference = reference_scene ? reference_scene.get() : truth_scene.get();
-         if (reference != nullptr) {
-           vs_reference = ComputeFieldMetrics(fit->field, *reference, box, options.metrics);
+         const TriangleMesh zero_set = MetricsZeroSet(fit->field, box, options.metrics);  // one for every reference
+         FieldMetricsOptions unseen = options.metrics;
+         unseen.part = MeasuredPart::kUnseen;
+         // The comparisons are independent: side by side.
+         tbb::parallel_invoke(
+             [&] {
+               if (reference != nullptr) {
+                 vs_reference =
+                     ComputeFieldMetrics(fit->field, *reference, box, options.metrics, "reference", &zero_set);
+               }
+             },
+             [&] {
+               if (truth_scene) vs_truth = ComputeFieldMetrics(fit->field, *truth_scene, box, options.metrics, "truth", &zero_set);
+             },
+             [&] {
+               if (truth_scene) vs_truth_unseen = ComputeFieldMetrics(fit->field, *truth_scene, box, unseen, "truth");
+             });
+         if (vs_reference) {
            run["vs_reference"] = report::ComparisonJson(*vs_reference);
          } else {
            run["vs_reference"] = nullptr;
            spdlog::warn("run: taught contacts without --truth: the field is not validated against any reference");
          }
          if (truth_scene) {
-           vs_truth = ComputeFieldMetrics(fit->field, *truth_scene, box, options.metrics);
            run["vs_truth"] = report::ComparisonJson(*vs_truth);
-           FieldMetricsOptions unseen = options.metrics;
-           unseen.part = MeasuredPart::kUnseen;
-           vs_truth_unseen = ComputeFieldMetrics(fit->field, *truth_scene, box, unseen);
            run["vs_truth_unseen"] = report::ComparisonJson(*vs_truth_unseen);
          }
          json metrics = {{"field", run["field"]}, {"reference", run["reference"]}, {"vs_reference", run["vs_reference"]}};
