@@ -90,22 +90,27 @@ TEST(OrderedTrials, AcceptsAndSkipsExactlyAsTheLoopOneAfterAnother) {
 }
 
 TEST(OrderedTrials, FitsSeveralAtOnceWhenTheMachineHasTheCores) {
+  if (std::thread::hardware_concurrency() < 2) GTEST_SKIP() << "one core: nothing runs at once";
   tbb::task_arena arena(2);
-  std::atomic<int> running = 0, most = 0;
+  // Each fit waits (up to 20 s) for the other to start: both start only if they run at once.
+  std::atomic<int> started = 0;
+  std::atomic<bool> met = true;
   arena.execute([&] {
     TryInOrder(
-        4, [](std::size_t) { return true; },
+        2, [](std::size_t) { return true; },
         [&](std::size_t) {
-          const int now = ++running;
-          for (int seen = most.load(); now > seen && !most.compare_exchange_weak(seen, now);) {
+          ++started;
+          const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+          while (started.load() < 2 && std::chrono::steady_clock::now() < deadline) {
+            std::this_thread::sleep_for(std::chrono::milliseconds(1));
           }
-          std::this_thread::sleep_for(std::chrono::milliseconds(50));
-          --running;
+          if (started.load() < 2) met = false;
           return 0;
         },
         [](std::size_t, int) {}, [](std::size_t) {});
   });
-  EXPECT_EQ(most.load(), 2);
+  EXPECT_EQ(started.load(), 2);
+  EXPECT_TRUE(met.load()) << "the two fits ran one after the other";
 }
 
 TEST(OrderedTrials, AnErrorIsTheFirstTheLoopWouldMeetAndOnlyIfItReachesIt) {
