@@ -20,6 +20,15 @@ set_target_properties(libsvm::svm PROPERTIES
   IMPORTED_LOCATION ${LIBSVM_LIBRARY}
   INTERFACE_INCLUDE_DIRECTORIES ${LIBSVM_INCLUDE_DIR})
 
+# libsvm comes first in every executable's list of shared libraries: libpcl_ml (which PCL's
+# segmentation needs) carries its own copy of libsvm 3.11 (pcl/ml/svm.h) and exports the same
+# svm_* symbols, and where it is loaded first glide's calls bind to that copy, whose svm_model
+# is not the layout of the libsvm header glide compiles against. Named ahead of the objects
+# and kept even where --as-needed would drop it, libsvm is the first library that defines
+# them, at link time and at load time. tests/apps/cli_test.cc checks where glide's
+# svm_train comes from.
+string(APPEND CMAKE_EXE_LINKER_FLAGS " -Wl,--push-state,--no-as-needed ${LIBSVM_LIBRARY} -Wl,--pop-state")
+
 # PCL's exported flags and includes, as one target, marked SYSTEM so its warnings stay out.
 add_library(glide_pcl INTERFACE)
 target_include_directories(glide_pcl SYSTEM INTERFACE ${PCL_INCLUDE_DIRS})

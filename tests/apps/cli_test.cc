@@ -1,4 +1,7 @@
+#include <cstdlib>
 #include <fstream>
+#include <sstream>
+#include <string>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -12,6 +15,31 @@ TEST(Cli, VersionPrintsVersionAndCommit) {
   const auto result = test::RunGlide({"--version"});
   EXPECT_EQ(result.exit_code, 0) << result.err;
   EXPECT_NE(result.out.find("glide 0."), std::string::npos) << result.out;
+}
+
+// PCL's libpcl_ml exports its own copy of libsvm 3.11 under libsvm's names; glide compiles
+// against libsvm's header and must call libsvm's library, whose svm_model that header lays
+// out. The dynamic loader says where each symbol went when a small fit first calls it.
+TEST(Cli, GlideCallsTheLibsvmWhoseHeaderItCompilesAgainst) {
+  const test::TempDir dir;
+  ::setenv("LD_DEBUG", "bindings", 1);
+  const auto result = test::RunGlide({"fit", (test::SourceDir() / "datasets/mirror/contacts.csv").string(), "--preset",
+                                      "paper", "--max-points", "100", "--out", (dir / "m.model").string(), "-q"});
+  ::unsetenv("LD_DEBUG");
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  // "binding file <glide> [0] to <library> [0]: normal symbol `svm_train'"
+  const std::string binary = test::GlideBinary();
+  std::istringstream lines(result.err);
+  std::string line, library;
+  while (std::getline(lines, line)) {
+    if (line.find("symbol `svm_train'") == std::string::npos) continue;
+    const auto from = line.find("binding file " + binary + " ");
+    const auto to = line.find(" to ");
+    if (from == std::string::npos || to == std::string::npos) continue;
+    library = line.substr(to + 4, line.find(" [", to + 4) - (to + 4));
+  }
+  ASSERT_FALSE(library.empty()) << "the loader reported no binding of svm_train for " << binary;
+  EXPECT_NE(library.find("libsvm.so"), std::string::npos) << "svm_train comes from " << library;
 }
 
 TEST(Cli, UnknownSubcommandIsUsageErrorExit2) {
