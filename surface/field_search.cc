@@ -79,6 +79,7 @@ class ParameterSearch {
   /// (TryInOrder), with the outcome of trying them one after another.
   void TryStage(const std::vector<GridPoint>& stage);
   [[nodiscard]] const GridPoint& best() const { return result_.best; }
+  [[nodiscard]] const SearchResult& so_far() const { return result_; }
   [[nodiscard]] SearchResult Result() && { return std::move(result_); }
 
  private:
@@ -215,7 +216,8 @@ SvrParameters ResolveParameters(const GridPoint& g, const SearchGrid& grid, cons
 }
 
 SearchResult SearchParameters(const SurfaceCloud& surface, const TrainingOptions& training, const SearchGrid& grid,
-                              const FitOptions& options, const CloudScale& scale, WorkBudget& budget) {
+                              const FitOptions& options, const CloudScale& scale, WorkBudget& budget,
+                              const SigmaSettled& sigma_settled) {
   ParameterSearch search(surface, training, grid, options, scale, budget);
   const GridPoint start = grid.First();
   std::vector<GridPoint> stage;
@@ -231,6 +233,9 @@ SearchResult SearchParameters(const SurfaceCloud& surface, const TrainingOptions
       if (s >= lo && s <= hi) stage.push_back({s, start.c_factor, start.epsilon_factor, start.offsets});
     }
     search.TryStage(stage);
+  }
+  if (sigma_settled && grid.c_factors.size() * grid.epsilon_factors.size() * grid.offset_sets.size() > 1) {
+    sigma_settled(search.so_far(), budget);
   }
   // C, epsilon and offsets, one axis at a time from the best so far. Within a stage only the
   // stage's own axis varies, so every candidate of it can be made from the best at its start.
@@ -254,9 +259,7 @@ int FinalSurfacePoints(const SearchResult& search, const WorkBudget& budget, int
   const double ratio = remaining > 0.0 && search.best_work > 0.0 ? std::sqrt(remaining / search.best_work) : 1.0;
   const auto affordable = static_cast<int>(static_cast<double>(search.search_points) * ratio);
   if (affordable >= max_surface_points) return max_surface_points;
-  const int limited = std::max(static_cast<int>(search.search_points), affordable);
-  spdlog::debug("final fit limited to {} surface points by the work budget", limited);
-  return limited;
+  return std::max(static_cast<int>(search.search_points), affordable);
 }
 
 }  // namespace glide::internal

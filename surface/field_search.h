@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 #include <cstddef>
+#include <functional>
 #include <vector>
 
 #include "io/geometry.h"
@@ -63,6 +64,8 @@ struct GridPoint {
   double c_factor = 1.0;
   double epsilon_factor = 1.0;
   std::vector<double> offsets;  // [m]
+
+  [[nodiscard]] bool operator==(const GridPoint&) const = default;
 };
 
 /// The grid's axes, each tried in this order (the first value of each is the start).
@@ -106,8 +109,14 @@ struct SearchResult {
 /// of `surface` (validated) with `training`. Before each candidate after the first the
 /// search checks that the work spent, a candidate as costly as the costliest so far and the
 /// final fit predicted from it still fit in `budget`; it adds what it spends to budget.spent.
+/// `sigma_settled`, when given, is called once the sigma stages are done and C, epsilon or
+/// offsets are still to be searched, with the search so far and the budget as it stands: a
+/// caller can start the final fit of the best so far then, beside the rest of the search (it
+/// is the final fit when the rest changes neither the best nor FinalSurfacePoints).
+using SigmaSettled = std::function<void(const SearchResult& so_far, const WorkBudget& budget)>;
 SearchResult SearchParameters(const SurfaceCloud& surface, const TrainingOptions& training, const SearchGrid& grid,
-                              const FitOptions& options, const CloudScale& scale, WorkBudget& budget);
+                              const FitOptions& options, const CloudScale& scale, WorkBudget& budget,
+                              const SigmaSettled& sigma_settled = {});
 
 /// The surface points the final fit can afford after the search: at most `max_surface_points`,
 /// fewer (work ~ samples^2) when the best candidate's search fit predicts that the final fit

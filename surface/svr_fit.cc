@@ -5,11 +5,15 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 #include <tbb/parallel_invoke.h>
+#include <tbb/task_group.h>
 
 #include <algorithm>
 #include <chrono>
+#include <exception>
 #include <iterator>
 #include <limits>
+#include <memory>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -44,19 +48,82 @@ TrainingOptions TrainingOptionsFor(const FitOptions& options) {
   return training;
 }
 
-// The final coarse fit of the chosen parameters on `set`, into fit.field and its statistics.
-void FitFinal(FieldFit& fit, const TrainingSet& set, const SvrParameters& params, const FitOptions& options) {
-  const auto t0 = std::chrono::steady_clock::now();
+// A final fit and what it cost.
+struct FinalFit {
+  DistanceField field;
   TrainCost cost;
-  fit.field = TrainField(set, params, options.solver_tolerance, &cost);
-  fit.stats.fit_time_s = internal::SecondsSince(t0);
-  fit.stats.final_work = cost.work;
-  fit.stats.final_iterations = cost.iterations;
-  spdlog::debug("final fit: sigma {} C {:.3g} epsilon {:.3g}: {} samples, {} SV, {} iterations, {:.2f} s", params.sigma,
-                params.C, params.epsilon, set.x.cols(), fit.field.size(), cost.iterations, fit.stats.fit_time_s);
+  double seconds = 0.0;
+};
+
+FinalFit TrainFinal(const TrainingSet& set, const SvrParameters& params, const FitOptions& options) {
+  const auto t0 = std::chrono::steady_clock::now();
+  FinalFit f;
+  f.field = TrainField(set, params, options.solver_tolerance, &f.cost);
+  f.seconds = internal::SecondsSince(t0);
+  return f;
+}
+
+// The final coarse fit of the chosen parameters on `set`, into fit.field and its statistics;
+// `early` when it was made already (EarlyFinal).
+void FitFinal(FieldFit& fit, const TrainingSet& set, const SvrParameters& params, const FitOptions& options,
+              std::optional<FinalFit> early) {
+  FinalFit f = early ? std::move(*early) : TrainFinal(set, params, options);
+  fit.field = std::move(f.field);
+  fit.stats.fit_time_s = f.seconds;
+  fit.stats.final_work = f.cost.work;
+  fit.stats.final_iterations = f.cost.iterations;
+  spdlog::debug("final fit: sigma {} C {:.3g} epsilon {:.3g}: {} samples, {} SV, {} iterations, {:.2f} s{}",
+                params.sigma, params.C, params.epsilon, set.x.cols(), fit.field.size(), f.cost.iterations, f.seconds,
+                early ? " (started when the sigma stages were done)" : "");
   fit.params = params;
   fit.stats.relabelled = set.relabelled;
 }
+
+// The final fit of the best candidate after the search's sigma stages, started then and run
+// beside the rest of the search (C, epsilon, offsets), which usually changes neither the best
+// nor the final fit's size: then it is the final fit, made earlier; otherwise it is wasted
+// work and the final fit is made as usual. Either way the fit is the same. The destructor
+// waits for the fit, which holds copies of everything it reads.
+class EarlyFinal {
+ public:
+  EarlyFinal() = default;
+  EarlyFinal(const EarlyFinal&) = delete;
+  EarlyFinal& operator=(const EarlyFinal&) = delete;
+  ~EarlyFinal() { group_.wait(); }
+
+  void Start(const internal::GridPoint& best, int surface_points, TrainingOptions training, SurfaceCloud surface,
+             internal::SearchGrid grid, FitOptions options, CloudScale scale) {
+    best_ = best;
+    surface_points_ = surface_points;
+    training.max_surface_points = surface_points;
+    training.offsets = best.offsets;
+    group_.run([this, training = std::move(training), surface = std::move(surface), grid = std::move(grid),
+                options = std::move(options), scale] {
+      try {
+        const TrainingSet set = BuildTrainingSet(surface, training);
+        fit_ = TrainFinal(set, internal::ResolveParameters(best_, grid, options, scale, set), options);
+      } catch (...) {
+        error_ = std::current_exception();
+      }
+    });
+  }
+
+  // The final fit when it is this one's (the same best and size, and it succeeded), after it
+  // is done; nothing otherwise.
+  std::optional<FinalFit> Take(const internal::GridPoint& best, int surface_points) {
+    if (!(best == best_ && surface_points == surface_points_)) return std::nullopt;
+    group_.wait();
+    if (error_ || !fit_) return std::nullopt;
+    return std::move(fit_);
+  }
+
+ private:
+  tbb::task_group group_;
+  internal::GridPoint best_;
+  int surface_points_ = 0;
+  std::optional<FinalFit> fit_;
+  std::exception_ptr error_;
+};
 
 // Adds the fine level to fit.field when FineLevel chooses one; `left` is its work budget.
 void AddFineLevel(FieldFit& fit, const TrainingSet& set, const CloudScale& scale, const FitOptions& options,
@@ -85,6 +152,7 @@ struct OnePiece {
   bool fine_stage = false;
   double budget = 0.0;  // [work units] the whole budget of this piece
   FieldFit fit;         // scale, budget, candidates and search work so far
+  std::unique_ptr<EarlyFinal> early;  // started beside the search's last stages
 };
 
 OnePiece SearchOnePiece(const SurfaceCloud& cloud, const FitOptions& options, const std::string& what) {
@@ -109,11 +177,21 @@ OnePiece SearchOnePiece(const SurfaceCloud& cloud, const FitOptions& options, co
   one.best = one.grid.First();
   if (one.searched) {
     // Search on a smaller subsample, then fit the winner on the full one.
-    internal::SearchResult result = internal::SearchParameters(one.surface, one.training, one.grid, options, scale, coarse);
+    one.early = std::make_unique<EarlyFinal>();
+    const auto start_final = [&](const internal::SearchResult& so_far, const internal::WorkBudget& now) {
+      one.early->Start(so_far.best, internal::FinalSurfacePoints(so_far, now, one.training.max_surface_points),
+                       one.training, one.surface, one.grid, options, scale);
+    };
+    internal::SearchResult result =
+        internal::SearchParameters(one.surface, one.training, one.grid, options, scale, coarse, start_final);
     one.best = result.best;
     fit.stats.candidates = std::move(result.candidates);
     fit.stats.search_work = coarse.spent;
-    one.training.max_surface_points = internal::FinalSurfacePoints(result, coarse, one.training.max_surface_points);
+    const int final_points = internal::FinalSurfacePoints(result, coarse, one.training.max_surface_points);
+    if (final_points < one.training.max_surface_points) {
+      spdlog::debug("final fit limited to {} surface points by the work budget", final_points);
+    }
+    one.training.max_surface_points = final_points;
   }
   one.training.offsets = one.best.offsets;
   return one;
@@ -122,7 +200,10 @@ OnePiece SearchOnePiece(const SurfaceCloud& cloud, const FitOptions& options, co
 FieldFit FinishOnePiece(OnePiece one, const TrainingSet& set, const FitOptions& options) {
   const internal::FixedFloatingPointMode fp_mode;
   FieldFit& fit = one.fit;
-  FitFinal(fit, set, internal::ResolveParameters(one.best, one.grid, options, fit.stats.scale, set), options);
+  std::optional<FinalFit> early;
+  if (one.early) early = one.early->Take(one.best, one.training.max_surface_points);
+  FitFinal(fit, set, internal::ResolveParameters(one.best, one.grid, options, fit.stats.scale, set), options,
+           std::move(early));
   if (one.fine_stage) {
     // The fine level gets what the search and the final fit left of the budget (unbudgeted
     // when nothing was searched, like the coarse fit): FineLevel starts a fit only while the
