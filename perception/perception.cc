@@ -9,9 +9,10 @@
 //   -> rim and crease pixels left out (rim_px of the silhouette; no normal at a crease)
 //   -> voxel grid that splits voxels across folds (averages positions, normals, reliability
 //      per face)
-//   -> StatisticalOutlierRemoval on the voxels -> base frame.
+//   -> statistical outlier removal (PCL's definition, point_neighbours.h) on the voxels
+//   -> base frame.
 // Unorganized chain: ROI -> table RANSAC -> kd-tree EuclideanClusterExtraction -> selection
-//   -> StatisticalOutlierRemoval -> VoxelGrid -> k-NN PCA normals (NormalEstimation).
+//   -> statistical outlier removal -> VoxelGrid -> k-NN PCA normals (NormalEstimation).
 
 #include <algorithm>
 #include <array>
@@ -27,7 +28,6 @@
 #include <opencv2/imgproc.hpp>
 
 #include <pcl/features/normal_3d.h>
-#include <pcl/filters/statistical_outlier_removal.h>
 #include <pcl/filters/voxel_grid.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
@@ -42,6 +42,7 @@
 #include "io/error.h"
 #include "perception/organized_normals.h"
 #include "perception/perception.h"
+#include "perception/point_neighbours.h"
 #include "perception/stage_log_internal.h"
 
 namespace glide {
@@ -423,33 +424,30 @@ OrientedPoints VoxelizeByFace(const OrientedPoints& input, double voxel_size) {
 constexpr int kSurfaceNeighbours = 6;
 constexpr double kSurfaceRadiusVoxels = 2.0;
 
-// Statistical outlier removal (PCL's), except for flagged points that lie on a surface patch.
+// Statistical outlier removal (PCL's, computed on one kd-tree: point_neighbours.h), except
+// for flagged points that lie on a surface patch.
 OrientedPoints RemoveOutliers(const OrientedPoints& input, const PerceptionOptions& o) {
   const std::size_t n = input.cloud.size();
   if (o.outlier_neighbours <= 0 || n <= static_cast<std::size_t>(o.outlier_neighbours)) return input;
-  const auto cloud = std::make_shared<CloudPN>(input.cloud);
-  pcl::StatisticalOutlierRemoval<pcl::PointNormal> sor;
-  sor.setInputCloud(cloud);
-  sor.setMeanK(o.outlier_neighbours);
-  sor.setStddevMulThresh(o.outlier_stddev);
-  pcl::Indices kept;
-  sor.filter(kept);
-  std::vector<std::uint8_t> keep(n, 0);
-  for (int k : kept) keep[static_cast<std::size_t>(k)] = 1;
+  Eigen::Matrix3Xf xyz(3, static_cast<Eigen::Index>(n));
+  for (std::size_t i = 0; i < n; ++i) xyz.col(static_cast<Eigen::Index>(i)) = input.cloud[i].getVector3fMap();
+  const internal::PointKdTree tree(xyz);
+  std::vector<std::uint8_t> keep = internal::StatisticalOutlierInliers(xyz, tree, o.outlier_neighbours, o.outlier_stddev);
   // SOR flags points whose mean distance to their k nearest is far above the rest's; on a
   // wall seen at a grazing angle the points form a strip a few voxels high, and its points
   // are flagged too. A flagged point with kSurfaceNeighbours points within
-  // kSurfaceRadiusVoxels voxels lies on a surface patch, not off it, and stays.
-  pcl::search::KdTree<pcl::PointNormal> tree;
-  tree.setInputCloud(cloud);
-  pcl::Indices found;
-  std::vector<float> distances;
+  // kSurfaceRadiusVoxels voxels lies on a surface patch, not off it, and stays. "Within":
+  // a squared distance below the squared radius, as PCL's radiusSearch counts.
   const auto radius = static_cast<float>(kSurfaceRadiusVoxels * o.voxel_size);
+  const auto squared_radius = static_cast<float>(static_cast<double>(radius) * static_cast<double>(radius));
   for (std::size_t i = 0; i < n; ++i) {
     if (keep[i] || !(radius > 0.0f)) continue;
-    if (tree.radiusSearch((*cloud)[i], radius, found, distances) > kSurfaceNeighbours) keep[i] = 1;  // (itself counted)
+    if (tree.CountWithin(xyz.col(static_cast<Eigen::Index>(i)), squared_radius) > kSurfaceNeighbours) keep[i] = 1;  // (itself counted)
   }
   OrientedPoints out;
+  const auto kept = static_cast<std::size_t>(std::count(keep.begin(), keep.end(), std::uint8_t{1}));
+  out.cloud.reserve(kept);
+  out.reliable.reserve(kept);
   for (std::size_t i = 0; i < n; ++i) {
     if (keep[i]) out.Add(input.cloud[i], input.reliable[i] != 0);
   }
@@ -612,6 +610,7 @@ void CropToRoi(OrganizedFrame& frame, const Eigen::Isometry3d& T_out_sensor, con
 
 std::vector<int> Candidates(const OrganizedFrame& frame) {
   std::vector<int> candidates;
+  candidates.reserve(static_cast<std::size_t>(frame.Kept()));
   for (std::size_t i = 0; i < frame.keep.size(); ++i) {
     if (frame.keep[i]) candidates.push_back(static_cast<int>(i));
   }
@@ -663,12 +662,14 @@ void RemoveTable(OrganizedFrame& frame, const std::vector<int>& candidates, cons
 // Connected components of the candidates on the pixel grid (PCL's organized segmentation):
 // neighbours join when closer than cluster_tolerance * depth^2. Components of at least
 // min_cluster_points, summarised in the output frame.
-std::vector<Cluster> OrganizedClusters(const OrganizedFrame& frame, const std::optional<Plane>& table,
+std::vector<Cluster> OrganizedClusters(OrganizedFrame& frame, const std::optional<Plane>& table,
                                        const Eigen::Isometry3d& T_out_sensor, const PerceptionOptions& o) {
-  auto segment_input = std::make_shared<CloudXYZ>(frame.cloud);
+  // The segmentation joins finite pixels: the pixels no longer kept become NaN in place (no
+  // later stage reads them), instead of in a copy of the frame.
   for (std::size_t i = 0; i < frame.keep.size(); ++i) {
-    if (!frame.keep[i]) (*segment_input)[i].x = (*segment_input)[i].y = (*segment_input)[i].z = kNaN;
+    if (!frame.keep[i]) frame.cloud[i].x = frame.cloud[i].y = frame.cloud[i].z = kNaN;
   }
+  const std::shared_ptr<const CloudXYZ> segment_input(&frame.cloud, [](const CloudXYZ*) {});  // not owned
   auto comparator = std::make_shared<pcl::EuclideanClusterComparator<pcl::PointXYZ, pcl::Label>>();
   comparator->setInputCloud(segment_input);
   comparator->setDistanceThreshold(static_cast<float>(o.cluster_tolerance), true);
@@ -781,12 +782,19 @@ std::vector<std::uint8_t> Erode(std::vector<std::uint8_t> inside, int bw, int bh
   return inside;
 }
 
-// Per pixel of the frame: the normal (toward the sensor) and its window's surface variation,
-// NaN where there is none, and whether the pixel is left out of the output.
+// Per pixel of the workpiece's box (PixelBox; every workpiece pixel lies inside it): the
+// normal (toward the sensor) and its window's surface variation, NaN where there is none,
+// and whether the pixel is left out of the output. At(i) maps a frame pixel to its column.
 struct FrameNormals {
-  Eigen::Matrix3Xf normals;             // 3 x pixels
-  Eigen::VectorXf variation;            // pixels
-  std::vector<std::uint8_t> not_output;  // pixels
+  PixelBox box;
+  int frame_width;
+  Eigen::Matrix3Xf normals;             // 3 x box pixels
+  Eigen::VectorXf variation;            // box pixels
+  std::vector<std::uint8_t> not_output;  // box pixels
+
+  [[nodiscard]] Eigen::Index At(int i) const {
+    return static_cast<Eigen::Index>(i / frame_width - box.v0) * box.width() + (i % frame_width - box.u0);
+  }
 };
 
 // Normals on the workpiece's pixels of the organized `cloud` (NaN elsewhere, isolated
@@ -805,29 +813,18 @@ FrameNormals EstimateWorkpieceNormals(const CloudXYZ& cloud, const std::vector<i
                                       const PerceptionOptions& o) {
   const int w = static_cast<int>(cloud.width);
   const int h = static_cast<int>(cloud.height);
-  FrameNormals out{Eigen::Matrix3Xf::Constant(3, static_cast<Eigen::Index>(cloud.size()), kNaN),
-                   Eigen::VectorXf::Constant(static_cast<Eigen::Index>(cloud.size()), kNaN),
-                   std::vector<std::uint8_t>(cloud.size(), 0)};
   const PixelBox box = BoundingBox(chosen, w, h, static_cast<int>(std::ceil(o.normal_smoothing_px)) + kNormalBoxMarginPx);
   const int bw = box.width();
   const int bh = box.height();
   const Eigen::Matrix3Xf window = WorkpieceWindowWithDropoutsFilled(cloud, chosen, box, o);
   internal::OrganizedNormalOptions normal_options;
   normal_options.half_window = std::max(1, static_cast<int>(o.normal_smoothing_px / 2.0));
-  const internal::OrganizedNormals window_normals = internal::EstimateOrganizedNormals(window, bw, bh, normal_options);
+  internal::OrganizedNormals window_normals = internal::EstimateOrganizedNormals(window, bw, bh, normal_options);
   std::vector<std::uint8_t> inside(static_cast<std::size_t>(window.cols()), 0);
   for (Eigen::Index k = 0; k < window.cols(); ++k) inside[static_cast<std::size_t>(k)] = window.col(k).allFinite() ? 1 : 0;
   inside = Erode(std::move(inside), bw, bh, o.rim_px);
-  for (int v = 0; v < bh; ++v) {
-    for (int u = 0; u < bw; ++u) {
-      const std::size_t k = static_cast<std::size_t>(v) * bw + u;
-      const std::size_t i = static_cast<std::size_t>(v + box.v0) * w + (u + box.u0);
-      out.normals.col(static_cast<Eigen::Index>(i)) = window_normals.normals.col(static_cast<Eigen::Index>(k));
-      out.variation[static_cast<Eigen::Index>(i)] = window_normals.variation[static_cast<Eigen::Index>(k)];
-      out.not_output[i] = !inside[k] || window_normals.at_crease[k];
-    }
-  }
-  return out;
+  for (std::size_t k = 0; k < inside.size(); ++k) inside[k] = !inside[k] || window_normals.at_crease[k];
+  return FrameNormals{box, w, std::move(window_normals.normals), std::move(window_normals.variation), std::move(inside)};
 }
 
 // A finite estimator normal has unit length; anything much shorter is no normal.
@@ -844,13 +841,14 @@ OrientedPoints WorkpiecePoints(const CloudXYZ& cloud, const std::vector<int>& ch
   OrientedPoints points;
   points.cloud.reserve(chosen.size());
   for (int i : chosen) {
-    if (normals.not_output[static_cast<std::size_t>(i)]) continue;
+    const Eigen::Index k = normals.At(i);
+    if (normals.not_output[static_cast<std::size_t>(k)]) continue;
     const auto& p = cloud[static_cast<std::size_t>(i)];
     pcl::PointNormal q;
     q.x = p.x;
     q.y = p.y;
     q.z = p.z;
-    const Eigen::Vector3f normal = normals.normals.col(i);
+    const Eigen::Vector3f normal = normals.normals.col(k);
     bool trusted = false;
     if (normal.allFinite() && normal.norm() > kMinEstimatedNormal) {
       // EstimateOrganizedNormals has already turned the normal toward the sensor.
@@ -858,7 +856,7 @@ OrientedPoints WorkpiecePoints(const CloudXYZ& cloud, const std::vector<int>& ch
       q.normal_x = normal.x();
       q.normal_y = normal.y();
       q.normal_z = normal.z();
-      trusted = c >= cos_view && normals.variation[i] <= max_variation;
+      trusted = c >= cos_view && normals.variation[k] <= max_variation;
     } else {
       q.normal_x = q.normal_y = q.normal_z = 0.0f;
     }
@@ -906,7 +904,7 @@ void PerceiveOrganized(CloudXYZ cloud, const Eigen::Isometry3d& T_out_sensor, co
 
   const FrameNormals normals = EstimateWorkpieceNormals(frame.cloud, chosen, o);
   long long with_normal = 0;
-  for (int i : chosen) with_normal += std::isfinite(normals.normals(0, i));
+  for (int i : chosen) with_normal += std::isfinite(normals.normals(0, normals.At(i)));
   rec("normals", with_normal);
   OrientedPoints points = WorkpiecePoints(frame.cloud, chosen, normals, o);
   rec("rim_and_creases", static_cast<long long>(points.cloud.size()));
