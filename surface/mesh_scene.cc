@@ -199,7 +199,9 @@ struct PointQueryState {
 
 // Embree point-query callback: exact distance to one candidate triangle; shrinks the query
 // radius when the triangle is closer, so the BVH traversal prunes (Embree calls it for every candidate in the radius).
-bool ClosestTriangleCallback(RTCPointQueryFunctionArguments* args) {
+// Flattened: ClosestPointOnTriangle is inlined here (GCC keeps it a call otherwise), the
+// same arithmetic without a call per candidate, some 80 per query on the bench's sphere.
+[[gnu::flatten]] bool ClosestTriangleCallback(RTCPointQueryFunctionArguments* args) {
   auto* state = static_cast<PointQueryState*>(args->userPtr);
   const int f = static_cast<int>(args->primID);
   const double* t = state->packed + 12 * static_cast<std::size_t>(f);
