@@ -2,7 +2,7 @@
 // glide's organized chain (PerceiveCapture) beside the stock-PCL chain (kd-tree statistical
 // outlier removal, RANSAC plane, kd-tree Euclidean clustering, voxel grid, k-NN normals,
 // all at full density as in PCL's tutorials) in
-// the same run. Goal: < 33 ms per frame on one core. Per-stage times are reported as
+// the same run. Goal: at most 15 ms per frame on one core. Per-stage times are reported as
 // counters (milliseconds per frame); run with --benchmark_repetitions=N for the median.
 
 #include <memory>
@@ -23,6 +23,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "io/heap.h"
 #include "perception/perception.h"
 #include "tests/perception/perception_fixtures.h"
 
@@ -35,6 +36,7 @@ const glide::Capture& Frame() {
 }
 
 void BM_GlideOrganizedChain(benchmark::State& state) {
+  glide::KeepFreedMemory();  // as glide does
   spdlog::set_level(spdlog::level::warn);
   const glide::Capture& capture = Frame();
   const glide::PerceptionOptions options;
@@ -68,6 +70,7 @@ const glide::Capture& SixteenFrames() {
 }
 
 void BM_FuseFrames(benchmark::State& state) {
+  glide::KeepFreedMemory();  // as glide does
   const glide::Capture& capture = SixteenFrames();
   for (auto _ : state) {
     const glide::FusedDepth fused = glide::FuseDepthFrames(capture.frames, capture.camera, {});
@@ -78,6 +81,7 @@ void BM_FuseFrames(benchmark::State& state) {
 BENCHMARK(BM_FuseFrames)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
 void BM_GlideFuseAndPerceive16(benchmark::State& state) {
+  glide::KeepFreedMemory();  // as glide does
   spdlog::set_level(spdlog::level::warn);
   const glide::Capture& capture = SixteenFrames();
   const glide::PerceptionOptions options;
@@ -92,6 +96,7 @@ void BM_GlideFuseAndPerceive16(benchmark::State& state) {
 BENCHMARK(BM_GlideFuseAndPerceive16)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
 void BM_StockPclChain(benchmark::State& state) {
+  glide::KeepFreedMemory();  // as glide does
   const glide::Capture& capture = Frame();
   const glide::SurfaceCloud organized = glide::test::ToOrganizedCameraCloud(capture);
   double t_sor = 0, t_voxel = 0, t_plane = 0, t_cluster = 0, t_normals = 0;

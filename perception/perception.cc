@@ -424,25 +424,34 @@ OrientedPoints VoxelizeByFace(const OrientedPoints& input, double voxel_size) {
 constexpr int kSurfaceNeighbours = 6;
 constexpr double kSurfaceRadiusVoxels = 2.0;
 
-// Statistical outlier removal (PCL's, computed on one kd-tree: point_neighbours.h), except
+// Statistical outlier removal (PCL's, on one batched kd-tree: point_neighbours.h), except
 // for flagged points that lie on a surface patch.
 OrientedPoints RemoveOutliers(const OrientedPoints& input, const PerceptionOptions& o) {
   const std::size_t n = input.cloud.size();
   if (o.outlier_neighbours <= 0 || n <= static_cast<std::size_t>(o.outlier_neighbours)) return input;
   Eigen::Matrix3Xf xyz(3, static_cast<Eigen::Index>(n));
   for (std::size_t i = 0; i < n; ++i) xyz.col(static_cast<Eigen::Index>(i)) = input.cloud[i].getVector3fMap();
-  const internal::PointKdTree tree(xyz);
-  std::vector<std::uint8_t> keep = internal::StatisticalOutlierInliers(xyz, tree, o.outlier_neighbours, o.outlier_stddev);
+  const internal::PointNeighbours neighbours(xyz);
+  std::vector<std::uint8_t> keep =
+      internal::StatisticalOutlierInliers(xyz, neighbours, o.outlier_neighbours, o.outlier_stddev);
   // SOR flags points whose mean distance to their k nearest is far above the rest's; on a
   // wall seen at a grazing angle the points form a strip a few voxels high, and its points
   // are flagged too. A flagged point with kSurfaceNeighbours points within
   // kSurfaceRadiusVoxels voxels lies on a surface patch, not off it, and stays. "Within":
   // a squared distance below the squared radius, as PCL's radiusSearch counts.
   const auto radius = static_cast<float>(kSurfaceRadiusVoxels * o.voxel_size);
-  const auto squared_radius = static_cast<float>(static_cast<double>(radius) * static_cast<double>(radius));
-  for (std::size_t i = 0; i < n; ++i) {
-    if (keep[i] || !(radius > 0.0f)) continue;
-    if (tree.CountWithin(xyz.col(static_cast<Eigen::Index>(i)), squared_radius) > kSurfaceNeighbours) keep[i] = 1;  // (itself counted)
+  if (radius > 0.0f) {
+    const auto squared_radius = static_cast<float>(static_cast<double>(radius) * static_cast<double>(radius));
+    std::vector<Eigen::Index> flagged;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!keep[i]) flagged.push_back(static_cast<Eigen::Index>(i));
+    }
+    Eigen::Matrix3Xf queries(3, static_cast<Eigen::Index>(flagged.size()));
+    for (std::size_t f = 0; f < flagged.size(); ++f) queries.col(static_cast<Eigen::Index>(f)) = xyz.col(flagged[f]);
+    const std::vector<int> counts = neighbours.CountsWithin(queries, squared_radius);
+    for (std::size_t f = 0; f < flagged.size(); ++f) {
+      if (counts[f] > kSurfaceNeighbours) keep[static_cast<std::size_t>(flagged[f])] = 1;  // (itself counted)
+    }
   }
   OrientedPoints out;
   const auto kept = static_cast<std::size_t>(std::count(keep.begin(), keep.end(), std::uint8_t{1}));

@@ -1,165 +1,104 @@
+// Neighbour queries on FLANN's kd-tree, batched, and PCL's statistical outlier removal.
+
 #include "perception/point_neighbours.h"
 
-#include <algorithm>
-#include <array>
+#include <flann/flann.hpp>
+
 #include <cmath>
+#include <cstddef>
 #include <limits>
-#include <numeric>
 
 namespace glide::internal {
 namespace {
 
-// Points per leaf at most: a leaf's points are scanned one by one.
-constexpr int kLeafPoints = 8;
+using Tree = flann::Index<flann::L2_Simple<float>>;
 
-// Squared distance as FLANN's L2_Simple sums it: ((0 + dx^2) + dy^2) + dz^2 in float.
-inline float SquaredDistance(const float* q, const float* p) {
-  const float dx = q[0] - p[0];
-  const float dy = q[1] - p[1];
-  const float dz = q[2] - p[2];
-  float d = dx * dx;
-  d += dy * dy;
-  d += dz * dz;
-  return d;
+// PCL's KdTreeFLANN: exact search (unlimited checks, eps 0), results sorted.
+flann::SearchParams ExactSearch() {
+  flann::SearchParams params(flann::FLANN_CHECKS_UNLIMITED, 0.0f, true);
+  params.cores = 1;
+  return params;
 }
+
+// The finite columns of `queries`, row-major (FLANN's layout), and their column numbers.
+struct Queries {
+  std::vector<float> xyz;
+  std::vector<Eigen::Index> columns;
+
+  explicit Queries(const Eigen::Matrix3Xf& queries) {
+    for (Eigen::Index j = 0; j < queries.cols(); ++j) {
+      if (!queries.col(j).allFinite()) continue;
+      xyz.insert(xyz.end(), queries.col(j).data(), queries.col(j).data() + 3);
+      columns.push_back(j);
+    }
+  }
+  [[nodiscard]] flann::Matrix<float> Matrix() { return {xyz.data(), columns.size(), 3}; }
+};
 
 }  // namespace
 
-PointKdTree::PointKdTree(const Eigen::Matrix3Xf& points) {
-  std::vector<int> finite;
-  finite.reserve(static_cast<std::size_t>(points.cols()));
+struct PointNeighbours::Index {
+  std::vector<float> xyz;  // the finite points, row-major: FLANN keeps a pointer to them
+  std::unique_ptr<Tree> tree;
+};
+
+PointNeighbours::PointNeighbours(const Eigen::Matrix3Xf& points) : index_(std::make_unique<Index>()) {
   for (Eigen::Index i = 0; i < points.cols(); ++i) {
-    if (points.col(i).allFinite()) finite.push_back(static_cast<int>(i));
+    if (points.col(i).allFinite()) index_->xyz.insert(index_->xyz.end(), points.col(i).data(), points.col(i).data() + 3);
   }
-  xyz_.resize(finite.size());
-  for (std::size_t j = 0; j < finite.size(); ++j) {
-    for (int a = 0; a < 3; ++a) xyz_[j][static_cast<std::size_t>(a)] = points(a, finite[j]);
+  if (index_->xyz.empty()) return;
+  index_->tree = std::make_unique<Tree>(flann::Matrix<float>(index_->xyz.data(), index_->xyz.size() / 3, 3),
+                                        flann::KDTreeSingleIndexParams(15));
+  index_->tree->buildIndex();
+}
+
+PointNeighbours::~PointNeighbours() = default;
+
+int PointNeighbours::size() const { return static_cast<int>(index_->xyz.size() / 3); }
+
+Eigen::MatrixXf PointNeighbours::NearestSquaredDistances(const Eigen::Matrix3Xf& queries, int k) const {
+  Eigen::MatrixXf out = Eigen::MatrixXf::Constant(queries.cols(), k, std::numeric_limits<float>::quiet_NaN());
+  Queries finite(queries);
+  if (finite.columns.empty() || k <= 0 || !index_->tree) return out;
+  const std::size_t m = finite.columns.size();
+  std::vector<int> indices(m * static_cast<std::size_t>(k));
+  std::vector<float> distances(m * static_cast<std::size_t>(k));
+  flann::Matrix<int> index_matrix(indices.data(), m, static_cast<std::size_t>(k));
+  flann::Matrix<float> distance_matrix(distances.data(), m, static_cast<std::size_t>(k));
+  index_->tree->knnSearch(finite.Matrix(), index_matrix, distance_matrix, static_cast<std::size_t>(k), ExactSearch());
+  for (std::size_t q = 0; q < m; ++q) {
+    for (int c = 0; c < k; ++c) out(finite.columns[q], c) = distance_matrix[q][c];
   }
-  if (finite.empty()) return;
-  nodes_.reserve(2 * finite.size() / kLeafPoints + 2);
-  Build(0, static_cast<int>(finite.size()));
+  return out;
 }
 
-// Splits [begin, end) at the median of its widest axis; xyz_ is permuted in place.
-int PointKdTree::Build(int begin, int end) {
-  const int id = static_cast<int>(nodes_.size());
-  nodes_.push_back(Node{begin, end});
-  if (end - begin <= kLeafPoints) return id;
-  float lo[3] = {std::numeric_limits<float>::max(), std::numeric_limits<float>::max(), std::numeric_limits<float>::max()};
-  float hi[3] = {std::numeric_limits<float>::lowest(), std::numeric_limits<float>::lowest(),
-                 std::numeric_limits<float>::lowest()};
-  for (int i = begin; i < end; ++i) {
-    for (int a = 0; a < 3; ++a) {
-      lo[a] = std::min(lo[a], xyz_[static_cast<std::size_t>(i)][static_cast<std::size_t>(a)]);
-      hi[a] = std::max(hi[a], xyz_[static_cast<std::size_t>(i)][static_cast<std::size_t>(a)]);
-    }
+std::vector<int> PointNeighbours::CountsWithin(const Eigen::Matrix3Xf& queries, float squared_radius) const {
+  std::vector<int> counts(static_cast<std::size_t>(queries.cols()), 0);
+  Queries finite(queries);
+  if (finite.columns.empty() || !index_->tree) return counts;
+  std::vector<std::vector<int>> indices;
+  std::vector<std::vector<float>> distances;
+  flann::SearchParams params = ExactSearch();
+  params.max_neighbors = -1;  // all of them
+  index_->tree->radiusSearch(finite.Matrix(), indices, distances, squared_radius, params);
+  for (std::size_t q = 0; q < finite.columns.size(); ++q) {
+    counts[static_cast<std::size_t>(finite.columns[q])] = static_cast<int>(indices[q].size());
   }
-  int axis = 0;
-  for (int a = 1; a < 3; ++a) {
-    if (hi[a] - lo[a] > hi[axis] - lo[axis]) axis = a;
-  }
-  const int mid = begin + (end - begin) / 2;
-  const auto first = xyz_.begin();
-  std::nth_element(first + begin, first + mid, first + end,
-                   [axis](const std::array<float, 3>& a, const std::array<float, 3>& b) { return a[axis] < b[axis]; });
-  const float split = xyz_[static_cast<std::size_t>(mid)][static_cast<std::size_t>(axis)];  // [begin, mid) <= split <= [mid, end)
-  const int left = Build(begin, mid);
-  const int right = Build(mid, end);
-  Node& node = nodes_[static_cast<std::size_t>(id)];
-  node.left = left;
-  node.right = right;
-  node.axis = axis;
-  node.split = split;
-  return id;
+  return counts;
 }
 
-// Pruning: `gap` holds, per axis, how far q lies outside the node's cell (0 inside), and
-// BoxBound sums their squares as SquaredDistance sums a point's terms. Every point of the
-// cell has each |coordinate difference| at least its gap, and rounding is monotonic, so
-// its SquaredDistance is at least the bound, also in float: a cell whose bound reaches the
-// current k-th distance (the radius) holds nothing that would enter the list (count).
-inline float BoxBound(const float* gap) {
-  float d = gap[0] * gap[0];
-  d += gap[1] * gap[1];
-  d += gap[2] * gap[2];
-  return d;
-}
-
-void PointKdTree::Nearest(int id, const float* q, float* gap, std::vector<float>& best) const {
-  const Node& node = nodes_[static_cast<std::size_t>(id)];
-  if (node.left < 0) {
-    const std::size_t last = best.size() - 1;
-    for (int i = node.begin; i < node.end; ++i) {
-      const float d = SquaredDistance(q, xyz_[static_cast<std::size_t>(i)].data());
-      if (!(d < best[last])) continue;
-      // Insertion into the ascending list without branches (the last one drops out): each
-      // entry becomes the larger of its lower neighbour and the smaller of itself and d.
-      for (std::size_t j = last; j > 0; --j) best[j] = std::max(best[j - 1], std::min(best[j], d));
-      best[0] = std::min(best[0], d);
-    }
-    return;
-  }
-  const float diff = q[node.axis] - node.split;
-  const int near = diff <= 0.0f ? node.left : node.right;
-  const int far = diff <= 0.0f ? node.right : node.left;
-  Nearest(near, q, gap, best);
-  const float saved = gap[node.axis];
-  gap[node.axis] = std::abs(diff);  // the far cell starts at the split plane
-  if (BoxBound(gap) < best.back()) Nearest(far, q, gap, best);
-  gap[node.axis] = saved;
-}
-
-int PointKdTree::Count(int id, const float* q, float squared_radius, float* gap) const {
-  const Node& node = nodes_[static_cast<std::size_t>(id)];
-  if (node.left < 0) {
-    int count = 0;
-    for (int i = node.begin; i < node.end; ++i) {
-      count += SquaredDistance(q, xyz_[static_cast<std::size_t>(i)].data()) < squared_radius ? 1 : 0;
-    }
-    return count;
-  }
-  const float diff = q[node.axis] - node.split;
-  const int near = diff <= 0.0f ? node.left : node.right;
-  const int far = diff <= 0.0f ? node.right : node.left;
-  int count = Count(near, q, squared_radius, gap);
-  const float saved = gap[node.axis];
-  gap[node.axis] = std::abs(diff);
-  if (BoxBound(gap) < squared_radius) count += Count(far, q, squared_radius, gap);
-  gap[node.axis] = saved;
-  return count;
-}
-
-void PointKdTree::NearestSquaredDistances(const Eigen::Vector3f& q, int k, std::vector<float>& out) const {
-  out.clear();
-  if (nodes_.empty() || k <= 0 || !q.allFinite()) return;
-  // As FLANN's result set: k slots at the largest float, a distance enters when below the last.
-  out.assign(static_cast<std::size_t>(k), std::numeric_limits<float>::max());
-  float gap[3] = {0.0f, 0.0f, 0.0f};
-  Nearest(0, q.data(), gap, out);
-  out.resize(std::min<std::size_t>(out.size(), xyz_.size()));
-}
-
-int PointKdTree::CountWithin(const Eigen::Vector3f& q, float squared_radius) const {
-  if (nodes_.empty() || !q.allFinite()) return 0;
-  float gap[3] = {0.0f, 0.0f, 0.0f};
-  return Count(0, q.data(), squared_radius, gap);
-}
-
-std::vector<std::uint8_t> StatisticalOutlierInliers(const Eigen::Matrix3Xf& points, const PointKdTree& tree,
+std::vector<std::uint8_t> StatisticalOutlierInliers(const Eigen::Matrix3Xf& points, const PointNeighbours& neighbours,
                                                     int mean_k, double stddev_mul) {
   const auto n = static_cast<std::size_t>(points.cols());
+  // One more than mean_k: the point itself is the nearest.
+  const Eigen::MatrixXf nearest = neighbours.NearestSquaredDistances(points, mean_k + 1);
   std::vector<float> distances(n, 0.0f);
-  std::vector<float> nearest;
   int valid_distances = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    const Eigen::Vector3f q = points.col(static_cast<Eigen::Index>(i));
-    if (!q.allFinite()) continue;
-    tree.NearestSquaredDistances(q, mean_k + 1, nearest);  // one more: the point itself is among them
-    if (nearest.empty()) continue;
+    const auto row = static_cast<Eigen::Index>(i);
+    if (!points.col(row).allFinite()) continue;
     double dist_sum = 0.0;
-    for (int k = 1; k < mean_k + 1 && k < static_cast<int>(nearest.size()); ++k) {
-      dist_sum += std::sqrt(static_cast<double>(nearest[static_cast<std::size_t>(k)]));
-    }
+    for (int k = 1; k < mean_k + 1; ++k) dist_sum += std::sqrt(static_cast<double>(nearest(row, k)));
     distances[i] = static_cast<float>(dist_sum / mean_k);
     ++valid_distances;
   }

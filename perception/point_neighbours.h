@@ -1,51 +1,46 @@
 #pragma once
-// glide::internal: exact nearest-neighbour queries on a small point set (a kd-tree written
-// here) and PCL's statistical outlier removal on top of it.
+// glide::internal: exact neighbour queries on a small point set, every query of a batch in
+// one call of FLANN's kd-tree, and PCL's statistical outlier removal on top of them.
 //
-// Why not pcl::search::KdTree: each of its single-point queries enters an OpenMP parallel
-// region inside FLANN, which costs more than the search itself on a cloud of a thousand
-// points; and PCL's StatisticalOutlierRemoval builds its own tree, so a second query on the
-// same points needs a second tree. One PointKdTree serves both.
+// Why not pcl::search::KdTree: it queries FLANN one point at a time, and each of FLANN's
+// queries enters an OpenMP parallel region, which costs more than the search itself on a
+// cloud of a thousand points (3.5 of the 18 ms of the benchmark frame's chain); a batch
+// enters it once. And PCL's StatisticalOutlierRemoval builds its own tree, so a second query
+// on the same points needs a second tree; one PointNeighbours serves both.
 //
-// Distances are squared, in float, summed as FLANN's L2_Simple sums them
-// (dx^2, then + dy^2, then + dz^2), so that PCL's statistics come out bit for bit the same.
+// The index is the one PCL builds (KDTreeSingleIndex, 15 points a leaf, exact search, the
+// L2_Simple distance), so the squared distances are PCL's, bit for bit.
 
-#include <array>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include <Eigen/Core>
 
 namespace glide::internal {
 
-class PointKdTree {
+class PointNeighbours {
  public:
-  /// Keeps a copy of the finite points of `points` (3 x N); non-finite ones are left out.
-  explicit PointKdTree(const Eigen::Matrix3Xf& points);
+  /// Indexes a copy of the finite points of `points` (3 x N); non-finite ones are left out.
+  explicit PointNeighbours(const Eigen::Matrix3Xf& points);
+  ~PointNeighbours();
+  PointNeighbours(const PointNeighbours&) = delete;
+  PointNeighbours& operator=(const PointNeighbours&) = delete;
 
-  /// The squared distances from q to its k nearest points of the tree (q itself among them
-  /// if it is one), ascending, into `out` (fewer than k if the tree holds fewer).
-  void NearestSquaredDistances(const Eigen::Vector3f& q, int k, std::vector<float>& out) const;
+  /// For each column of `queries` (3 x M), the squared distances to its k nearest indexed
+  /// points (a query among them if it is one), ascending: row j of the M x k result. A query
+  /// with a non-finite coordinate gets a row of NaN. k must not exceed size().
+  [[nodiscard]] Eigen::MatrixXf NearestSquaredDistances(const Eigen::Matrix3Xf& queries, int k) const;
 
-  /// How many points of the tree lie at a squared distance below `squared_radius` from q
-  /// (q itself among them if it is one).
-  [[nodiscard]] int CountWithin(const Eigen::Vector3f& q, float squared_radius) const;
+  /// For each column of `queries`, how many indexed points lie at a squared distance below
+  /// `squared_radius` (a query among them if it is one); 0 for a non-finite query.
+  [[nodiscard]] std::vector<int> CountsWithin(const Eigen::Matrix3Xf& queries, float squared_radius) const;
 
-  [[nodiscard]] int size() const { return static_cast<int>(xyz_.size()); }
+  [[nodiscard]] int size() const;
 
  private:
-  struct Node {
-    int begin, end;  // the subtree's points: [begin, end) of xyz_
-    int left = -1, right = -1;
-    int axis = 0;
-    float split = 0.0f;     // left child: coordinate <= split, right: >= split
-  };
-  int Build(int begin, int end);
-  void Nearest(int node, const float* q, float* gap, std::vector<float>& best) const;
-  int Count(int node, const float* q, float squared_radius, float* gap) const;
-
-  std::vector<std::array<float, 3>> xyz_;  // the finite points, in the tree's order
-  std::vector<Node> nodes_;
+  struct Index;
+  std::unique_ptr<Index> index_;
 };
 
 /// pcl::StatisticalOutlierRemoval's kept set (1 = kept) on the points (3 x N), computed as
@@ -54,8 +49,8 @@ class PointKdTree {
 /// with a non-finite coordinate get 0 and do not count as valid; threshold = mean +
 /// stddev_mul * stddev over the valid points (variance from the double sums of the
 /// statistics and of their float squares). A point is kept unless its statistic exceeds the
-/// threshold. `tree` holds the same points.
-std::vector<std::uint8_t> StatisticalOutlierInliers(const Eigen::Matrix3Xf& points, const PointKdTree& tree,
+/// threshold. `neighbours` indexes the same points, which number more than mean_k.
+std::vector<std::uint8_t> StatisticalOutlierInliers(const Eigen::Matrix3Xf& points, const PointNeighbours& neighbours,
                                                     int mean_k, double stddev_mul);
 
 }  // namespace glide::internal

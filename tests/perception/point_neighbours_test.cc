@@ -1,5 +1,5 @@
-// The kd-tree of perception/point_neighbours.h against brute force and PCL's kd-tree, and
-// its statistical outlier removal against pcl::StatisticalOutlierRemoval's kept set.
+// The neighbour queries of perception/point_neighbours.h against brute force and PCL's
+// kd-tree, and its statistical outlier removal against pcl::StatisticalOutlierRemoval's kept set.
 
 #include <algorithm>
 #include <cmath>
@@ -90,21 +90,33 @@ std::vector<std::uint8_t> PclKept(const Eigen::Matrix3Xf& points, int mean_k, do
 
 TEST(StatisticalOutlierKdTree, NearestAndCountMatchBruteForce) {
   const Eigen::Matrix3Xf points = PatchWithOutliers(7, 40, 0.001f);
-  const PointKdTree tree(points);
-  ASSERT_EQ(tree.size(), points.cols());
-  std::vector<float> nearest;
+  const PointNeighbours neighbours(points);
+  ASSERT_EQ(neighbours.size(), points.cols());
+  std::vector<Eigen::Index> picked;
+  for (Eigen::Index i = 0; i < points.cols(); i += 13) picked.push_back(i);
+  Eigen::Matrix3Xf queries(3, static_cast<Eigen::Index>(picked.size()));
+  for (std::size_t q = 0; q < picked.size(); ++q) {
+    const Eigen::Index i = picked[q];
+    queries.col(static_cast<Eigen::Index>(q)) =
+        points.col(i) + Eigen::Vector3f(0.0005f, -0.0003f, 0.0f) * static_cast<float>(i % 2);
+  }
+  const Eigen::MatrixXf nearest = neighbours.NearestSquaredDistances(queries, 17);
+  ASSERT_EQ(nearest.rows(), queries.cols());
+  ASSERT_EQ(nearest.cols(), 17);
   std::vector<float> all;
-  for (Eigen::Index i = 0; i < points.cols(); i += 13) {
-    const Eigen::Vector3f q = points.col(i) + Eigen::Vector3f(0.0005f, -0.0003f, 0.0f) * static_cast<float>(i % 2);
+  for (Eigen::Index q = 0; q < queries.cols(); ++q) {
     all.clear();
-    for (Eigen::Index j = 0; j < points.cols(); ++j) all.push_back(BruteSquared(q, points.col(j)));
+    for (Eigen::Index j = 0; j < points.cols(); ++j) all.push_back(BruteSquared(queries.col(q), points.col(j)));
     std::sort(all.begin(), all.end());
-    tree.NearestSquaredDistances(q, 17, nearest);
-    ASSERT_EQ(nearest.size(), 17u);
-    for (std::size_t k = 0; k < nearest.size(); ++k) EXPECT_EQ(nearest[k], all[k]) << "point " << i << " rank " << k;
-    for (const float r2 : {1e-6f, 6.4e-5f, 1e-3f}) {
+    for (int k = 0; k < 17; ++k) EXPECT_EQ(nearest(q, k), all[static_cast<std::size_t>(k)]) << "query " << q << " rank " << k;
+  }
+  for (const float r2 : {1e-6f, 6.4e-5f, 1e-3f}) {
+    const std::vector<int> counts = neighbours.CountsWithin(queries, r2);
+    for (Eigen::Index q = 0; q < queries.cols(); ++q) {
+      all.clear();
+      for (Eigen::Index j = 0; j < points.cols(); ++j) all.push_back(BruteSquared(queries.col(q), points.col(j)));
       const auto expected = std::count_if(all.begin(), all.end(), [r2](float d) { return d < r2; });
-      EXPECT_EQ(tree.CountWithin(q, r2), expected) << "point " << i << " r2 " << r2;
+      EXPECT_EQ(counts[static_cast<std::size_t>(q)], expected) << "query " << q << " r2 " << r2;
     }
   }
 }
@@ -114,30 +126,30 @@ TEST(StatisticalOutlierKdTree, DistancesAreBitIdenticalToPclKdTree) {
   const auto cloud = ToPcl(points);
   pcl::search::KdTree<pcl::PointNormal> pcl_tree;
   pcl_tree.setInputCloud(cloud);
-  const PointKdTree tree(points);
+  const PointNeighbours neighbours(points);
+  const Eigen::MatrixXf nearest = neighbours.NearestSquaredDistances(points, 17);
+  const float radius = 0.008f;
+  const std::vector<int> counts =
+      neighbours.CountsWithin(points, static_cast<float>(static_cast<double>(radius) * radius));
   pcl::Indices indices;
   std::vector<float> pcl_distances;
-  std::vector<float> nearest;
   for (Eigen::Index i = 0; i < points.cols(); ++i) {
     ASSERT_EQ(pcl_tree.nearestKSearch((*cloud)[static_cast<std::size_t>(i)], 17, indices, pcl_distances), 17);
-    tree.NearestSquaredDistances(points.col(i), 17, nearest);
-    ASSERT_EQ(nearest, pcl_distances) << "point " << i;
-    const float radius = 0.008f;
+    for (int k = 0; k < 17; ++k) ASSERT_EQ(nearest(i, k), pcl_distances[static_cast<std::size_t>(k)]) << "point " << i;
     const int pcl_count = pcl_tree.radiusSearch((*cloud)[static_cast<std::size_t>(i)], radius, indices, pcl_distances);
-    EXPECT_EQ(tree.CountWithin(points.col(i), static_cast<float>(static_cast<double>(radius) * radius)), pcl_count)
-        << "point " << i;
+    EXPECT_EQ(counts[static_cast<std::size_t>(i)], pcl_count) << "point " << i;
   }
 }
 
 TEST(StatisticalOutlierKdTree, NonFinitePointsAreLeftOut) {
   Eigen::Matrix3Xf points = PatchWithOutliers(3, 10, 0.001f);
   points(0, 4) = std::numeric_limits<float>::quiet_NaN();
-  const PointKdTree tree(points);
-  EXPECT_EQ(tree.size(), points.cols() - 1);
-  std::vector<float> nearest;
-  tree.NearestSquaredDistances(points.col(4), 5, nearest);
-  EXPECT_TRUE(nearest.empty());
-  EXPECT_EQ(tree.CountWithin(points.col(4), 1.0f), 0);
+  const PointNeighbours neighbours(points);
+  EXPECT_EQ(neighbours.size(), points.cols() - 1);
+  const Eigen::MatrixXf nearest = neighbours.NearestSquaredDistances(points, 5);
+  EXPECT_TRUE(nearest.row(4).array().isNaN().all());
+  EXPECT_TRUE(nearest.row(5).allFinite());
+  EXPECT_EQ(neighbours.CountsWithin(points, 1.0f)[4], 0);
 }
 
 TEST(StatisticalOutlierKdTree, KeptSetIsPclStatisticalOutlierRemovals) {
@@ -152,8 +164,8 @@ TEST(StatisticalOutlierKdTree, KeptSetIsPclStatisticalOutlierRemovals) {
   for (const auto& c : cases) {
     for (const int k : {4, 16, 30}) {
       for (const double mul : {0.5, 1.0, 2.0}) {
-        const PointKdTree tree(c.points);
-        const std::vector<std::uint8_t> ours = StatisticalOutlierInliers(c.points, tree, k, mul);
+        const PointNeighbours neighbours(c.points);
+        const std::vector<std::uint8_t> ours = StatisticalOutlierInliers(c.points, neighbours, k, mul);
         const std::vector<std::uint8_t> pcl_kept = PclKept(c.points, k, mul);
         ASSERT_EQ(ours.size(), pcl_kept.size());
         long long removed = 0;
