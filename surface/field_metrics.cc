@@ -440,7 +440,9 @@ FieldMetrics ComputeFieldMetrics(const DistanceField& field, const MeshScene& re
   m.hausdorff_m = m.mean_distance_m = m.coverage = kNaN;
   m.zero_to_reference = m.reference_to_zero = Summarize({});
   if (options.part != MeasuredPart::kSeen) return m;
-  const TriangleMesh whole = zero_set != nullptr ? *zero_set : ExtractZeroSet(field, box, m.grid_step_m);
+  TriangleMesh extracted;
+  if (zero_set == nullptr) extracted = ExtractZeroSet(field, box, m.grid_step_m);
+  const TriangleMesh& whole = zero_set != nullptr ? *zero_set : extracted;
   for (Eigen::Index f = 0; f < whole.triangles.cols(); ++f) m.zero_set_area_m2 += TriangleArea(whole, f);
   m.zero_set =
       m.observed ? KeepTriangles(whole, [&field](const Eigen::Vector3d& c) { return SeenSurface(field, c); }) : whole;

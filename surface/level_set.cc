@@ -60,8 +60,8 @@ Grid MakeGrid(const Eigen::AlignedBox3d& box, double step_m, long long max_cells
   return g;
 }
 
-// f - iso at every grid point, sampled slab by slab (bounded memory for the batch call).
-// f at every grid point minus iso, one z slab per call; the slabs in parallel.
+// f - iso at every grid point, sampled one z slab per call (bounded memory for the batch
+// call), the slabs in parallel.
 Eigen::VectorXd Sample(const BatchScalarFunction& f, const Grid& g, double iso) {
   Eigen::VectorXd values(g.Total());
   const std::int64_t slab = static_cast<std::int64_t>(g.n[0]) * g.n[1];

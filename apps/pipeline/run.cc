@@ -327,10 +327,14 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
        [&] {
          box = MetricsBox(perceived.cloud, fit->field, 0.01);
          const MeshScene* reference = reference_scene ? reference_scene.get() : truth_scene.get();
-         const TriangleMesh zero_set = MetricsZeroSet(fit->field, box, options.metrics);  // one for every reference
+         // One zero set for every reference (none without one).
+         const TriangleMesh zero_set =
+             reference != nullptr ? MetricsZeroSet(fit->field, box, options.metrics) : TriangleMesh{};
          FieldMetricsOptions unseen = options.metrics;
          unseen.part = MeasuredPart::kUnseen;
-         // The comparisons are independent: side by side.
+         // The comparisons are independent: side by side. Taught contacts with a truth have the
+         // truth as their reference: measured once.
+         const bool truth_is_reference = truth_scene && reference == truth_scene.get();
          tbb::parallel_invoke(
              [&] {
                if (reference != nullptr) {
@@ -339,11 +343,14 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
                }
              },
              [&] {
-               if (truth_scene) vs_truth = ComputeFieldMetrics(fit->field, *truth_scene, box, options.metrics, "truth", &zero_set);
+               if (truth_scene && !truth_is_reference) {
+                 vs_truth = ComputeFieldMetrics(fit->field, *truth_scene, box, options.metrics, "truth", &zero_set);
+               }
              },
              [&] {
                if (truth_scene) vs_truth_unseen = ComputeFieldMetrics(fit->field, *truth_scene, box, unseen, "truth");
              });
+         if (truth_is_reference) vs_truth = vs_reference;
          if (vs_reference) {
            run["vs_reference"] = report::ComparisonJson(*vs_reference);
          } else {
