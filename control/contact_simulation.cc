@@ -227,19 +227,21 @@ std::vector<SimulationTick> ReplayTrajectory(const std::vector<TrajectorySample>
   ValidateHold(hold_s, "replay: hold");
   ContactSimulation simulation(surface, controller, options);
   const double t0 = trajectory.front().t;
-  const double duration = trajectory.back().t - t0;
+  const double t_end = trajectory.back().t;
   const double period = controller.period;
-  const auto ticks = static_cast<std::size_t>(std::floor(duration / period + 1e-9)) + 1;
+  // The trajectory's clock tau advances by T FeedScale() per tick (the feed the force loop
+  // can follow): one tick per period while tau <= t_end.
+  const auto planned_ticks = static_cast<std::size_t>(std::floor((t_end - t0) / period + 1e-9)) + 1;
   std::vector<SimulationTick> log;
-  log.reserve(ticks + HoldTicks(hold_s, period));
+  log.reserve(planned_ticks + HoldTicks(hold_s, period));
   std::size_t segment = 0;
   ToolReference reference;
-  for (std::size_t n = 0; n < ticks; ++n) {
-    const double t = t0 + static_cast<double>(n) * period;
-    while (segment + 2 < trajectory.size() && trajectory[segment + 1].t <= t) ++segment;
+  double tau = t0;
+  for (std::size_t n = 0; tau <= t_end + 1e-9 * period; ++n) {
+    while (segment + 2 < trajectory.size() && trajectory[segment + 1].t <= tau) ++segment;
     const TrajectorySample& a = trajectory[segment];
     const TrajectorySample& b = trajectory[segment + 1];
-    const double s = std::clamp((t - a.t) / (b.t - a.t), 0.0, 1.0);
+    const double s = std::clamp((tau - a.t) / (b.t - a.t), 0.0, 1.0);
     reference.position = (1.0 - s) * a.x + s * b.x;
     reference.normal = ((1.0 - s) * a.n.normalized() + s * b.n.normalized());
     if (reference.normal.norm() < 1e-9) reference.normal = b.n;
@@ -247,8 +249,9 @@ std::vector<SimulationTick> ReplayTrajectory(const std::vector<TrajectorySample>
     reference.desired_force = desired_force;
     reference.height = (1.0 - s) * a.gamma + s * b.gamma - options.environment.tool_radius;
     SimulationTick tick = simulation.Step(reference);
-    tick.t = t;
+    tick.t = t0 + static_cast<double>(n) * period;
     log.push_back(tick);
+    tau += period * simulation.controller().FeedScale();
   }
   // The trajectory's last point: the last sample itself (the resampled ticks stop within a
   // period of it).

@@ -159,10 +159,11 @@ std::size_t HoldTicks(double hold_s, double period);
 std::size_t HoldAtEnd(ContactSimulation& simulation, const ToolReference& last, double hold_s,
                       std::vector<SimulationTick>& log);
 
-/// Replays `trajectory` (resampled at T by linear interpolation of position and normal)
-/// with a constant desired force, then holds at its last point for `hold_s` [s]
-/// (HoldAtEnd). Returns one tick per period from the first sample's time to the last
-/// one's, then HoldTicks(hold_s, T) more. @throws InputError (ValidateTrajectory, options,
+/// Replays `trajectory` (resampled by linear interpolation of position and normal) with a
+/// constant desired force, then holds at its last point for `hold_s` [s] (HoldAtEnd). Each
+/// tick advances the trajectory's clock by T times the controller's FeedScale() (1 until
+/// the contact rise is over, then the feed the force loop can follow). Returns one tick per
+/// period until that clock has passed the last sample's time, then HoldTicks(hold_s, T) more. @throws InputError (ValidateTrajectory, options,
 /// hold).
 std::vector<SimulationTick> ReplayTrajectory(const std::vector<TrajectorySample>& trajectory,
                                              const ContactSurface& surface, const ControllerOptions& controller,

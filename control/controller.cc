@@ -190,6 +190,8 @@ ForceController::ForceController(const ControllerOptions& options) : options_(op
   }
   RequirePositive(c.damping_ratio, "contact.damping_ratio");
   RequirePositive(c.prior_spread, "contact.prior_spread [m]");
+  RequirePositive(c.tracking_budget, "contact.tracking_budget [N]");
+  RequireNonNegative(c.unresolved_slope, "contact.unresolved_slope");
 
   if (options.enforce_stability_bound) {
     for (int i = 0; i < 6; ++i) {
@@ -256,6 +258,7 @@ void ForceController::Reset() noexcept {
   rising_ = false;
   rise_origin_ = rise_w_ = rise_z_ = rise_f_ = rise_zz_ = rise_zf_ = 0.0;
   stiffness_estimate_ = options_.plant.stiffness_max;
+  feed_scale_ = 1.0;
 }
 
 double ForceController::damping(int axis) const noexcept {
@@ -289,6 +292,18 @@ void ForceController::UpdateStiffness(double depth, double force, double desired
   const double k_hat = (prior * options_.plant.stiffness_max + covariance) / (prior + variance);
   stiffness_estimate_ = std::clamp(k_hat, options_.plant.stiffness_min, options_.plant.stiffness_max);
   if (force >= desired - options_.protection.integral_zone) rising_ = false;  // the rise is over: k_hat held
+}
+
+void ForceController::UpdateFeedScale(const ReferenceMotion& reference) noexcept {
+  const ContactOptions& c = options_.contact;
+  if (!contact_confirmed_ || rising_ || c.unresolved_slope <= 0.0) {
+    feed_scale_ = 1.0;
+    return;
+  }
+  // The reference's speed along the surface this tick was feed_scale_ times the plan's.
+  const double planned = std::hypot(reference.velocity(0), reference.velocity(1)) / feed_scale_;
+  const double limit = c.tracking_budget / (damping(2) * c.unresolved_slope);
+  feed_scale_ = planned > limit ? std::max(limit / planned, kMinFeedScale) : 1.0;
 }
 
 void ForceController::Retract(ControlStatus cause) noexcept {
@@ -468,6 +483,7 @@ ControlStatus ForceController::Step(double now, const ForceReading& raw, const V
     status = ControlStatus::kInContact;
   }
   command_.status = status;
+  if (transition) UpdateFeedScale(reference);
   if (command != nullptr) *command = command_;
   return status;
 }

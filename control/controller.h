@@ -107,7 +107,21 @@ struct ContactOptions {
   /// (the estimate is (P k_max + C) / (P + V), P = prior_spread^2, C and V the centred
   /// sums of force x offset and offset^2 over the rise).
   double prior_spread = 3e-5;
+  /// The feed the loop can follow (docs/method.md, "The feed the force loop can follow").
+  /// A true surface that leaves the reference's level at normal speed s' costs a force
+  /// error of about b s' (b the scheduled damping): sliding at tangential speed v over a
+  /// departure of slope s, b v s. Once the contact rise is over, the reference advances at
+  /// FeedScale() = min(1, tracking_budget / (b unresolved_slope v_planned)) times its planned
+  /// rate: the planned tangential speed v_planned is kept at or below what costs
+  /// tracking_budget on a slope of unresolved_slope, the steepest angle between the true
+  /// surface and the field the feed is sized for (facet edges and creases that a field fitted
+  /// to noisy points rounds off). unresolved_slope = 0 turns it off.
+  double tracking_budget = 1.0;    // [N]
+  double unresolved_slope = 0.25;  // tan of the angle (0.25: 14 degrees)
 };
+
+/// The least FeedScale(): a replay or closed loop always moves on.
+inline constexpr double kMinFeedScale = 0.01;
 
 /// What the controller knows of the reference's own motion this tick (tool frame).
 struct ReferenceMotion {
@@ -230,6 +244,10 @@ class ForceController {
   [[nodiscard]] double stiffness_estimate() const noexcept { return stiffness_estimate_; }
   /// The sensor bias the tare measured (zero before the tare ends or without one).
   [[nodiscard]] const Vector6d& tare() const noexcept { return tare_; }
+  /// The rate at which the reference is to advance next tick, relative to its plan, in
+  /// [kMinFeedScale, 1]: 1 until the contact rise is over, then ContactOptions' feed the
+  /// loop can follow. The caller (a replay, a closed loop) scales its clock by it.
+  [[nodiscard]] double FeedScale() const noexcept { return feed_scale_; }
   /// The damping b on axis i this tick [N s/m].
   [[nodiscard]] double damping(int axis) const noexcept;
 
@@ -265,6 +283,8 @@ class ForceController {
   double rise_origin_ = 0.0;    // offsets are summed relative to the first one [m]
   double rise_w_ = 0.0, rise_z_ = 0.0, rise_f_ = 0.0, rise_zz_ = 0.0, rise_zf_ = 0.0;
   double stiffness_estimate_ = 0.0;
+  void UpdateFeedScale(const ReferenceMotion& reference) noexcept;
+  double feed_scale_ = 1.0;
 };
 
 }  // namespace glide::control

@@ -38,7 +38,8 @@ nlohmann::json ToJson(const ProtectionOptions& p) {
 
 nlohmann::json ToJson(const ContactOptions& c) {
   return {{"enabled", c.enabled}, {"tare_time_s", c.tare_time}, {"confirm_ticks", c.confirm_ticks},
-          {"damping_ratio", c.damping_ratio}, {"prior_spread_m", c.prior_spread}};
+          {"damping_ratio", c.damping_ratio}, {"prior_spread_m", c.prior_spread},
+          {"tracking_budget_N", c.tracking_budget}, {"unresolved_slope", c.unresolved_slope}};
 }
 
 nlohmann::json ToJson(const ControllerOptions& o) {

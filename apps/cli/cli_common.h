@@ -17,6 +17,11 @@ struct ExitCode {
   int code;
 };
 
+/// The help of --unresolved-slope (glide control and glide run).
+inline constexpr const char* kUnresolvedSlopeHelp =
+    "The steepest slope of the true surface against the field that the feed is sized for: in contact the reference "
+    "slides no faster than 1 N / (b * slope), b the damping scheduled for the measured stiffness (0: off)";
+
 /// Adds --config FILE (YAML or JSON: keys are the long option names), --verbose, --quiet.
 void AddCommonOptions(CLI::App* command);
 

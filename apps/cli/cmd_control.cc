@@ -37,6 +37,7 @@ struct ControlArgs {
   double ki = control::DefaultGains().ki(2);
   double ke = 5000.0;
   std::string ke_range;
+  double unresolved_slope = control::ContactOptions{}.unresolved_slope;
   double noise = 0.3;
   double bias = 0.0;
   double friction = 0.0;
@@ -60,6 +61,7 @@ void Run(const ControlArgs& args) {
   controller.gains.b(2) = args.b;
   controller.gains.k(2) = args.k;
   controller.gains.ki(2) = args.ki;
+  controller.contact.unresolved_slope = args.unresolved_slope;
   SimulationOptions simulation;
   simulation.environment.stiffness = args.ke;
   simulation.environment.friction = args.friction;
@@ -110,6 +112,7 @@ void Run(const ControlArgs& args) {
                                   {"b", args.b},             {"k", args.k},
                                   {"ki", args.ki},           {"ke", args.ke},
                                   {"ke_range", {controller.plant.stiffness_min, controller.plant.stiffness_max}},
+                                  {"unresolved_slope", args.unresolved_slope},
                                   {"noise", args.noise},     {"bias", args.bias},
                                   {"friction", args.friction}, {"tool_radius", args.tool_radius},
                                   {"robot_lag", args.robot_lag}, {"robot_delay", args.robot_delay}};
@@ -160,6 +163,9 @@ void RegisterControl(CLI::App& app) {
   sub->add_option("--ke-range", args->ke_range,
                   "MIN,MAX: the stiffness range the controller must hold [N/m] (its damping is scheduled over it and "
                   "checked at start-up; default 1000,50000, widened to include --ke)");
+  sub->add_option("--unresolved-slope", args->unresolved_slope, kUnresolvedSlopeHelp)
+      ->check(NonNegativeNumber())
+      ->capture_default_str();
   sub->add_option("--noise", args->noise, "Force sensor noise, standard deviation [N]")->check(NonNegativeNumber())
       ->capture_default_str();
   sub->add_option("--bias", args->bias, "Force sensor bias along the tool axis [N]")->check(FiniteNumber())

@@ -82,6 +82,9 @@ void RegisterRun(CLI::App& app) {
   sub->add_option("--ke", args->options.simulation.environment.stiffness, "Simulated environment stiffness [N/m]")
       ->check(PositiveNumber())
       ->capture_default_str();
+  sub->add_option("--unresolved-slope", args->options.controller.contact.unresolved_slope, kUnresolvedSlopeHelp)
+      ->check(NonNegativeNumber())
+      ->capture_default_str();
   sub->add_option("--noise", args->options.simulation.sensor.noise_std, "Simulated force-sensor noise [N]")
       ->check(NonNegativeNumber())
       ->capture_default_str();

@@ -33,10 +33,12 @@ ClosedLoopResult Loop(Lmds<DistanceField>& lmds, PathAttractor* attractor, doubl
   const LmdsOptions& planner = lmds.options();
 
   const double period = simulation.period();
-  const auto max_ticks = static_cast<std::size_t>(std::ceil((options.max_duration + extra_duration) / period));
+  // max_duration is on the planner's clock, which the feed scale slows (at most to
+  // kMinFeedScale of the wall clock).
+  const auto max_ticks =
+      static_cast<std::size_t>(std::ceil((options.max_duration + extra_duration) / (period * control::kMinFeedScale)));
+  double planned_time = 0.0;
   ClosedLoopResult result;
-  result.ticks.reserve(max_ticks + control::HoldTicks(options.hold_time, period));
-  result.references.reserve(result.ticks.capacity());
 
   simulation.Reset(start);
   Eigen::Vector3d reference = start;
@@ -61,15 +63,19 @@ ClosedLoopResult Loop(Lmds<DistanceField>& lmds, PathAttractor* attractor, doubl
     const Eigen::Vector3d offset = tool - reference;
     const Eigen::Vector3d at = reference + offset - normal * normal.dot(offset);
     const FieldSample here = lmds.field().Evaluate(at);
-    if (attractor != nullptr) lmds.MoveTarget(attractor->Advance(at, here.gamma - planner.tool_radius, period));
+    // The planner's clock runs at the rate the force loop can follow (FeedScale).
+    const double step = period * simulation.controller().FeedScale();
+    planned_time += step;
+    if (planned_time > options.max_duration + extra_duration) break;
+    if (attractor != nullptr) lmds.MoveTarget(attractor->Advance(at, here.gamma - planner.tool_radius, step));
     const LmdsState plan = lmds.Evaluate(at, here);
     if (plan.status != LmdsStatus::kOk) break;  // untrusted field: hold nothing, stop here
     normal = plan.field.normal;
     // The velocity found where the tool is advances the reference (the tool follows the
     // reference a tick late: restarting the reference from the tool would halve the speed).
-    reference = reference + period * plan.velocity;
+    reference = reference + step * plan.velocity;
     // Gamma at the new reference, to first order in the step.
-    height = plan.field.gamma + period * plan.field.gradient.dot(plan.velocity) - planner.tool_radius;
+    height = plan.field.gamma + step * plan.field.gradient.dot(plan.velocity) - planner.tool_radius;
 
     control::ToolReference ask;
     ask.position = reference;

@@ -16,6 +16,8 @@
 // band (LmdsOptions::landing_speed), the controller counts the reference's descent against
 // its approach speed, and from first contact on it holds the reference at its height of
 // that moment: the reference's height Gamma - r_tool goes to the controller every tick.
+// After the contact rise the planner's clock (the LMDS step, a program's attractor) runs at
+// the controller's FeedScale: the feed the force loop can follow.
 
 #include <vector>
 
@@ -32,7 +34,8 @@ namespace glide {
 
 struct ClosedLoopOptions {
   double desired_force = 10.0;      // F_d, compressive [N] (the paper's -10 N sensor reading)
-  double max_duration = 30.0;       // [s] the approach stops here even if the target is not reached
+  double max_duration = 30.0;       // [s] the approach stops here even if the target is not reached (on the
+                                    //     planner's clock, which the controller's FeedScale slows)
   double arrival_tolerance = 1e-3;  // [m] |X_d - x*| at which the target counts as reached
   double hold_time = control::kDefaultHoldS;  // [s] kept pressing at the arrival reference (HoldAtEnd), >= 0
 

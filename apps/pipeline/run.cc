@@ -384,8 +384,40 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
            region = PlanRegion(fit->field, to, spec, coverage_options);
            run["region"] = RegionJson(*region, coverage_options);
            lmds_options = ProgramLmdsOptions(lmds_options, options.program);
-           lmds = std::make_unique<Lmds<DistanceField>>(fit->field, region->path.points.front(), lmds_options);
-           plan = IntegrateProgram(*lmds, from, region->path, options.program, options.integration);
+           // Without --from a region starts above its first point, landing where the polishing
+           // starts (landing elsewhere would polish the way there, outside the region), when that
+           // start and the descent from it lie in space the capture saw to be free; else at x0.
+           bool planned = false;
+           if (!options.from) {
+             RunPointsOptions above = options.points;
+             above.tool_radius_m = lmds_options.tool_radius;
+             above.max_lateral_m = 0.0;
+             RunPoints first;
+             first.target = region->path.points.front();
+             try {
+               ChooseStart(fit->field, perceived.cloud, above, first);
+               lmds = std::make_unique<Lmds<DistanceField>>(fit->field, region->path.points.front(), lmds_options);
+               PlannedTrajectory above_plan =
+                   IntegrateProgram(*lmds, first.start, region->path, options.program, options.integration);
+               if (!above_plan.reached) {
+                 throw Error(fmt::format("the plan from there stopped ({})", StopReasonName(above_plan.stop)));
+               }
+               plan = std::move(above_plan);
+               planned = true;
+               from = first.start;
+               run["points"]["from_m"] = Vec(from);
+               run["points"]["from_source"] = "region";
+               run["points"].erase("start_lateral_m");
+               spdlog::info("run: x0 = ({:.4f}, {:.4f}, {:.4f}) m, above the region's first point", from.x(), from.y(),
+                            from.z());
+             } catch (const Error& e) {  // no free start above it, or the descent from there stopped
+               spdlog::info("run: the region starts from x0: not above its first point ({})", e.what());
+             }
+           }
+           if (!planned) {
+             lmds = std::make_unique<Lmds<DistanceField>>(fit->field, region->path.points.front(), lmds_options);
+             plan = IntegrateProgram(*lmds, from, region->path, options.program, options.integration);
+           }
          } else {
            lmds = std::make_unique<Lmds<DistanceField>>(fit->field, to, lmds_options);
            plan = IntegrateTrajectory(*lmds, from, options.integration);

@@ -134,7 +134,8 @@ TEST_F(CliBadOption, ControlRefusesAZeroPeriodBeforeReadingTheTrajectory) {
   const std::vector<std::string> base = {"control", "--traj", Missing(".csv"), "--surface", Missing(".ply"), "--out",
                                          Out("f.csv")};
   for (const auto& [option, value] : std::vector<std::pair<std::string, std::string>>{
-           {"--period", "0"}, {"--desired-force", "nan"}, {"--ke", "-5"}, {"--noise", "-0.1"}, {"--m", "0"}}) {
+           {"--period", "0"}, {"--desired-force", "nan"}, {"--ke", "-5"}, {"--noise", "-0.1"}, {"--m", "0"},
+           {"--unresolved-slope", "-0.1"}}) {
     std::vector<std::string> args = base;
     args.push_back(option);
     args.push_back(value);
@@ -152,6 +153,7 @@ TEST_F(CliBadOption, RunRefusesABadValueBeforeReadingTheCapture) {
            {"--time-budget", "0"},
            {"--ke", "0"},
            {"--controller", "pid"},
+           {"--unresolved-slope", "nan"},
            {"--tool-radius", "-0.01"}}) {
     ExpectOptionRefusedFirst({{"run", Missing(), "--out", Out("run"), option, value}, option}, missing);
     EXPECT_FALSE(fs::exists(dir / "run")) << option;

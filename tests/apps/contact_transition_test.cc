@@ -251,27 +251,17 @@ TEST(SlowContactTransition, TorusTopMakesContactWithoutImpact) {
   ExpectContactWithoutImpact(p);
 }
 
-// The scanned part: contact is made and kept at every stiffness without a retract, but the
-// force's bounds are not met: near x* the slide crosses a crease the field rounds (the
-// plan is 0.93 mm into the truth there), and the force follows the truth: about 1.5 N of
-// error at 5,000 N/m and 6 N at 50,000 N/m (docs/method.md, the controllers' table). The
-// figures are printed, not asserted.
-TEST(SlowContactTransition, ScannedPartKeepsContactAtEveryStiffness) {
+// The scanned part: its mesh is made of flat facets about 10 mm across with kinks of 10-20
+// degrees between them, which the field (fitted to 2 mm of range noise) rounds off; the
+// feed the force loop can follow slows the slide so that the force stays in the band.
+TEST(SlowContactTransition, ScannedPartMakesContactWithoutImpactRealData) {
   const auto real = test::RealDataDir();
   if (!real) GTEST_SKIP() << "GLIDE_REAL_DATA is not set";
   Prepared p;
   p.name = "scanned_part";
   PrepareSynthetic(p, ReadMeshPly(*real / "rosind_training_snp_part_scan.ply"), 624);
   if (HasFatalFailure()) return;
-  for (double stiffness : {1000.0, 5000.0, 20000.0, 50000.0}) {
-    Case c;
-    c.stiffness = stiffness;
-    c.label = "k_e " + std::to_string(static_cast<int>(stiffness));
-    const Outcome o = RunCase(p, c);
-    ASSERT_TRUE(o.metrics.HasSteadyState()) << c.label;
-    EXPECT_TRUE(o.reached) << c.label;
-    EXPECT_FALSE(o.retracted) << c.label;
-  }
+  ExpectContactWithoutImpact(p);
 }
 
 }  // namespace

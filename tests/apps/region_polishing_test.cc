@@ -163,6 +163,26 @@ TEST(SlowRegionPolishing, DiscOnTheScannedPartRealData) {
   ExpectDiscBounds(run);
 }
 
+// A dome of flat facets (kinks of 10-18 degrees between them, below what a field fitted to
+// 2 mm of range noise resolves), polished with unchanged gains from a soft pad to a stiff
+// housing: the feed the force loop can follow keeps the force in the band at every stiffness.
+TEST(SlowRegionPolishing, DiscOnAFacetedDomeHoldsTheForceAtEveryStiffness) {
+  test::Shape dome = test::SphereCap();
+  dome.nu = 6;
+  dome.nv = 20;
+  test::TempDir dir;
+  const fs::path capture = SynthCapture(dir, test::Triangulate(dome), "faceted_dome", 655);
+  for (double stiffness : {1000.0, 5000.0, 20000.0, 50000.0}) {
+    RunOptions options;
+    options.region = "disc:0.03";
+    options.simulation.environment.stiffness = stiffness;
+    const test::TempDir out;
+    const json run = RunRegion(out, capture, options);
+    std::printf("[region] faceted dome k_e %.0f N/m\n", stiffness);
+    ExpectDiscBounds(run, 1e-3);
+  }
+}
+
 TEST(SlowRegionPolishing, FaceOfTheBundledMirrorIsCovered) {
   test::TempDir dir;
   RunOptions options;
@@ -217,6 +237,10 @@ TEST(SlowRegionPolishing, PolygonOnTheBundledMirrorCoversItsBackProjection) {
   EXPECT_GE(run["coverage"]["covered_fraction"].get<double>(), kMinCovered);
   EXPECT_LE(run["coverage"]["outside_fraction"].get<double>(), kMaxOutside);
   EXPECT_GT(run["coverage"]["region_area_m2"].get<double>(), 5e-4);
+  // Without --from the tool starts above the program's first point and lands there: no
+  // contact on the way from the paper's x0 to the region.
+  EXPECT_EQ(run["points"]["from_source"], "region");
+  EXPECT_EQ(run["coverage"]["outside_fraction"].get<double>(), 0.0);
 }
 
 }  // namespace

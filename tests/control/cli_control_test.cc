@@ -120,8 +120,10 @@ TEST(CliControl, HoldsAtThePlansLastPointSoTheMetricsAreOverAtLeastTheHold) {
   Files f;
   const auto plan = f.dir / "plan.csv";
   std::ofstream(plan) << PlanOntoDomeCsv(0.5, 1.0);
-  const auto result = test::RunGlide(
-      {"control", "--traj", plan.string(), "--surface", f.mesh.string(), "--out", f.out.string(), "--quiet"});
+  // --unresolved-slope 0: the replay's clock is the trajectory's (the feed the loop can
+  // follow would slow the slide and add ticks).
+  const auto result = test::RunGlide({"control", "--traj", plan.string(), "--surface", f.mesh.string(), "--out",
+                                      f.out.string(), "--unresolved-slope", "0", "--quiet"});
   ASSERT_EQ(result.exit_code, 0) << result.err;
   EXPECT_EQ(result.err.find("null"), std::string::npos) << result.err;
   const auto report = nlohmann::json::parse(test::ReadText(f.dir / "force.json"));

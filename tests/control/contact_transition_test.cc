@@ -19,6 +19,7 @@
 #include "control/contact_simulation.h"
 #include "control/contact_surface.h"
 #include "control/force_metrics.h"
+#include "io/error.h"
 #include "tests/support/analytic_shapes.h"
 
 namespace glide::control {
@@ -211,6 +212,111 @@ TEST(Sliding, CurvedSurfacesAtOneToFiveCentimetresPerSecondHoldTheBandForEverySt
       }
     }
   }
+}
+
+// The feed the force loop can follow. The field says the surface is the plane z = 0; the
+// true surface is that plane up to x = kink and rises at `slope` after it (a facet edge the
+// field does not see): a half-space union, its signed distance the smaller of the two.
+class KinkedPlane final : public ContactSurface {
+ public:
+  KinkedPlane(double kink, double slope) : kink_(kink), slope_(slope) {}
+  [[nodiscard]] SurfaceQuery Query(const Eigen::Vector3d& p) const noexcept override {
+    const double norm = std::sqrt(1.0 + slope_ * slope_);
+    const double flat = p.z();
+    const double ramp = (p.z() - slope_ * (p.x() - kink_)) / norm;
+    SurfaceQuery q;
+    q.found = true;
+    q.signed_distance = std::min(flat, ramp);
+    q.normal = flat <= ramp ? Eigen::Vector3d(0.0, 0.0, 1.0) : Eigen::Vector3d(-slope_ / norm, 0.0, 1.0 / norm);
+    return q;
+  }
+
+ private:
+  double kink_, slope_;
+};
+
+struct Replayed {
+  std::vector<SimulationTick> log;
+  ForceMetrics metrics;
+  double b = 0.0;  // the damping scheduled after the rise [N s/m]
+};
+
+// Replays a slide along z = 0 from x = 0 to `length` at `feed`, starting in contact (the
+// truth 0.5 mm above the reference at the start), noise-free, then a 1 s hold.
+Replayed ReplaySlide(const ContactSurface& truth, double feed, double length, double stiffness,
+                     const ContactOptions& contact) {
+  ControllerOptions controller;
+  controller.contact = contact;
+  controller.contact.tare_time = 0.0;
+  SimulationOptions options;
+  options.environment.stiffness = stiffness;
+  options.sensor.noise_std = 0.0;
+  controller.plant = PlantOf(options);
+  std::vector<TrajectorySample> trajectory(2);
+  trajectory[1].t = length / feed;
+  trajectory[1].x = Eigen::Vector3d(length, 0.0, 0.0);
+  Replayed out;
+  out.log = ReplayTrajectory(trajectory, truth, controller, options, 10.0, 1.0);
+  out.metrics = ComputeForceMetrics(out.log);
+  out.b = 2.0 * contact.damping_ratio * std::sqrt(controller.gains.m(2) * (controller.gains.k(2) + stiffness));
+  return out;
+}
+
+ContactOptions FixedClock() {
+  ContactOptions contact;
+  contact.unresolved_slope = 0.0;
+  return contact;
+}
+
+TEST(FeedTheLoopCanFollow, InContactTheReferenceSlidesNoFasterThanTheBudgetOverTheSlopeAllows) {
+  const PlaneSurface plane({0.0, 0.0, 0.0005}, {0.0, 0.0, 1.0});
+  const ContactOptions contact;
+  for (double stiffness : {1000.0, 5000.0, 50000.0}) {
+    const Replayed r = ReplaySlide(plane, 0.02, 0.06, stiffness, contact);
+    const double limit = std::min(0.02, contact.tracking_budget / (r.b * contact.unresolved_slope));
+    double fastest = 0.0;
+    std::size_t at_limit = 0, sliding = 0;
+    for (std::size_t i = 1; i < r.log.size(); ++i) {
+      const double speed = (r.log[i].reference - r.log[i - 1].reference).norm() / 0.008;
+      if (r.log[i].t < 0.5 || speed == 0.0) continue;  // the rise; the hold
+      fastest = std::max(fastest, speed);
+      ++sliding;
+      if (speed > 0.98 * limit) ++at_limit;
+    }
+    std::printf("[feed] k_e %6.0f  b %.0f N s/m  limit %.2f mm/s  fastest %.2f mm/s  ticks %zu\n", stiffness, r.b,
+                limit * 1e3, fastest * 1e3, r.log.size());
+    EXPECT_LE(fastest, limit * (1.0 + 1e-6)) << stiffness;
+    EXPECT_GE(at_limit, sliding * 9 / 10) << stiffness;  // and no slower than that on a flat plane
+    // The whole slide is replayed: the reference ends on the trajectory's last point.
+    EXPECT_EQ(r.log.back().reference, Eigen::Vector3d(0.06, 0.0, 0.0)) << stiffness;
+    EXPECT_LE(r.metrics.force_max_abs_error_N, contact.tracking_budget) << stiffness;
+  }
+}
+
+TEST(FeedTheLoopCanFollow, AnUnseenKinkAtTheStiffEndCostsAtMostTheBudget) {
+  // An 11 degree kink at 2 cm/s on a 50,000 N/m housing: at the planned feed the loop lags
+  // the rising surface by b v s = 1010 * 0.02 * 0.2 = 4 N; at the feed it can follow, by the
+  // budget times slope / unresolved_slope.
+  const KinkedPlane truth(0.02, 0.2);
+  const Replayed followed = ReplaySlide(truth, 0.02, 0.05, 50000.0, ContactOptions{});
+  const Replayed planned = ReplaySlide(truth, 0.02, 0.05, 50000.0, FixedClock());
+  std::printf("[feed] kink 0.2 at 50000 N/m: max error %.3f N at the feed the loop can follow, %.3f N at the plan's\n",
+              followed.metrics.force_max_abs_error_N, planned.metrics.force_max_abs_error_N);
+  EXPECT_GT(planned.metrics.force_max_abs_error_N, 3.0);
+  EXPECT_LE(followed.metrics.force_max_abs_error_N, 1.0);
+  EXPECT_EQ(followed.log.back().reference, Eigen::Vector3d(0.05, 0.0, 0.0));
+}
+
+TEST(FeedTheLoopCanFollow, OptionsOutOfRangeAreRefused) {
+  const auto refused = [](auto change) {
+    ControllerOptions o;
+    change(o.contact);
+    EXPECT_THROW(ForceController{o}, InputError);
+  };
+  refused([](ContactOptions& c) { c.tracking_budget = 0.0; });
+  refused([](ContactOptions& c) { c.unresolved_slope = -0.1; });
+  refused([](ContactOptions& c) { c.unresolved_slope = std::nan(""); });
+  refused([](ContactOptions& c) { c.tracking_budget = std::nan(""); });
 }
 
 }  // namespace

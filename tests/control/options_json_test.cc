@@ -36,9 +36,9 @@ ControllerOptions DistinctiveController() {
   std::tie(p_enabled, contact_threshold, soft_force_limit, hard_force_limit, integral_limit, integral_zone, max_velocity,
            approach_speed, max_reading_age, force_band, max_out_of_band_time, retract_speed, retract_distance) =
       std::make_tuple(false, 1.1, 20.1, 30.1, 19.9, 3.1, Six(0.051), 0.0101, 0.0251, 5.1, 0.51, 0.052, 0.021);
-  auto& [c_enabled, tare_time, confirm_ticks, damping_ratio, prior_spread] = contact;
-  std::tie(c_enabled, tare_time, confirm_ticks, damping_ratio, prior_spread) =
-      std::make_tuple(false, 0.11, 4, 0.81, 3.1e-5);
+  auto& [c_enabled, tare_time, confirm_ticks, damping_ratio, prior_spread, tracking_budget, unresolved_slope] = contact;
+  std::tie(c_enabled, tare_time, confirm_ticks, damping_ratio, prior_spread, tracking_budget, unresolved_slope) =
+      std::make_tuple(false, 0.11, 4, 0.81, 3.1e-5, 1.1, 0.21);
   return o;
 }
 
@@ -55,10 +55,10 @@ TEST(ControllerOptionsJson, RecordsEveryFieldWithItsValue) {
       {"approach_speed_m_per_s", 0.0101}, {"max_reading_age_s", 0.0251}, {"force_band_N", 5.1},
       {"max_out_of_band_time_s", 0.51}, {"retract_speed_m_per_s", 0.052}, {"retract_distance_m", 0.021}};
   expected["contact"] = {{"enabled", false}, {"tare_time_s", 0.11}, {"confirm_ticks", 4}, {"damping_ratio", 0.81},
-                         {"prior_spread_m", 3.1e-5}};
+                         {"prior_spread_m", 3.1e-5}, {"tracking_budget_N", 1.1}, {"unresolved_slope", 0.21}};
   EXPECT_EQ(j, expected) << j.dump();
-  // 4 top-level values, 4 gains, 5 of the plant, 13 of the protection, 5 of the contact.
-  EXPECT_EQ(test::CountLeaves(j), 4u + 4u + 5u + 13u + 5u) << j.dump();
+  // 4 top-level values, 4 gains, 5 of the plant, 13 of the protection, 7 of the contact.
+  EXPECT_EQ(test::CountLeaves(j), 4u + 4u + 5u + 13u + 7u) << j.dump();
 }
 
 TEST(SimulationOptionsJson, RecordsEveryFieldWithItsValue) {

@@ -368,12 +368,19 @@ TEST(ContactSimulation, ReplayRejectsBadTrajectories) {
   EXPECT_THROW(ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0, 0.0), InputError);
 }
 
+// The controller with its feed scale held at 1: the replay's clock is the wall clock.
+ControllerOptions FixedClock() {
+  ControllerOptions controller;
+  controller.contact.unresolved_slope = 0.0;
+  return controller;
+}
+
 TEST(ContactSimulation, ReplayResamplesAtThePeriod) {
   PlaneSurface plane({0.0, 0.0, -0.001}, {0.0, 0.0, 1.0});
   std::vector<TrajectorySample> trajectory(2);
   trajectory[1].t = 2.0;
   trajectory[1].x = Eigen::Vector3d(0.1, 0.0, 0.0);
-  const auto log = ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0, 0.0);
+  const auto log = ReplayTrajectory(trajectory, plane, FixedClock(), SimulationOptions{}, 10.0, 0.0);
   ASSERT_EQ(log.size(), 251u);
   EXPECT_NEAR(log[125].reference.x(), 0.05, 1e-12);
   EXPECT_NEAR(log.back().t, 2.0, 1e-9);
@@ -457,7 +464,7 @@ TEST(ContactSimulation, ReplayHoldsAtTheLastPointForTheHoldTime) {
   std::vector<TrajectorySample> trajectory(2);
   trajectory[1].t = 1.0;
   trajectory[1].x = Eigen::Vector3d(0.05, 0.0, 0.0);
-  const auto log = ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0, 2.0);
+  const auto log = ReplayTrajectory(trajectory, plane, FixedClock(), SimulationOptions{}, 10.0, 2.0);
   ASSERT_EQ(log.size(), 126u + 250u);
   for (std::size_t i = 126; i < log.size(); ++i) {
     ASSERT_EQ(log[i].reference, trajectory[1].x) << i;
@@ -467,7 +474,7 @@ TEST(ContactSimulation, ReplayHoldsAtTheLastPointForTheHoldTime) {
   EXPECT_GE(m.samples, 250u);
   EXPECT_NEAR(m.force_mean_N, 10.0, 0.1);
 
-  const auto no_hold = ReplayTrajectory(trajectory, plane, ControllerOptions{}, SimulationOptions{}, 10.0, 0.0);
+  const auto no_hold = ReplayTrajectory(trajectory, plane, FixedClock(), SimulationOptions{}, 10.0, 0.0);
   EXPECT_EQ(no_hold.size(), 126u);
   for (std::size_t i = 0; i < no_hold.size(); ++i) EXPECT_EQ(no_hold[i].f_true, log[i].f_true) << i;
 }
