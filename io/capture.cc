@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -128,18 +129,40 @@ Capture ReadCapture(const std::filesystem::path& folder) {
   }
   if (std::filesystem::exists(folder / "contacts.csv")) capture.contacts = ReadContactsCsv(folder / "contacts.csv");
   if (std::filesystem::exists(folder / "truth.ply")) capture.truth = ReadMeshPly(folder / "truth.ply");
-  const auto scene_path = folder / "scene.json";
-  if (std::filesystem::exists(scene_path)) {
-    std::ifstream in(scene_path, std::ios::binary);
-    if (!in) throw InputError(fmt::format("{}: cannot open", scene_path.string()));
-    try {
-      capture.scene = nlohmann::json::parse(in);
-    } catch (const nlohmann::json::exception& e) {
-      throw InputError(fmt::format("{}: not valid JSON ({})", scene_path.string(), e.what()));
-    }
-    if (!capture.scene->is_object()) throw InputError(fmt::format("{}: expected a JSON object", scene_path.string()));
-  }
+  capture.scene = ReadSceneJson(folder);
   return capture;
+}
+
+std::optional<nlohmann::json> ReadSceneJson(const std::filesystem::path& folder) {
+  const auto scene_path = folder / "scene.json";
+  if (!std::filesystem::exists(scene_path)) return std::nullopt;
+  std::ifstream in(scene_path, std::ios::binary);
+  if (!in) throw InputError(fmt::format("{}: cannot open", scene_path.string()));
+  nlohmann::json scene;
+  try {
+    scene = nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(fmt::format("{}: not valid JSON ({})", scene_path.string(), e.what()));
+  }
+  if (!scene.is_object()) throw InputError(fmt::format("{}: expected a JSON object", scene_path.string()));
+  return scene;
+}
+
+double TaughtToolRadius(const std::optional<nlohmann::json>& scene, const std::filesystem::path& folder,
+                        std::optional<double> given) {
+  const std::string scene_path = (folder / "scene.json").string();
+  std::optional<double> recorded;
+  if (scene && scene->contains("tool_radius_m")) {
+    const nlohmann::json& r = scene->at("tool_radius_m");
+    if (!r.is_number() || !std::isfinite(r.get<double>()) || r.get<double>() < 0.0) {
+      throw InputError(fmt::format("{}: tool_radius_m = {}; expected a finite number >= 0 [m]", scene_path, r.dump()));
+    }
+    recorded = r.get<double>();
+  }
+  if (given && recorded && std::abs(*given - *recorded) > 1e-9) {
+    throw InputError(fmt::format("--tool-radius {} m contradicts {}'s tool_radius_m = {} m", *given, scene_path, *recorded));
+  }
+  return given ? *given : recorded.value_or(0.0);
 }
 
 }  // namespace glide

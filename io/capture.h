@@ -74,6 +74,17 @@ struct Capture {
 /// depth or camera.json of its own, an empty views/, a view that holds views.
 Capture ReadCapture(const std::filesystem::path& folder);
 
+/// `folder`/scene.json when it exists. @throws InputError naming it when it cannot be read,
+/// is not valid JSON or is not an object.
+std::optional<nlohmann::json> ReadSceneJson(const std::filesystem::path& folder);
+
+/// The radius of the ball tool whose centre taught contacts record [m]: `given` (the user's
+/// --tool-radius) when set, else `scene`'s tool_radius_m (the scene.json of `folder`, the
+/// contacts' folder), else 0. @throws InputError when `given` contradicts the recorded radius
+/// or the recorded one is not a finite number >= 0.
+double TaughtToolRadius(const std::optional<nlohmann::json>& scene, const std::filesystem::path& folder,
+                        std::optional<double> given);
+
 /// Where a capture folder's depth is: `folder`/depth when that is a folder (multi-frame),
 /// else `folder`/depth.png (which may not exist).
 std::filesystem::path CaptureDepthPath(const std::filesystem::path& folder);

@@ -81,6 +81,7 @@ nlohmann::json PlanSummaryJson(const PlannedTrajectory& t, double tool_radius, c
   }
   nlohmann::json j = {
       {"reached", t.reached},
+      {"tool_radius_m", tool_radius},
       {"stop_reason", StopReasonName(t.stop)},
       {"final_error_m", t.final_error_m},
       {"steps", t.steps},

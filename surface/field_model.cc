@@ -516,4 +516,17 @@ FieldModel ReadFieldModel(const std::filesystem::path& path) {
   return ParseFieldModel(doc, what);
 }
 
+double ModelToolRadius(const FieldModel& model, const std::string& what) {
+  const nlohmann::json& meta = model.metadata;
+  if (!meta.is_object() || !meta.contains("training") || !meta.at("training").is_object() ||
+      !meta.at("training").contains("tool_radius_m")) {
+    return 0.0;
+  }
+  const nlohmann::json& r = meta.at("training").at("tool_radius_m");
+  if (!r.is_number() || !std::isfinite(r.get<double>()) || r.get<double>() < 0.0) {
+    throw InputError(fmt::format("{}: training.tool_radius_m = {}; expected a finite number >= 0 [m]", what, r.dump()));
+  }
+  return r.get<double>();
+}
+
 }  // namespace glide

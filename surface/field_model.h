@@ -41,4 +41,9 @@ FieldModel ParseFieldModel(const nlohmann::json& document, const std::string& wh
 /// Reads a model file. @throws InputError naming the file.
 FieldModel ReadFieldModel(const std::filesystem::path& path);
 
+/// The radius of the tool whose contacts the model was fitted to (its training.tool_radius_m)
+/// [m]: 0 for a depth capture, or when the model does not record one.
+/// @throws InputError naming `what` when it is recorded but not a finite number >= 0.
+double ModelToolRadius(const FieldModel& model, const std::string& what);
+
 }  // namespace glide

@@ -5,7 +5,9 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -41,11 +43,28 @@ struct ControlArgs {
   double noise = 0.3;
   double bias = 0.0;
   double friction = 0.0;
-  double tool_radius = 0.0;
+  std::optional<double> tool_radius;  // unset: the plan's tool_radius_m (TRAJ.json beside it), else 0
   double robot_lag = 0.0;
   int robot_delay = 0;
   std::uint64_t seed = 1;
 };
+
+// The tool_radius_m of the plan summary beside `traj` (TRAJ.json), if there is one.
+std::optional<double> PlannedToolRadius(const std::string& traj) {
+  const std::filesystem::path summary = std::filesystem::path(traj).replace_extension(".json");
+  if (!std::filesystem::is_regular_file(summary)) return std::nullopt;
+  const nlohmann::json j = nlohmann::json::parse(std::ifstream(summary), nullptr, false);
+  if (j.is_discarded() || !j.is_object()) {
+    spdlog::warn("control: {} is not a JSON object: the plan's tool radius is not known from it", summary.string());
+    return std::nullopt;
+  }
+  if (!j.contains("tool_radius_m")) return std::nullopt;
+  const nlohmann::json& r = j.at("tool_radius_m");
+  if (!r.is_number() || !std::isfinite(r.get<double>()) || r.get<double>() < 0.0) {
+    throw InputError(fmt::format("{}: tool_radius_m = {}; expected a finite number >= 0 [m]", summary.string(), r.dump()));
+  }
+  return r.get<double>();
+}
 
 void Run(const ControlArgs& args) {
   using namespace glide::control;
@@ -65,7 +84,7 @@ void Run(const ControlArgs& args) {
   SimulationOptions simulation;
   simulation.environment.stiffness = args.ke;
   simulation.environment.friction = args.friction;
-  simulation.environment.tool_radius = args.tool_radius;
+  simulation.environment.tool_radius = args.tool_radius.value_or(0.0);
   simulation.robot.lag = args.robot_lag;
   simulation.robot.delay_cycles = args.robot_delay;
   simulation.sensor.noise_std = args.noise;
@@ -87,6 +106,14 @@ void Run(const ControlArgs& args) {
 
   const std::vector<TrajectorySample> trajectory = ReadTrajectoryCsv(args.traj);
   ValidateTrajectory(trajectory, args.traj);
+  // The tool radius the plan was made for (glide plan and glide run record it beside the
+  // CSV): the trajectory's gamma is the height of that tool's centre.
+  const std::optional<double> planned = PlannedToolRadius(args.traj);
+  if (args.tool_radius && planned && std::abs(*args.tool_radius - *planned) > 1e-9) {
+    throw InputError(fmt::format("--tool-radius {} m contradicts the plan's tool_radius_m = {} m ({})", *args.tool_radius,
+                                 *planned, std::filesystem::path(args.traj).replace_extension(".json").string()));
+  }
+  simulation.environment.tool_radius = args.tool_radius ? *args.tool_radius : planned.value_or(0.0);
   const TriangleMesh mesh = ReadMeshPly(args.surface);
   const MeshContactSurface surface(mesh);
   spdlog::info("control: {} on {} ({} triangles), {} trajectory samples, T = {} s", args.controller, args.surface,
@@ -114,7 +141,7 @@ void Run(const ControlArgs& args) {
                                   {"ke_range", {controller.plant.stiffness_min, controller.plant.stiffness_max}},
                                   {"unresolved_slope", args.unresolved_slope},
                                   {"noise", args.noise},     {"bias", args.bias},
-                                  {"friction", args.friction}, {"tool_radius", args.tool_radius},
+                                  {"friction", args.friction}, {"tool_radius", simulation.environment.tool_radius},
                                   {"robot_lag", args.robot_lag}, {"robot_delay", args.robot_delay}};
   report["provenance"] = Provenance(options, {{"sensor_noise", args.seed}});
 
@@ -172,8 +199,10 @@ void RegisterControl(CLI::App& app) {
       ->capture_default_str();
   sub->add_option("--friction", args->friction, "Coulomb friction coefficient")->check(NonNegativeNumber())
       ->capture_default_str();
-  sub->add_option("--tool-radius", args->tool_radius, "Ball tool radius [m]")->check(NonNegativeNumber())
-      ->capture_default_str();
+  sub->add_option("--tool-radius", args->tool_radius,
+                  "Ball tool radius [m] (default: the plan's tool_radius_m in the JSON beside --traj, written by glide "
+                  "plan and glide run; else 0)")
+      ->check(NonNegativeNumber());
   sub->add_option("--robot-lag", args->robot_lag, "Robot position-loop time constant [s] (0 = perfect)")
       ->check(NonNegativeNumber())
       ->capture_default_str();

@@ -35,6 +35,7 @@ struct FitArgs {
   std::vector<double> shell;
   bool no_shell = false;
   bool from_contacts = false;
+  std::optional<double> tool_radius;
   FitOptions options;
 };
 
@@ -44,7 +45,22 @@ struct LoadedSurface {
   SurfaceCloud cloud;
   std::optional<Capture> depth_capture;
   PerceptionResult perceived;  // a capture's perception (its fused depth map, its views)
+  double tool_radius = 0.0;    // [m] the tool the model is for (taught contacts: the one that taught them)
 };
+
+// Taught contacts in `folder` (the one holding contacts.csv and maybe scene.json) to surface
+// points: each contact is the tool's centre, the surface one tool radius below it.
+LoadedSurface LoadContacts(const std::vector<ContactSample>& contacts, const std::filesystem::path& folder,
+                           const std::optional<nlohmann::json>& scene, const FitArgs& args) {
+  PerceptionOptions perception;
+  perception.tool_radius = TaughtToolRadius(scene, folder, args.tool_radius);
+  if (perception.tool_radius == 0.0) {
+    spdlog::warn("fit: taught contacts with tool radius 0: the contacts are taken as surface points (give "
+                 "--tool-radius when they are a ball tool's centre)");
+  }
+  LoadedSurface out{PerceiveContacts(contacts, perception).cloud, std::nullopt, {}, perception.tool_radius};
+  return out;
+}
 
 // Surface points with normals from whatever INPUT is, running perception where needed.
 LoadedSurface LoadSurface(const FitArgs& args) {
@@ -58,25 +74,26 @@ LoadedSurface LoadSurface(const FitArgs& args) {
         throw InputError(fmt::format("{}: --from-contacts but the capture has no contacts.csv", args.input));
       }
       spdlog::info("fit: taught contacts of capture {}", args.input);
-      return {PerceiveContacts(*capture.contacts, perception).cloud, std::nullopt, {}};
+      return LoadContacts(*capture.contacts, input, capture.scene, args);
     }
     spdlog::info("fit: depth frame of capture {}", args.input);
     PerceptionResult perceived = PerceiveCapture(capture, perception);
     SurfaceCloud cloud = perceived.cloud;
-    return {std::move(cloud), std::move(capture), std::move(perceived)};
+    return {std::move(cloud), std::move(capture), std::move(perceived), args.tool_radius.value_or(0.0)};
   }
   if (args.from_contacts) throw InputError("--from-contacts needs a capture folder as INPUT");
   if (LooksLikeContactsCsv(input)) {
     spdlog::info("fit: taught contacts {}", args.input);
-    return {PerceiveContacts(ReadContactsCsv(input), perception).cloud, std::nullopt, {}};
+    const std::filesystem::path folder = input.has_parent_path() ? input.parent_path() : std::filesystem::path(".");
+    return LoadContacts(ReadContactsCsv(input), folder, ReadSceneJson(folder), args);
   }
   SurfaceCloud cloud = ReadCloud(input);
   if (cloud.has_normals() && !cloud.organized()) {
     spdlog::info("fit: cloud {} with its own normals", args.input);
-    return {std::move(cloud), std::nullopt, {}};
+    return {std::move(cloud), std::nullopt, {}, args.tool_radius.value_or(0.0)};
   }
   spdlog::info("fit: cloud {} (perception for normals)", args.input);
-  return {PerceiveCloud(cloud, perception).cloud, std::nullopt, {}};
+  return {PerceiveCloud(cloud, perception).cloud, std::nullopt, {}, args.tool_radius.value_or(0.0)};
 }
 
 void Run(FitArgs& args) {
@@ -97,6 +114,7 @@ void Run(FitArgs& args) {
   ValidateFitOptions(o);  // every option, before INPUT is read
   const LoadedSurface surface = LoadSurface(args);
   FieldFit fit = FitDistanceField(surface.cloud, o, args.input);
+  fit.options["tool_radius_m"] = surface.tool_radius;  // recorded in the model (training.tool_radius_m)
   if (surface.depth_capture) {
     AttachCaptureObservedSpace(fit.field, surface.perceived, fit.stats.scale.noise, &*surface.depth_capture);
   } else {
@@ -192,6 +210,11 @@ void RegisterFit(CLI::App& app) {
   sub->add_option("--min-gradient-norm", o.min_gradient_norm, "Below this |grad Gamma| the normal is untrusted")
       ->capture_default_str();
   sub->add_flag("--from-contacts", args->from_contacts, "Capture folder: fit its contacts.csv, not its depth frame");
+  sub->add_option("--tool-radius", args->tool_radius,
+                  "Radius of the ball tool [m]: taught contacts are its centre (default: the contacts' folder's "
+                  "scene.json tool_radius_m, else 0 with a warning; a contradicting value exits 2); recorded in the model "
+                  "as the tool it is for")
+      ->check(NonNegativeNumber());
   AddCommonOptions(sub);
   sub->callback([args] { Run(*args); });
 }

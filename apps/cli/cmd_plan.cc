@@ -46,6 +46,7 @@ struct PlanArgs {
   ProgramOptions program;
   LmdsOptions lmds;
   double landing_band = std::numeric_limits<double>::quiet_NaN();  // unset: from the model's held-out RMS
+  std::optional<double> tool_radius;  // unset: the model's training.tool_radius_m
   IntegrationOptions integration;
   GateOptions gate;
 };
@@ -64,7 +65,7 @@ void Run(PlanArgs& args) {
   const Eigen::Vector3d from = ParseVector3(args.from, "--from");
   const Eigen::Vector3d to = ParseVector3(args.to, "--to");
   // Every option before the model is read (CLI11 checked each on its own).
-  args.gate.tool_radius = args.lmds.tool_radius;
+  args.lmds.tool_radius = args.tool_radius.value_or(0.0);
   NamingOptions({{"kappa", "--kappa"},
                  {"v", "--v"},
                  {"taper_radius", "--taper-radius"},
@@ -89,7 +90,6 @@ void Run(PlanArgs& args) {
   if (!args.region.empty()) {
     args.coverage.pattern = args.pattern == "spiral" ? CoveragePattern::kSpiral : CoveragePattern::kRaster;
     if (!args.raster_dir.empty()) args.coverage.raster_dir = ParseVector3(args.raster_dir, "--raster-dir");
-    args.coverage.tool_radius = args.lmds.tool_radius;
     args.program.feed = args.lmds.feed > 0.0 ? args.lmds.feed : args.program.feed;
     NamingOptions({{"footprint_radius", "--footprint-radius"},
                    {"stepover", "--stepover"},
@@ -100,10 +100,7 @@ void Run(PlanArgs& args) {
                     args.coverage.Validate();
                     args.program.Validate();
                   });
-    region = ResolveRegion(args.region, "--region",
-                           args.capture.empty() ? std::nullopt : std::optional<std::filesystem::path>(args.capture),
-                           args.lmds.tool_radius);
-    if (!args.cloud.empty() && region->kind != RegionKind::kFace) {
+    if (!args.cloud.empty() && ParseRegion(args.region, "--region").kind != RegionKind::kFace) {
       throw InputError("--cloud restricts a face region: it applies to --region face only");
     }
   } else if (!args.raster_dir.empty() || !args.capture.empty() || !args.cloud.empty()) {
@@ -119,6 +116,25 @@ void Run(PlanArgs& args) {
     throw InputError(fmt::format("--landing-band {}: expected a band >= 0 [m]", args.landing_band));
   }
   const FieldModel model = ReadFieldModel(args.model);
+  // The tool radius is part of the data: contacts taught with a tool of radius r are fitted
+  // with it (the model's training.tool_radius_m), and the tool's centre follows Gamma = r.
+  const double recorded = ModelToolRadius(model, args.model);
+  if (args.tool_radius && recorded > 0.0 && std::abs(*args.tool_radius - recorded) > 1e-9) {
+    throw InputError(fmt::format("--tool-radius {} m contradicts {}'s training.tool_radius_m = {} m (the tool it was "
+                                 "fitted for)",
+                                 *args.tool_radius, args.model, recorded));
+  }
+  args.lmds.tool_radius = args.tool_radius.value_or(recorded);
+  if (!args.tool_radius && recorded > 0.0) {
+    spdlog::info("plan: tool radius {} m from the model's training.tool_radius_m", recorded);
+  }
+  args.gate.tool_radius = args.lmds.tool_radius;
+  if (!args.region.empty()) {
+    args.coverage.tool_radius = args.lmds.tool_radius;
+    region = ResolveRegion(args.region, "--region",
+                           args.capture.empty() ? std::nullopt : std::optional<std::filesystem::path>(args.capture),
+                           args.lmds.tool_radius);
+  }
   args.lmds.landing_band = std::isnan(args.landing_band)
                                ? LandingBand(report::FieldErrorFromMetadata(model.metadata).heldout_rms_raw_m)
                                : args.landing_band;
@@ -243,9 +259,10 @@ void RegisterPlan(CLI::App& app) {
   sub->add_option("--taper-radius", l.taper_radius, "Speed tapers within this distance of the target [m]")
       ->check(PositiveNumber())
       ->capture_default_str();
-  sub->add_option("--tool-radius", l.tool_radius, "Tool radius [m]: the centre follows Gamma = tool radius")
-      ->check(NonNegativeNumber())
-      ->capture_default_str();
+  sub->add_option("--tool-radius", args->tool_radius,
+                  "Tool radius [m]: the centre follows Gamma = tool radius (default: the model's training.tool_radius_m, "
+                  "the radius its contacts were taught with; 0 for a depth capture)")
+      ->check(NonNegativeNumber());
   sub->add_option("--contact-gain", l.contact_gain, "Contact-keeping gain [1/s] (0 = off)")->check(NonNegativeNumber())
       ->capture_default_str();
   sub->add_option("--contact-band", l.contact_band, "Contact-keeping term saturates beyond this [m]")

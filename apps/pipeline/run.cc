@@ -199,23 +199,10 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          if (contacts_input) {
            capture.folder = scene_dir;
            capture.contacts = ReadContactsCsv(capture_dir);
-           if (fs::is_regular_file(scene_dir / "scene.json")) {
-             capture.scene = json::parse(std::ifstream(scene_dir / "scene.json"), nullptr, false);
-             if (capture.scene->is_discarded()) {
-               throw InputError(fmt::format("{}: not valid JSON", (scene_dir / "scene.json").string()));
-             }
-           }
+           capture.scene = ReadSceneJson(scene_dir);
            if (options.truth) capture.truth = ReadMeshPly(*options.truth);
            // The tool radius is part of the taught data: the contacts are the tool's centre.
-           std::optional<double> recorded;
-           if (capture.scene && capture.scene->contains("tool_radius_m") && capture.scene->at("tool_radius_m").is_number()) {
-             recorded = capture.scene->at("tool_radius_m").get<double>();
-           }
-           if (options.tool_radius && recorded && std::abs(*options.tool_radius - *recorded) > 1e-9) {
-             throw InputError(fmt::format("--tool-radius {} m contradicts {}'s tool_radius_m = {} m", *options.tool_radius,
-                                          (scene_dir / "scene.json").string(), *recorded));
-           }
-           lmds_options.tool_radius = options.tool_radius ? *options.tool_radius : recorded.value_or(0.0);
+           lmds_options.tool_radius = TaughtToolRadius(capture.scene, scene_dir, options.tool_radius);
            if (lmds_options.tool_radius == 0.0) {
              spdlog::warn("run: taught contacts with tool radius 0: the contacts are taken as surface points (give "
                           "--tool-radius when they are a ball tool's centre)");
@@ -423,6 +410,7 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
            plan = IntegrateTrajectory(*lmds, from, options.integration);
          }
          run["plan"] = {{"reached", plan.reached},
+                        {"tool_radius_m", lmds_options.tool_radius},
                         {"stop", StopReasonName(plan.stop)},
                         {"final_error_m", plan.final_error_m},
                         {"steps", plan.steps},
