@@ -216,32 +216,58 @@ void ChooseStart(const DistanceField& field, const SurfaceCloud& surface, const 
     }
     return true;
   };
-  // `lift` above `below` along the field's normal: free space, a usable gradient, above the tool's level set.
-  const auto free_start = [&](const Eigen::Vector3d& below, double lift, Eigen::Vector3d& start) {
-    const FieldSample s = field.Evaluate(below);
-    if (s.status != FieldStatus::kOk) return false;
-    start = below + lift * s.normal;
-    const FieldSample at = field.Evaluate(start);
-    return at.status == FieldStatus::kOk && at.space != FieldSpace::kUnknown && at.gamma > options.tool_radius_m;
-  };
   for (std::size_t k : order) {
-    Eigen::Vector3d start;
-    if (over_face(face.points.col(static_cast<Eigen::Index>(k))) &&
-        free_start(face.points.col(static_cast<Eigen::Index>(k)), options.height_m + options.tool_radius_m, start)) {
-      points.start = start;
+    const Eigen::Vector3d foot = face.points.col(static_cast<Eigen::Index>(k));
+    if (!over_face(foot)) continue;
+    if (const auto start = StartAbove(field, foot, options.height_m + options.tool_radius_m, options.tool_radius_m)) {
+      points.start = *start;
       points.start_lateral_m = lateral[k];
       return;
     }
   }
-  Eigen::Vector3d start;
-  if (free_start(points.target, options.height_m, start)) {  // the target is on the tool's level set
-    points.start = start;
+  // The target is on the tool's level set already.
+  if (const auto start = StartAbove(field, points.target, options.height_m, options.tool_radius_m)) {
+    points.start = *start;
     points.start_lateral_m = 0.0;
     return;
   }
   throw InputError(fmt::format("run points: {:.0f} mm above the target {} is not in free space the capture saw "
                                "(give the start with --from)",
                                options.height_m * 1e3, internal::FormatPoint(points.target)));
+}
+
+std::optional<Eigen::Vector3d> NearestTrustedSurfacePoint(const DistanceField& field, const SurfaceCloud& surface,
+                                                          const Eigen::Vector3d& x, const RunPointsOptions& options) {
+  const Eigen::Matrix3Xd& p = surface.points;
+  std::vector<std::pair<double, Eigen::Index>> by_distance;
+  by_distance.reserve(static_cast<std::size_t>(p.cols()));
+  for (Eigen::Index k = 0; k < p.cols(); ++k) {
+    if (p.col(k).allFinite()) by_distance.emplace_back((p.col(k) - x).squaredNorm(), k);
+  }
+  constexpr std::size_t kTries = 256;
+  const auto last = by_distance.begin() + static_cast<std::ptrdiff_t>(std::min(kTries, by_distance.size()));
+  std::partial_sort(by_distance.begin(), last, by_distance.end());
+  for (auto it = by_distance.begin(); it != last; ++it) {
+    try {
+      const Eigen::Vector3d q = ProjectOntoLevelSet(field, p.col(it->second), options.tool_radius_m, 30, 1e-4, "surface point");
+      if (field.Space(q) == FieldSpace::kTrusted) return q;
+    } catch (const InputError&) {
+      // This point does not project within the trusted region: try the next one.
+    }
+  }
+  return std::nullopt;
+}
+
+std::optional<Eigen::Vector3d> StartAbove(const DistanceField& field, const Eigen::Vector3d& foot, double lift,
+                                          double tool_radius) {
+  const FieldSample s = field.Evaluate(foot);
+  if (s.status != FieldStatus::kOk) return std::nullopt;
+  const Eigen::Vector3d start = foot + lift * s.normal;
+  const FieldSample at = field.Evaluate(start);
+  if (at.status != FieldStatus::kOk || at.space == FieldSpace::kUnknown || !(at.gamma > tool_radius)) {
+    return std::nullopt;
+  }
+  return start;
 }
 
 }  // namespace glide

@@ -3,6 +3,7 @@
 // "Default start and target"): the target on the learned surface well inside the face the
 // data saw, the start above the surface at the paper's height, in space seen to be free.
 
+#include <optional>
 #include <string>
 
 #include <Eigen/Core>
@@ -54,5 +55,18 @@ RunPoints ChooseTarget(const DistanceField& field, const SurfaceCloud& surface, 
 /// @throws InputError when not even the point straight above the target is free space.
 void ChooseStart(const DistanceField& field, const SurfaceCloud& surface, const RunPointsOptions& options,
                  RunPoints& points);
+
+/// The trusted surface point nearest to `x`, on the tool's level set: the points of
+/// `surface` nearest x in turn (at most 256) until one lies in trusted space and projects
+/// onto Gamma = options.tool_radius_m there; nullopt when none does. What a refused start or
+/// target suggests instead.
+std::optional<Eigen::Vector3d> NearestTrustedSurfacePoint(const DistanceField& field, const SurfaceCloud& surface,
+                                                          const Eigen::Vector3d& x, const RunPointsOptions& options);
+
+/// A start `lift` [m] above `foot` along the field's normal there, when it lies in space the
+/// capture saw (free or trusted), above the level set Gamma = tool_radius, with a usable
+/// gradient at both; else nullopt.
+std::optional<Eigen::Vector3d> StartAbove(const DistanceField& field, const Eigen::Vector3d& foot, double lift,
+                                          double tool_radius);
 
 }  // namespace glide

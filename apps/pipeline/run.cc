@@ -138,6 +138,43 @@ const std::vector<std::string>& RunOutputFiles() {
   return files;
 }
 
+namespace {
+
+// Refuses a start or target the planner would refuse, right after the fit, with the nearest
+// point that would do in the message: the trusted surface point nearest the target, and the
+// start above the surface point nearest the start. Keeps the planner's own error type
+// (SafetyError for unknown space).
+void CheckRunPoints(const DistanceField& field, const SurfaceCloud& cloud, const RunPointsOptions& points,
+                    const LmdsOptions& lmds_options, const IntegrationOptions& integration, const Eigen::Vector3d& from,
+                    const Eigen::Vector3d& to) {
+  const auto refuse = [](const Error& e, const std::string& suggestion) {
+    const std::string message = fmt::format("{}; {}", e.what(), suggestion);
+    if (dynamic_cast<const SafetyError*>(&e) != nullptr) throw SafetyError(message);
+    throw InputError(message);
+  };
+  const auto point = [](const Eigen::Vector3d& x) { return fmt::format("{:.4f},{:.4f},{:.4f}", x.x(), x.y(), x.z()); };
+  std::unique_ptr<Lmds<DistanceField>> lmds;
+  try {
+    lmds = std::make_unique<Lmds<DistanceField>>(field, to, lmds_options);
+  } catch (const Error& e) {
+    const std::optional<Eigen::Vector3d> nearest = NearestTrustedSurfacePoint(field, cloud, to, points);
+    refuse(e, nearest ? fmt::format("the nearest point of the trusted surface is --to {}", point(*nearest))
+                      : std::string("the field has no trusted surface near it"));
+  }
+  try {
+    (void)internal::CheckStart(*lmds, from, integration);
+  } catch (const Error& e) {
+    const std::optional<Eigen::Vector3d> foot = NearestTrustedSurfacePoint(field, cloud, from, points);
+    const std::optional<Eigen::Vector3d> start =
+        foot ? StartAbove(field, *foot, points.height_m, lmds_options.tool_radius) : std::nullopt;
+    refuse(e, start ? fmt::format("a start {:.0f} mm above the nearest point of the trusted surface is --from {}",
+                                  points.height_m * 1e3, point(*start))
+                    : std::string("no start above the trusted surface near it lies in space the capture saw"));
+  }
+}
+
+}  // namespace
+
 RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const RunOptions& options) {
   std::error_code error;
   if (fs::exists(out, error)) {
@@ -191,6 +228,45 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
     return report::JudgeMetrics(RunMetricRows(run, options, field_error, vs_reference ? &*vs_reference : nullptr,
                                               vs_truth ? &*vs_truth : nullptr,
                                               vs_truth_unseen ? &*vs_truth_unseen : nullptr));
+  };
+
+  // report.html: what the stages produced, also for a run that failed after the fit (the
+  // verdict and the failing stage first, then every plot whose data exists).
+  const auto write_report = [&] {
+    report::HtmlReport page;
+    page.title = fmt::format("glide run: {}", capture_dir.filename().string());
+    page.notes.push_back("Verdict " + judge().Summary() + " (thresholds: docs/metrics.md).");
+    if (!result.failed_stage.empty()) {
+      page.notes.push_back(fmt::format("The run failed at the {} stage: {}", result.failed_stage, result.error));
+    }
+    if (run.contains("points")) {
+      page.notes.push_back(fmt::format("From x0 = ({:.3f}, {:.3f}, {:.3f}) to x* = ({:.3f}, {:.3f}, {:.3f}) m.", from.x(),
+                                       from.y(), from.z(), to.x(), to.y(), to.z()));
+    }
+    page.metrics = RunMetricRows(run, options, field_error, vs_reference ? &*vs_reference : nullptr,
+                                 vs_truth ? &*vs_truth : nullptr, vs_truth_unseen ? &*vs_truth_unseen : nullptr);
+    if (contacts_input && !truth_scene) {
+      page.notes.push_back("Taught contacts without --truth: there is no reference surface, so the field is not "
+                           "validated, the plan is not checked by the non-penetration gate, and the contact is "
+                           "simulated on the field's own zero set.");
+    }
+    if (!contacts_input) {
+      page.plots.push_back(DepthFramePlot(capture.views.empty() ? capture.frames.front() : capture.views.front().frames.front()));
+    }
+    if (box.isEmpty()) box = MetricsBox(perceived.cloud, fit->field, 0.01);  // a run that failed before validate
+    const TriangleMesh* truth = capture.truth ? &*capture.truth : nullptr;
+    const TriangleMesh* reconstructed = reconstruction ? &reconstruction->mesh : nullptr;
+    for (auto& plot : report::FieldPlots(fit->field, perceived.cloud, reconstructed, truth,
+                                         vs_reference ? &*vs_reference : nullptr, vs_truth ? &*vs_truth : nullptr, box)) {
+      page.plots.push_back(std::move(plot));
+    }
+    if (lmds) page.plots.push_back(FieldSlicePlot(*lmds, plan.samples, from));
+    if (!plan.samples.empty() && (truth != nullptr || reconstructed != nullptr)) {
+      page.plots.push_back(TrajectoryPlot(truth != nullptr ? *truth : *reconstructed, plan.samples, loop.ticks));
+    }
+    if (coverage) page.plots.push_back(CoveragePlot(*coverage, loop.ticks));
+    if (!loop.ticks.empty()) page.plots.push_back(ForcePlot(loop.ticks, 1.5));
+    report::WriteHtmlReport(out / "report.html", page);
   };
 
   const std::vector<std::pair<std::string, std::function<void()>>> stages = {
@@ -292,6 +368,7 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          points["from_source"] = source_of(options.from.has_value(), recorded_from.has_value());
          points["to_source"] = source_of(options.to.has_value(), recorded_to.has_value());
          run["points"] = points;
+         CheckRunPoints(fit->field, perceived.cloud, choose, lmds_options, options.integration, from, to);
          spdlog::info("run: x0 = ({:.4f}, {:.4f}, {:.4f}) m ({}), x* = ({:.4f}, {:.4f}, {:.4f}) m ({})", from.x(), from.y(),
                       from.z(), points["from_source"].get<std::string>(), to.x(), to.y(), to.z(),
                       points["to_source"].get<std::string>());
@@ -516,37 +593,7 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          // The run is the force experiment: without a steady state to measure it is not ok.
          if (!metrics.HasSteadyState()) throw Error(control::NullMetricsReason(metrics));
        }},
-      {"report",
-       [&] {
-         report::HtmlReport page;
-         page.title = fmt::format("glide run: {}", capture_dir.filename().string());
-         page.notes.push_back("Verdict " + judge().Summary() + " (thresholds: docs/metrics.md).");
-         page.notes.push_back(fmt::format("From x0 = ({:.3f}, {:.3f}, {:.3f}) to x* = ({:.3f}, {:.3f}, {:.3f}) m.",
-                                          from.x(), from.y(), from.z(), to.x(), to.y(), to.z()));
-         page.metrics = RunMetricRows(run, options, field_error, vs_reference ? &*vs_reference : nullptr,
-                                      vs_truth ? &*vs_truth : nullptr, vs_truth_unseen ? &*vs_truth_unseen : nullptr);
-         if (contacts_input && !truth_scene) {
-           page.notes.push_back("Taught contacts without --truth: there is no reference surface, so the field is not "
-                                "validated, the plan is not checked by the non-penetration gate, and the contact is "
-                                "simulated on the field's own zero set.");
-         }
-         if (!contacts_input) {
-           page.plots.push_back(DepthFramePlot(capture.views.empty() ? capture.frames.front() : capture.views.front().frames.front()));
-         }
-         const TriangleMesh* truth = capture.truth ? &*capture.truth : nullptr;
-         const TriangleMesh* reconstructed = reconstruction ? &reconstruction->mesh : nullptr;
-         for (auto& plot : report::FieldPlots(fit->field, perceived.cloud, reconstructed, truth,
-                                              vs_reference ? &*vs_reference : nullptr, vs_truth ? &*vs_truth : nullptr, box)) {
-           page.plots.push_back(std::move(plot));
-         }
-         page.plots.push_back(FieldSlicePlot(*lmds, plan.samples, from));
-         if (truth != nullptr || reconstructed != nullptr) {
-           page.plots.push_back(TrajectoryPlot(truth != nullptr ? *truth : *reconstructed, plan.samples, loop.ticks));
-         }
-         if (coverage) page.plots.push_back(CoveragePlot(*coverage, loop.ticks));
-         page.plots.push_back(ForcePlot(loop.ticks, 1.5));
-         report::WriteHtmlReport(out / "report.html", page);
-       }},
+      {"report", [&] { write_report(); }},
   };
 
   for (const auto& [name, stage] : stages) {
@@ -567,6 +614,16 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
   if (!result.ok) {
     run["failed_stage"] = result.failed_stage;
     run["error"] = result.error;
+    // A run that failed after the fit still reports what it has: the field, and what the
+    // stages before the failure produced.
+    if (fit && result.failed_stage != "report") {
+      try {
+        write_report();
+        run["report"] = "report.html";
+      } catch (const std::exception& e) {
+        spdlog::warn("run: the failed run's report could not be written: {}", e.what());
+      }
+    }
   }
   const report::Verdict verdict = judge();
   result.verdict = verdict.Summary();

@@ -5,7 +5,9 @@
 #include <algorithm>
 #include <cstdio>
 #include <fstream>
+#include <optional>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -183,6 +185,54 @@ TEST(SlowEndToEnd, GlideRunWritesAPlanTheGateRefusesAsTrajectoryRejectedCsv) {
   EXPECT_FALSE(run["all_pass"].get<bool>());
   EXPECT_FALSE(run["pass"]["plan.penetration_free"].get<bool>());
   EXPECT_FALSE(ReadJson(out / "metrics.json")["all_pass"].get<bool>());
+}
+
+// The three numbers after `option` in `text` ("--to 0.1,0.2,0.3").
+std::optional<Eigen::Vector3d> SuggestedPoint(const std::string& text, const std::string& option) {
+  const auto at = text.find(option + " ");
+  if (at == std::string::npos) return std::nullopt;
+  double x, y, z;
+  if (std::sscanf(text.c_str() + at + option.size() + 1, "%lf,%lf,%lf", &x, &y, &z) != 3) return std::nullopt;
+  return Eigen::Vector3d(x, y, z);
+}
+
+TEST(SlowEndToEnd, GlideRunRefusesAnOffSurfaceTargetRightAfterTheFitNamingTheNearestOneAndStillReports) {
+  test::TempDir dir;
+  const fs::path mirror = test::SourceDir() / "datasets/mirror";
+  // 1.4 cm above the paper's target: more than the planner's 1 cm.
+  const auto off = test::RunGlide(
+      {"run", mirror.string(), "--out", (dir / "off").string(), "--to", "0.356,0.04,0.33", "--quiet"});
+  EXPECT_EQ(off.exit_code, 2) << off.err;
+  EXPECT_NE(off.err.find("points stage: target (0.3560, 0.0400, 0.3300) is 0.0142 m off the surface"),
+            std::string::npos)
+      << off.err;
+  const auto run = ReadJson(dir / "off" / "run.json");
+  EXPECT_EQ(run["failed_stage"], "points");
+  EXPECT_FALSE(run["timings_s"].contains("reconstruct"));  // nothing after the fit's check ran
+  EXPECT_FALSE(fs::exists(dir / "off" / "reconstruction.ply"));
+  // The report is written anyway, saying where the run failed.
+  EXPECT_EQ(run["report"], "report.html");
+  EXPECT_NE(test::ReadText(dir / "off" / "report.html").find("The run failed at the points stage"), std::string::npos);
+  // The suggestion is on the truth, near the given point, and a run to it goes through.
+  const std::optional<Eigen::Vector3d> to = SuggestedPoint(off.err, "--to");
+  ASSERT_TRUE(to) << off.err;
+  const MeshScene truth(ReadMeshPly(mirror / "truth.ply"));
+  EXPECT_LE(std::abs(truth.SignedDistance(*to)), 0.001);
+  EXPECT_LE((*to - Eigen::Vector3d(0.356, 0.04, 0.33)).norm(), 0.02);
+  const std::string to_text = fmt::format("{},{},{}", to->x(), to->y(), to->z());
+  const auto fixed = test::RunGlide({"run", mirror.string(), "--out", (dir / "fixed").string(), "--to", to_text, "--quiet"});
+  EXPECT_EQ(fixed.exit_code, 0) << fixed.err;
+
+  // A start in space the capture did not see (below the mirror's face): refused, with a start
+  // above the surface that would do.
+  const auto under = test::RunGlide(
+      {"run", mirror.string(), "--out", (dir / "under").string(), "--from", "0.356,0.04,0.30", "--quiet"});
+  EXPECT_EQ(under.exit_code, 3) << under.err;  // unknown space is the planner's safety refusal
+  EXPECT_NE(under.err.find("points stage: start (0.3560, 0.0400, 0.3000) is in unknown space"), std::string::npos)
+      << under.err;
+  const std::optional<Eigen::Vector3d> from = SuggestedPoint(under.err, "--from");
+  ASSERT_TRUE(from) << under.err;
+  EXPECT_NEAR(truth.SignedDistance(*from), 0.055, 0.005);
 }
 
 TEST(CliRun, NegativeOrNonFiniteHoldExitsTwoNamingTheOptionBeforeReadingTheCapture) {
