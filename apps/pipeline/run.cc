@@ -593,7 +593,11 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
          // The run is the force experiment: without a steady state to measure it is not ok.
          if (!metrics.HasSteadyState()) throw Error(control::NullMetricsReason(metrics));
        }},
-      {"report", [&] { write_report(); }},
+      {"report",
+       [&] {
+         write_report();
+         run["report"] = "report.html";
+       }},
   };
 
   for (const auto& [name, stage] : stages) {

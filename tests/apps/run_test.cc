@@ -321,11 +321,10 @@ TEST(SlowEndToEnd, GlideRunWithoutFromOrToChoosesAReachableTargetOnTheScannedPar
   const auto real = test::RealDataDir();
   if (!real) GTEST_SKIP() << "GLIDE_REAL_DATA is not set";
   const nlohmann::json run = RunWithChosenPoints(ReadMeshPly(*real / "rosind_training_snp_part_scan.ply"), "scanned_part", 624);
-  // Reached and penetration-free; the force's contact transient on this part is not yet within
-  // the run's thresholds, which the run's verdict reports.
-  ASSERT_TRUE(run.contains("plan"));
-  EXPECT_TRUE(run["plan"]["reached"].get<bool>());
-  EXPECT_TRUE(run["plan"]["penetration_free"].get<bool>());
+  // Reached, penetration-free, and every thresholded metric passes: the slide over the part's
+  // facet edges runs at the feed the force loop can follow.
+  ExpectSuccessfulRun(run);
+  EXPECT_TRUE(run["all_pass"].get<bool>()) << run["verdict"];
 }
 
 TEST(SlowEndToEnd, GlideRunWithoutFromOrToSucceedsOnTheStanfordBunnyStoodUpright) {
