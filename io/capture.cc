@@ -148,17 +148,19 @@ std::optional<nlohmann::json> ReadSceneJson(const std::filesystem::path& folder)
   return scene;
 }
 
+std::optional<double> RecordedToolRadius(const nlohmann::json& object, const std::string& what) {
+  if (!object.is_object() || !object.contains("tool_radius_m")) return std::nullopt;
+  const nlohmann::json& r = object.at("tool_radius_m");
+  if (!r.is_number() || !std::isfinite(r.get<double>()) || r.get<double>() < 0.0) {
+    throw InputError(fmt::format("{} = {}; expected a finite number >= 0 [m]", what, r.dump()));
+  }
+  return r.get<double>();
+}
+
 double TaughtToolRadius(const std::optional<nlohmann::json>& scene, const std::filesystem::path& folder,
                         std::optional<double> given) {
   const std::string scene_path = (folder / "scene.json").string();
-  std::optional<double> recorded;
-  if (scene && scene->contains("tool_radius_m")) {
-    const nlohmann::json& r = scene->at("tool_radius_m");
-    if (!r.is_number() || !std::isfinite(r.get<double>()) || r.get<double>() < 0.0) {
-      throw InputError(fmt::format("{}: tool_radius_m = {}; expected a finite number >= 0 [m]", scene_path, r.dump()));
-    }
-    recorded = r.get<double>();
-  }
+  const std::optional<double> recorded = scene ? RecordedToolRadius(*scene, scene_path + ": tool_radius_m") : std::nullopt;
   if (given && recorded && std::abs(*given - *recorded) > 1e-9) {
     throw InputError(fmt::format("--tool-radius {} m contradicts {}'s tool_radius_m = {} m", *given, scene_path, *recorded));
   }

@@ -78,6 +78,10 @@ Capture ReadCapture(const std::filesystem::path& folder);
 /// is not valid JSON or is not an object.
 std::optional<nlohmann::json> ReadSceneJson(const std::filesystem::path& folder);
 
+/// `object`'s tool_radius_m [m] (a scene.json, a model's training, a plan summary), if it has
+/// one. @throws InputError "`what` = VALUE; expected ..." when it is not a finite number >= 0.
+std::optional<double> RecordedToolRadius(const nlohmann::json& object, const std::string& what);
+
 /// The radius of the ball tool whose centre taught contacts record [m]: `given` (the user's
 /// --tool-radius) when set, else `scene`'s tool_radius_m (the scene.json of `folder`, the
 /// contacts' folder), else 0. @throws InputError when `given` contradicts the recorded radius

@@ -16,6 +16,7 @@
 #include <fmt/format.h>
 
 #include "io/atomic_file.h"
+#include "io/capture.h"
 #include "io/error.h"
 #include "io/version.h"
 #include "surface/observed_space.h"
@@ -518,15 +519,8 @@ FieldModel ReadFieldModel(const std::filesystem::path& path) {
 
 double ModelToolRadius(const FieldModel& model, const std::string& what) {
   const nlohmann::json& meta = model.metadata;
-  if (!meta.is_object() || !meta.contains("training") || !meta.at("training").is_object() ||
-      !meta.at("training").contains("tool_radius_m")) {
-    return 0.0;
-  }
-  const nlohmann::json& r = meta.at("training").at("tool_radius_m");
-  if (!r.is_number() || !std::isfinite(r.get<double>()) || r.get<double>() < 0.0) {
-    throw InputError(fmt::format("{}: training.tool_radius_m = {}; expected a finite number >= 0 [m]", what, r.dump()));
-  }
-  return r.get<double>();
+  if (!meta.is_object() || !meta.contains("training")) return 0.0;
+  return RecordedToolRadius(meta.at("training"), what + ": training.tool_radius_m").value_or(0.0);
 }
 
 }  // namespace glide

@@ -21,6 +21,7 @@
 #include "control/force_metrics.h"
 #include "control/stability.h"
 #include "io/atomic_file.h"
+#include "io/capture.h"
 #include "io/error.h"
 #include "io/formats.h"
 #include "io/version.h"
@@ -58,12 +59,7 @@ std::optional<double> PlannedToolRadius(const std::string& traj) {
     spdlog::warn("control: {} is not a JSON object: the plan's tool radius is not known from it", summary.string());
     return std::nullopt;
   }
-  if (!j.contains("tool_radius_m")) return std::nullopt;
-  const nlohmann::json& r = j.at("tool_radius_m");
-  if (!r.is_number() || !std::isfinite(r.get<double>()) || r.get<double>() < 0.0) {
-    throw InputError(fmt::format("{}: tool_radius_m = {}; expected a finite number >= 0 [m]", summary.string(), r.dump()));
-  }
-  return r.get<double>();
+  return RecordedToolRadius(j, summary.string() + ": tool_radius_m");
 }
 
 void Run(const ControlArgs& args) {

@@ -453,22 +453,20 @@ RunResult RunEndToEnd(const fs::path& capture_dir, const fs::path& out, const Ru
            // start and the descent from it lie in space the capture saw to be free; else at x0.
            bool planned = false;
            if (!options.from) {
-             RunPointsOptions above = options.points;
-             above.tool_radius_m = lmds_options.tool_radius;
-             above.max_lateral_m = 0.0;
-             RunPoints first;
-             first.target = region->path.points.front();
+             const Eigen::Vector3d& first = region->path.points.front();
+             const std::optional<Eigen::Vector3d> above =
+                 StartAbove(fit->field, first, options.points.height_m, lmds_options.tool_radius);
              try {
-               ChooseStart(fit->field, perceived.cloud, above, first);
-               lmds = std::make_unique<Lmds<DistanceField>>(fit->field, region->path.points.front(), lmds_options);
+               if (!above) throw Error("no free space the capture saw above it");
+               lmds = std::make_unique<Lmds<DistanceField>>(fit->field, first, lmds_options);
                PlannedTrajectory above_plan =
-                   IntegrateProgram(*lmds, first.start, region->path, options.program, options.integration);
+                   IntegrateProgram(*lmds, *above, region->path, options.program, options.integration);
                if (!above_plan.reached) {
                  throw Error(fmt::format("the plan from there stopped ({})", StopReasonName(above_plan.stop)));
                }
                plan = std::move(above_plan);
                planned = true;
-               from = first.start;
+               from = *above;
                run["points"]["from_m"] = Vec(from);
                run["points"]["from_source"] = "region";
                run["points"].erase("start_lateral_m");
