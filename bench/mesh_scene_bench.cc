@@ -7,8 +7,6 @@
 
 #include <benchmark/benchmark.h>
 #include <embree3/rtcore.h>
-#include <pmmintrin.h>
-#include <xmmintrin.h>
 
 #include <algorithm>
 #include <cmath>
@@ -17,6 +15,7 @@
 #include <random>
 #include <vector>
 
+#include "io/floating_point.h"
 #include "surface/mesh_scene.h"
 
 namespace {
@@ -172,9 +171,7 @@ void BM_ClosestPlainRtcPointQuery(benchmark::State& state) {
   const Eigen::Matrix3Xf points = NearSurfacePoints(4096).cast<float>();
   const float max_radius = static_cast<float>(state.range(0)) * 1e-3f;  // [mm] -> m
   // FTZ/DAZ for the whole run, as Embree asks (MeshScene sets and restores it per query).
-  const unsigned mxcsr = _mm_getcsr();
-  _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
-  _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
+  const glide::ScopedFlushToZero flush_to_zero;
   Eigen::Index i = 0;
   long long found = 0;
   for (auto _ : state) {
@@ -194,7 +191,6 @@ void BM_ClosestPlainRtcPointQuery(benchmark::State& state) {
     benchmark::DoNotOptimize(q.closest);
     i = (i + 1) % points.cols();
   }
-  _mm_setcsr(mxcsr);
   state.counters["found_share"] = static_cast<double>(found) / static_cast<double>(state.iterations());
   state.SetItemsProcessed(state.iterations());
 }

@@ -43,9 +43,7 @@ struct PointNeighbours::Index {
 };
 
 PointNeighbours::PointNeighbours(const Eigen::Matrix3Xf& points) : index_(std::make_unique<Index>()) {
-  for (Eigen::Index i = 0; i < points.cols(); ++i) {
-    if (points.col(i).allFinite()) index_->xyz.insert(index_->xyz.end(), points.col(i).data(), points.col(i).data() + 3);
-  }
+  index_->xyz = Queries(points).xyz;
   if (index_->xyz.empty()) return;
   index_->tree = std::make_unique<Tree>(flann::Matrix<float>(index_->xyz.data(), index_->xyz.size() / 3, 3),
                                         flann::KDTreeSingleIndexParams(15));
